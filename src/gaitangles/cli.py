@@ -1,0 +1,90 @@
+"""Command-line interface: ``gaitangles <command> ...``.
+
+Every command is a module in :mod:`gaitangles.commands` with ``add_parser(subparsers)``
+and ``run(args) -> int``. Errors become one line on stderr and exit code 1 (a traceback
+only with ``--debug``); usage errors exit with 2 (argparse).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import warnings
+from collections.abc import Sequence
+
+from . import __version__
+from .errors import GaitAnglesError
+
+__all__ = ["main", "build_parser", "COMMANDS"]
+
+#: Command modules, in the order ``gaitangles --help`` lists them.
+COMMANDS: tuple[str, ...] = (
+    "angles",
+    "info",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="gaitangles",
+        description="Lower-limb joint angles (Plug-in Gait) from Vicon C3D and Nexus CSV files.",
+    )
+    parser.add_argument("--version", action="version", version=f"gaitangles {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the full traceback when something fails"
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMANDS:
+        module = importlib.import_module(f"gaitangles.commands.{name}")
+        p = module.add_parser(sub)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the full traceback when something fails")
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
+    return f"gaitangles: warning: {message}\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 1 data error, 2 usage error)."""
+    parser = build_parser()
+    args = parser.parse_args(list(argv) if argv is not None else None)
+    debug = bool(getattr(args, "debug", False))
+    old_format = warnings.formatwarning
+    warnings.formatwarning = _warning_line
+    try:
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        print("gaitangles: interrupted; outputs already written are complete", file=sys.stderr)
+        return 130
+    except (GaitAnglesError, OSError) as exc:
+        if debug:
+            raise
+        print(f"gaitangles: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    except Exception as exc:  # never a traceback for bad input
+        if debug:
+            raise
+        print(
+            f"gaitangles: error: unexpected {type(exc).__name__}: {_one_line(exc)} "
+            "(run again with --debug for the traceback and report it)",
+            file=sys.stderr,
+        )
+        return 1
+    finally:
+        warnings.formatwarning = old_format
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc)
+    if isinstance(exc, OSError) and not isinstance(exc, GaitAnglesError) and exc.filename:
+        text = f"{exc.filename}: {exc.strerror or text}"
+    return " ".join(text.split()) or type(exc).__name__
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""``gaitangles info INPUT``: what a trial holds."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ..angles import SEED_MARKERS
+from ..io import read_trial
+from ._shared import add_input, resolve_input
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "info",
+        help="describe a trial: rate, frames, markers, outputs, events, subject",
+        description="Print what a trial holds: rate, frames, units, markers, which of the "
+        "markers the seed needs are present, Vicon outputs, events, subject parameters.",
+    )
+    add_input(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    path = resolve_input(args, "info")
+    t = read_trial(path)
+    needed = sorted({m for labels in SEED_MARKERS.values() for m in labels})
+    present = [m for m in needed if m in t.markers]
+    missing = [m for m in needed if m not in t.markers]
+    lines = [
+        f"file:          {path}",
+        f"format:        {t.fmt}" + (f" ({t.storage} storage)" if t.fmt == "c3d" else ""),
+        f"software:      {t.software or 'unknown'}",
+        f"subject:       {t.subject_name or '(no prefix)'}",
+        f"rate:          {t.rate:g} Hz",
+        f"frames:        {t.n_frames} (capture frames {t.first_frame}-"
+        f"{t.first_frame + t.n_frames - 1}, {t.n_frames / t.rate:.2f} s)",
+        f"units:         {t.point_units} (markers converted to mm)",
+        f"markers:       {len(t.markers)}: {', '.join(t.markers)}",
+        f"seed markers:  {len(present)}/{len(needed)} present"
+        + (f"; missing: {', '.join(missing)}" if missing else ""),
+    ]
+    gaps = {m: int(np.isnan(t.markers[m][:, 0]).sum()) for m in present}
+    gaps = {m: g for m, g in gaps.items() if g}
+    if gaps:
+        lines.append("gaps:          " + ", ".join(f"{m} {g} frames" for m, g in gaps.items()))
+    outs = [f"{k} ({t.output_types.get(k, '?')})" for k in t.outputs]
+    lines.append(f"model outputs: {len(outs)}" + (f": {', '.join(outs)}" if outs else ""))
+    if t.events:
+        lines.append(f"events:        {len(t.events)}")
+        for e in t.events:
+            inside = t.first_frame <= e.frame < t.first_frame + t.n_frames
+            lines.append(
+                f"  {e.context:<8} {e.label:<12} frame {e.frame:>6}  t={e.time:.3f} s"
+                + ("" if inside else "  (outside the exported frames)")
+            )
+    else:
+        lines.append("events:        none")
+    if t.subject:
+        lines.append(f"subject parameters ({len(t.subject)}):")
+        lines += [f"  {k} = {v:g}" for k, v in t.subject.items()]
+    else:
+        lines.append("subject parameters: none (no PROCESSING group)")
+    print("\n".join(lines))
+    return 0

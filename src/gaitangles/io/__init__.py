@@ -1,0 +1,51 @@
+"""Readers: one per format, behind :func:`read_trial`."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import InvalidFileError, UnsupportedFormatError
+from ..trial import Trial
+from .c3d import read_c3d
+from .nexus_csv import read_nexus_csv
+
+__all__ = ["read_trial", "read_c3d", "read_nexus_csv"]
+
+_READERS = {".c3d": read_c3d, ".csv": read_nexus_csv}
+
+
+def read_trial(path: str | os.PathLike[str], **kwargs: object) -> Trial:
+    """Read a Vicon trial (C3D or Nexus CSV export), chosen by the file's suffix.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.c3d`` or ``.csv`` file.
+    **kwargs
+        Passed to the C3D reader (``allow_truncated``).
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist (a :class:`InvalidFileError` too).
+    UnsupportedFormatError
+        The suffix is neither ``.c3d`` nor ``.csv``.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise _NotFound(f"{p}: no such file; check the path (current folder: {Path.cwd()})")
+    if p.is_dir():
+        raise InvalidFileError(f"{p}: is a folder, not a trial file; name a .c3d or .csv file")
+    reader = _READERS.get(p.suffix.lower())
+    if reader is None:
+        raise UnsupportedFormatError(
+            f"{p}: unknown file type '{p.suffix}'; gaitangles reads .c3d and Nexus .csv exports"
+        )
+    if reader is read_nexus_csv:
+        return read_nexus_csv(p)
+    return read_c3d(p, **kwargs)  # type: ignore[arg-type]
+
+
+class _NotFound(InvalidFileError, FileNotFoundError):
+    """The input file does not exist."""

@@ -1,0 +1,97 @@
+"""Helpers shared by the readers: labels, outputs, events, missing data."""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..trial import Event
+
+#: Suffixes that mark a label as a model output when no POINT:ANGLES-like list says so.
+_OUTPUT_PATTERNS: tuple[tuple[str, str], ...] = (
+    (r"Angles?V?$", "angle"),
+    (r"Force[s]?V?$", "force"),
+    (r"Moment[s]?V?$", "moment"),
+    (r"Power[s]?V?$", "power"),
+)
+
+UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "dm": 100.0, "in": 25.4, "inch": 25.4}
+
+
+def split_prefix(labels: Sequence[str]) -> tuple[list[str], str | None]:
+    """Strip a subject prefix (``Pat01:LKNE`` -> ``LKNE``).
+
+    When several subjects are present the most common prefix is stripped and the labels
+    of other subjects keep theirs, so nothing collides.
+    """
+    prefixes = Counter(lab.split(":", 1)[0] for lab in labels if ":" in lab)
+    if not prefixes:
+        return [lab.strip() for lab in labels], None
+    main = prefixes.most_common(1)[0][0]
+    out = []
+    for lab in labels:
+        lab = lab.strip()
+        if lab.startswith(main + ":"):
+            lab = lab[len(main) + 1 :]
+        out.append(lab)
+    return out, main
+
+
+def guess_output_type(label: str) -> str | None:
+    """Return the output kind suggested by a label's name, or None for a marker."""
+    for pattern, kind in _OUTPUT_PATTERNS:
+        if re.search(pattern, label):
+            return kind
+    return None
+
+
+def zeros_to_nan(arr: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Samples stored as exactly 0, 0, 0 are gaps (Vicon, Motion Lab Systems)."""
+    zero = np.all(arr == 0.0, axis=-1)
+    if zero.any():
+        arr = arr.copy()
+        arr[zero] = np.nan
+    return arr
+
+
+def normalise_event_label(label: str) -> str:
+    """``foot strike`` / ``FOOT_STRIKE`` -> ``Foot Strike``; others kept as stored."""
+    key = re.sub(r"[\s_\-]+", " ", label.strip()).lower()
+    if key in ("foot strike", "heel strike", "initial contact", "fs"):
+        return "Foot Strike"
+    if key in ("foot off", "toe off", "fo"):
+        return "Foot Off"
+    return label.strip()
+
+
+def normalise_context(context: str) -> str:
+    c = context.strip().lower()
+    if c.startswith("l"):
+        return "Left"
+    if c.startswith("r"):
+        return "Right"
+    return context.strip() or "General"
+
+
+def make_events(
+    labels: Iterable[str], contexts: Iterable[str], times: Iterable[float], rate: float
+) -> tuple[Event, ...]:
+    """Build events from parallel lists; capture frame = round(time * rate) + 1."""
+    out = []
+    for lab, ctx, t in zip(labels, contexts, times):
+        t = float(t)
+        if not np.isfinite(t):
+            continue
+        out.append(
+            Event(
+                label=normalise_event_label(lab),
+                context=normalise_context(ctx),
+                time=t,
+                frame=int(round(t * rate)) + 1,
+            )
+        )
+    return tuple(out)

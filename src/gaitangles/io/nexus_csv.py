@@ -1,0 +1,240 @@
+"""Reader of Vicon Nexus CSV exports.
+
+Handles the Nexus 2.x layout (section title, rate, labels with subject prefix, components,
+units row, data with ``Frame, Sub Frame``) and the Nexus 1.x layout (``Title``/``Date:``
+header block, ``TRAJECTORIES``, ``100,Hz``, labels, ``Field #,X,Y,Z``, data, no units row).
+
+Sections read: *Trajectories* (markers; in 1.x exports, labels named like outputs --
+``LHipAngles`` -- go to the outputs) and *Model Outputs* (angles and other outputs with
+components X, Y, Z; PiG bones exported as ``RX RY RZ TX TY TZ SX SY SZ`` -- rotation vector
+in degrees, origin in mm, scale in mm -- are turned back into the four virtual points
+``O, A, L, P`` that a C3D stores). Empty cells are missing samples (NaN).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InvalidFileError, UnsupportedFormatError
+from ..trial import Trial
+from ._common import UNIT_TO_MM, guess_output_type, split_prefix, zeros_to_nan
+
+__all__ = ["read_nexus_csv", "bone_points_from_pose"]
+
+_BONE_COMPONENTS = ["RX", "RY", "RZ", "TX", "TY", "TZ", "SX", "SY", "SZ"]
+_SECTIONS = {"trajectories": "trajectories", "model outputs": "model outputs"}
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def rotation_matrix_from_rotvec(rotvec_deg: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rodrigues' formula, vectorised.
+
+    Parameters
+    ----------
+    rotvec_deg : ndarray, shape (n, 3)
+        Rotation vectors (axis times angle) in degrees.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+        Rotation matrices; NaN rows give NaN matrices.
+    """
+    r = np.radians(np.asarray(rotvec_deg, dtype=np.float64))
+    theta = np.linalg.norm(r, axis=-1)
+    small = theta < 1e-12
+    safe = np.where(small, 1.0, theta)
+    k = r / safe[:, None]
+    k[small] = 0.0
+    kx, ky, kz = k[:, 0], k[:, 1], k[:, 2]
+    zero = np.zeros_like(kx)
+    K = np.stack(
+        [
+            np.stack([zero, -kz, ky], -1),
+            np.stack([kz, zero, -kx], -1),
+            np.stack([-ky, kx, zero], -1),
+        ],
+        -2,
+    )
+    s = np.sin(theta)[:, None, None]
+    c = np.cos(theta)[:, None, None]
+    eye = np.broadcast_to(np.eye(3), K.shape)
+    return eye + s * K + (1.0 - c) * (K @ K)
+
+
+def bone_points_from_pose(
+    pose: NDArray[np.float64],
+) -> dict[str, NDArray[np.float64]]:
+    """Turn a Nexus CSV bone (RX..SZ) into its virtual points O, A, L, P.
+
+    Parameters
+    ----------
+    pose : ndarray, shape (n_frames, 9)
+        ``RX, RY, RZ`` rotation vector (degrees), ``TX, TY, TZ`` origin (mm),
+        ``SX, SY, SZ`` scale (mm).
+
+    Returns
+    -------
+    dict
+        ``{"O": (n,3), "A": (n,3), "L": (n,3), "P": (n,3)}`` in mm, where
+        ``A = O + S * x_axis`` and so on, as Nexus places the bone points.
+    """
+    R = rotation_matrix_from_rotvec(pose[:, 0:3])
+    origin = pose[:, 3:6]
+    scale = pose[:, 6:9]
+    return {
+        "O": origin,
+        "A": origin + scale[:, 0:1] * R[:, :, 0],
+        "L": origin + scale[:, 1:2] * R[:, :, 1],
+        "P": origin + scale[:, 2:3] * R[:, :, 2],
+    }
+
+
+def _parse_block(
+    rows: list[list[str]], ncols: int
+) -> NDArray[np.float64]:
+    out = np.full((len(rows), ncols), np.nan)
+    for i, row in enumerate(rows):
+        for j, cell in enumerate(row[:ncols]):
+            if cell:
+                try:
+                    out[i, j] = float(cell)
+                except ValueError:
+                    pass
+    return out
+
+
+def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
+    """Read a Nexus CSV export into a :class:`~gaitangles.Trial`.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.csv`` file exported by Vicon Nexus (1.x or 2.x).
+
+    Returns
+    -------
+    Trial
+        Markers from the Trajectories section, outputs and bone points from the Model
+        Outputs section; ``first_frame`` from the Frame column.
+
+    Raises
+    ------
+    UnsupportedFormatError
+        The CSV has no Trajectories or Model Outputs section.
+    """
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8-sig", errors="replace") as fh:
+            rows = [[c.strip() for c in r] for r in csv.reader(fh)]
+    except csv.Error as exc:
+        raise InvalidFileError(f"{path}: not a readable CSV file ({exc})") from exc
+
+    sections: list[tuple[str, float, list[str], list[str], list[str], NDArray[np.float64], int]] = []
+    i = 0
+    n = len(rows)
+    while i < n:
+        row = rows[i]
+        title = row[0].lower() if row else ""
+        if title in _SECTIONS and i + 1 < n and rows[i + 1] and _is_number(rows[i + 1][0]):
+            rate = float(rows[i + 1][0])
+            j = i + 2
+            labels_row: list[str] = []
+            # labels row: first cell empty, some labels later
+            if j < n and rows[j] and rows[j][0] == "":
+                labels_row = rows[j]
+                j += 1
+            if j >= n or not rows[j] or rows[j][0].lower() not in ("frame", "field #"):
+                raise UnsupportedFormatError(
+                    f"{path}: the '{row[0]}' section has no 'Frame' or 'Field #' header row; "
+                    "export the trial again from Nexus as CSV"
+                )
+            comps = rows[j]
+            n_index = 2 if len(comps) > 1 and comps[1].lower() == "sub frame" else 1
+            j += 1
+            units: list[str] = []
+            if j < n and rows[j] and not _is_number(rows[j][0]):
+                units = rows[j]
+                j += 1
+            start = j
+            while j < n and rows[j] and any(rows[j]) and _is_number(rows[j][0]):
+                j += 1
+            block = _parse_block(rows[start:j], len(comps))
+            sections.append((_SECTIONS[title], rate, labels_row, comps, units, block, n_index))
+            i = j
+        else:
+            i += 1
+    if not sections:
+        raise UnsupportedFormatError(
+            f"{path}: not a Nexus CSV export (no 'Trajectories' or 'Model Outputs' section "
+            "found); export the trial from Nexus with File > Export > CSV"
+        )
+
+    frames_all = np.unique(np.concatenate([s[5][:, 0] for s in sections if s[5].size]))
+    frames_all = frames_all[np.isfinite(frames_all)].astype(np.int64)
+    if frames_all.size == 0:
+        raise InvalidFileError(f"{path}: the CSV export holds no data rows")
+    first = int(frames_all[0])
+    n_frames = int(frames_all[-1]) - first + 1
+    rate = sections[0][1]
+
+    markers: dict[str, NDArray[np.float64]] = {}
+    outputs: dict[str, NDArray[np.float64]] = {}
+    types: dict[str, str] = {}
+    prefix_seen: str | None = None
+    for kind, _rate, labels_row, comps, units, block, n_index in sections:
+        if block.size == 0:
+            continue
+        if n_index == 2:  # keep only sub frame 0 (point-rate rows)
+            block = block[np.nan_to_num(block[:, 1]) == 0]
+        idx = block[:, 0].astype(np.int64) - first
+        starts = [c for c in range(n_index, len(labels_row)) if labels_row[c]]
+        names, prefix = split_prefix([labels_row[c] for c in starts])
+        prefix_seen = prefix_seen or prefix
+        for k, (c0, name) in enumerate(zip(starts, names)):
+            c1 = starts[k + 1] if k + 1 < len(starts) else len(comps)
+            group = [x.upper() for x in comps[c0:c1]]
+            unit = units[c0] if c0 < len(units) else ""
+            if group[:9] == _BONE_COMPONENTS:
+                pose = np.full((n_frames, 9), np.nan)
+                pose[idx] = block[:, c0 : c0 + 9]
+                for suffix, pts in bone_points_from_pose(pose).items():
+                    markers.setdefault(name + suffix, pts)
+                continue
+            if group[:3] != ["X", "Y", "Z"]:
+                continue
+            arr = np.full((n_frames, 3), np.nan)
+            arr[idx] = block[:, c0 : c0 + 3]
+            out_kind = guess_output_type(name)
+            if kind == "model outputs" and out_kind is None and unit.lower() not in UNIT_TO_MM:
+                out_kind = "scalar"
+            if out_kind is not None:
+                outputs.setdefault(name, arr)
+                types.setdefault(name, out_kind)
+            else:
+                factor = UNIT_TO_MM.get(unit.lower(), 1.0) if unit else 1.0
+                markers.setdefault(name, zeros_to_nan(arr) * factor)
+
+    return Trial(
+        markers=markers,
+        outputs=outputs,
+        output_types=types,
+        rate=rate,
+        first_frame=first,
+        n_frames=n_frames,
+        subject_name=prefix_seen,
+        source=path,
+        software="Vicon Nexus (CSV export)",
+        fmt="csv",
+    )

@@ -1,0 +1,126 @@
+"""From a :class:`Trial` to angle tables: the steps the CLI and batch jobs share."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Mapping
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .angles import ANGLE_COLUMNS, SEED_MARKERS, angles_to_columns, seed_angles
+from .errors import MissingMarkerError
+from .trial import Trial
+
+__all__ = ["compute_angles", "angle_table", "missing_seed_markers", "Definition"]
+
+Definition = Literal["seed", "nexus"]
+
+_SEGMENT_USE = {
+    "pelvis": "both hips",
+    "Lfemur": "the left hip and knee",
+    "Rfemur": "the right hip and knee",
+    "Ltibia": "the left knee and ankle",
+    "Rtibia": "the right knee and ankle",
+    "Lfoot": "the left ankle",
+    "Rfoot": "the right ankle",
+}
+
+
+def missing_seed_markers(markers: Mapping[str, object]) -> dict[str, str]:
+    """Markers the seed needs that are absent, each with what it is needed for."""
+    missing: dict[str, str] = {}
+    for seg, labels in SEED_MARKERS.items():
+        for lab in labels:
+            if lab not in markers and lab not in missing:
+                missing[lab] = _SEGMENT_USE[seg]
+    return missing
+
+
+def _missing_error(trial: Trial, missing: dict[str, str]) -> MissingMarkerError:
+    parts = []
+    for lab, use in missing.items():
+        close = difflib.get_close_matches(lab, list(trial.markers), n=1, cutoff=0.7)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        parts.append(f"{lab}{hint}")
+    return MissingMarkerError(
+        f"{trial.source or trial.name}: markers needed for the seed's angles are missing: "
+        f"{', '.join(parts)}; these Plug-in Gait virtual markers come from Nexus, or pass "
+        "--static STATIC.c3d to compute them from the physical markers"
+    )
+
+
+def compute_angles(
+    trial: Trial,
+    definition: Definition = "seed",
+    *,
+    strict: bool = True,
+    **options: object,
+) -> dict[str, NDArray[np.float64]]:
+    """Compute the joint angles of a trial.
+
+    Parameters
+    ----------
+    trial : Trial
+    definition : {"seed", "nexus"}
+        ``"seed"``: the assignment's formulas (1)-(39) on the virtual markers.
+        ``"nexus"``: what Vicon Nexus writes (see :mod:`gaitangles.plugin_gait.nexus`).
+    strict : bool
+        Raise :class:`MissingMarkerError` when a needed marker is absent from the trial;
+        otherwise the joints that need it are NaN.
+    **options
+        Passed to the nexus definition (``tibial_torsion``, ``progression``).
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_frames, 3)
+        Nexus labels (``LHipAngles`` ...) to angles in degrees.
+    """
+    if definition == "nexus":
+        from .plugin_gait.nexus import nexus_angles
+
+        return nexus_angles(trial, strict=strict, **options)  # type: ignore[arg-type]
+    if definition != "seed":
+        raise ValueError(f"definition must be 'seed' or 'nexus', got {definition!r}")
+    missing = missing_seed_markers(trial.markers)
+    if missing and strict:
+        raise _missing_error(trial, missing)
+    if not trial.markers:
+        return {k: np.full((trial.n_frames, 3), np.nan) for k in ("LHipAngles",)}
+    return seed_angles(trial.markers)
+
+
+def angle_table(
+    trial: Trial, angles: Mapping[str, NDArray[np.float64]]
+) -> dict[str, NDArray[np.generic]]:
+    """The output table: ``frame``, ``time`` then the 18 angle columns (and any extra).
+
+    Extra outputs (pelvis, foot progression of the nexus definition) follow the 18, named
+    ``LPelvisTilt`` ... as documented in ``docs/conventions.md``.
+    """
+    table: dict[str, NDArray[np.generic]] = {
+        "frame": trial.frames,
+        "time": np.round(trial.times, 9),
+    }
+    n = trial.n_frames
+    full = {k: angles.get(k, np.full((n, 3), np.nan)) for k in ("LHipAngles", "LKneeAngles",
+            "LAnkleAngles", "RHipAngles", "RKneeAngles", "RAnkleAngles")}
+    block = angles_to_columns(full)
+    for i, name in enumerate(ANGLE_COLUMNS):
+        table[name] = block[:, i]
+    for label, arr in angles.items():
+        if label in full:
+            continue
+        for comp, col in zip(EXTRA_COMPONENTS.get(label, ("X", "Y", "Z")), arr.T):
+            table[f"{label.replace('Angles', '')}{comp}"] = col
+    return table
+
+
+#: Column names of the extra (nexus definition) outputs.
+EXTRA_COMPONENTS: dict[str, tuple[str, str, str]] = {
+    "LPelvisAngles": ("Tilt", "Obliquity", "Rotation"),
+    "RPelvisAngles": ("Tilt", "Obliquity", "Rotation"),
+    "LFootProgressAngles": ("X", "Y", "Rotation"),
+    "RFootProgressAngles": ("X", "Y", "Rotation"),
+}

@@ -1,0 +1,161 @@
+"""The one data carrier: a frozen :class:`Trial`.
+
+A trial holds time-first marker trajectories, Vicon's stored model outputs (kept apart
+from the markers), the frame rate and numbering, events and subject parameters. Readers in
+:mod:`gaitangles.io` build it; every computation takes arrays out of it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Event", "Trial"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """One gait event.
+
+    Attributes
+    ----------
+    label : str
+        ``"Foot Strike"``, ``"Foot Off"`` or another label as stored (``"Event"``...).
+        Foot strike / foot off labels are normalised to this capitalisation.
+    context : str
+        ``"Left"``, ``"Right"`` or ``"General"``.
+    time : float
+        Seconds from the start of the capture, as Vicon stores it; the capture frame is
+        ``round(time * rate) + 1``.
+    frame : int
+        The capture frame number (Nexus numbering).
+    """
+
+    label: str
+    context: str
+    time: float
+    frame: int
+
+    @property
+    def side(self) -> str | None:
+        """``"L"``, ``"R"`` or ``None`` for a general event."""
+        c = self.context.strip().lower()
+        return "L" if c.startswith("l") else "R" if c.startswith("r") else None
+
+
+def _freeze(d: Mapping[str, NDArray[np.float64]]) -> Mapping[str, NDArray[np.float64]]:
+    out = {}
+    for k, v in d.items():
+        a = np.asarray(v, dtype=np.float64)
+        if a.flags.writeable:
+            a = a.copy() if a.base is not None and not a.flags.owndata else a
+            a.flags.writeable = False
+        out[k] = a
+    return MappingProxyType(out)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Trial:
+    """A motion-capture trial, immutable.
+
+    Attributes
+    ----------
+    markers : mapping of str to ndarray, shape (n_frames, 3), in mm
+        Physical and virtual markers (joint centres, PiG bones), subject prefix
+        removed, missing samples as NaN.
+    outputs : mapping of str to ndarray, shape (n_frames, 3)
+        Model outputs stored by Vicon (``LHipAngles`` in degrees, forces, moments,
+        powers), never unit-scaled, missing samples as NaN.
+    rate : float
+        Point frame rate in Hz.
+    first_frame : int
+        Capture frame number of the first sample, as Nexus shows it.
+    events : tuple of Event
+        Events within or outside the exported range, sorted by time.
+    subject : mapping of str to float
+        Numeric subject parameters (the C3D PROCESSING group, as stored: lengths in mm,
+        angles in radians).
+    parameters : mapping
+        Every C3D parameter group as ``{group: {name: value}}`` (empty for CSV).
+    output_types : mapping of str to str
+        For each output, its kind: ``"angle"``, ``"force"``, ``"moment"``, ``"power"``,
+        ``"scalar"``.
+    point_units : str
+        The unit the file stored markers in (markers are converted to mm).
+    subject_name : str or None
+        The subject prefix found on the labels (``"Pat01"`` for ``Pat01:LKNE``).
+    source : Path or None
+        The file it was read from.
+    software : str
+        The software that wrote the file, when it says (``"Vicon Nexus 2.10.1"``).
+    fmt : str
+        ``"c3d"`` or ``"csv"``; ``storage`` says ``"float"`` or ``"integer"`` for C3D.
+    """
+
+    markers: Mapping[str, NDArray[np.float64]]
+    rate: float
+    first_frame: int
+    n_frames: int
+    outputs: Mapping[str, NDArray[np.float64]] = dataclasses.field(default_factory=dict)
+    events: tuple[Event, ...] = ()
+    subject: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    parameters: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+    output_types: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    point_units: str = "mm"
+    subject_name: str | None = None
+    source: Path | None = None
+    software: str = ""
+    fmt: str = "c3d"
+    storage: str = "float"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "markers", _freeze(self.markers))
+        object.__setattr__(self, "outputs", _freeze(self.outputs))
+        object.__setattr__(self, "subject", MappingProxyType(dict(self.subject)))
+        object.__setattr__(self, "output_types", MappingProxyType(dict(self.output_types)))
+        object.__setattr__(
+            self, "events", tuple(sorted(self.events, key=lambda e: (e.time, e.context)))
+        )
+        for name, arr in list(self.markers.items()) + list(self.outputs.items()):
+            if arr.shape != (self.n_frames, 3):
+                from .errors import ShapeError
+
+                raise ShapeError(
+                    f"'{name}' must have shape ({self.n_frames}, 3), got {arr.shape}"
+                )
+
+    @property
+    def name(self) -> str:
+        """The file name without its folder, or ``"<trial>"``."""
+        return self.source.name if self.source is not None else "<trial>"
+
+    @property
+    def frames(self) -> NDArray[np.int64]:
+        """Capture frame numbers, shape (n_frames,)."""
+        return np.arange(self.first_frame, self.first_frame + self.n_frames, dtype=np.int64)
+
+    @property
+    def times(self) -> NDArray[np.float64]:
+        """Seconds from the first exported frame, shape (n_frames,)."""
+        return np.arange(self.n_frames, dtype=np.float64) / self.rate
+
+    def with_changes(self, **changes: Any) -> Trial:
+        """Return a copy with some fields replaced (the trial itself is immutable)."""
+        return dataclasses.replace(self, **changes)
+
+    def without(self, labels: set[str] | list[str], outputs: bool = False) -> Trial:
+        """Return a copy without the given markers (and all outputs if ``outputs``)."""
+        drop = set(labels)
+        markers = {k: v for k, v in self.markers.items() if k not in drop}
+        return dataclasses.replace(
+            self,
+            markers=markers,
+            outputs={} if outputs else dict(self.outputs),
+            output_types={} if outputs else dict(self.output_types),
+        )
