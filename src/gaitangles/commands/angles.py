@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import argparse
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import GapWarning
 from ..io import read_trial
-from ..io.writers import TABLE_SUFFIXES, write_table
 from ..pipeline import angle_table, compute_angles
-from ._shared import add_definition, add_input, check_output_suffix, resolve_input
+from ._model import add_model_options, prepare_trial
+from ._output import add_output_options, check_output, write_angles_output
+from ._shared import add_definition, add_input, resolve_input
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -23,21 +23,24 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
         "CSV (default: to stdout) or Parquet.",
     )
     add_input(p)
-    p.add_argument("-o", "--output", type=Path, default=None,
-                   help="output file (.csv or .parquet); CSV to stdout when omitted")
+    add_output_options(p)
     add_definition(p)
-    p.add_argument("--allow-truncated", action="store_true",
-                   help="use the complete frames of a C3D cut short")
+    add_model_options(p)
+    p.add_argument(
+        "--allow-truncated",
+        action="store_true",
+        help="use the complete frames of a C3D cut short (the rest is reported)",
+    )
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     path = resolve_input(args, "angles")
-    check_output_suffix(args.output, TABLE_SUFFIXES)
+    check_output(args)
     kwargs = {"allow_truncated": True} if args.allow_truncated else {}
     trial = read_trial(path, **kwargs)
+    trial = prepare_trial(trial, args)
     angles = compute_angles(trial, args.definition)
-    table = angle_table(trial, angles)
     bad = {k: int(np.isnan(v).any(axis=1).sum()) for k, v in angles.items()}
     bad = {k: v for k, v in bad.items() if v}
     if bad:
@@ -48,5 +51,5 @@ def run(args: argparse.Namespace) -> int:
             ),
             stacklevel=1,
         )
-    write_table(table, args.output)
+    write_angles_output(args, trial, angles, angle_table(trial, angles))
     return 0
