@@ -1,0 +1,334 @@
+"""The Nexus-compatible definition: every lower-limb angle Vicon Nexus writes.
+
+Differences from the seed (``docs/conventions.md``, ``../shared/PLUGIN-GAIT.md``):
+
+* segment frames come from the PiG bones (``xxxO``, ``xxxL``, ``xxxP``) when the trial has
+  them, else from the seed's reduced marker set;
+* the **knee** is measured against the *untorsioned* tibia (the ``LTI*`` bones), the
+  **ankle** against the *torsioned* tibia: the untorsioned one turned about its own z by
+  ``-TT`` (left) / ``+TT`` (right); from the reduced set (``LTIO``, ``LANK``, ``LFEO``) the
+  tibia is the torsioned one and the knee uses it turned back;
+* ``TT`` (tibial torsion, radians) comes from the caller, else ``PROCESSING:L/RTibialTorsion``,
+  else it is recovered from the ``LTI*`` bones and ``LANK`` (the angle between the two tibia
+  y axes about the tibia's z axis);
+* pelvis and foot progression angles are measured against the PiG progression frame
+  (:func:`progression_frame`) and kept continuous across +-180 deg.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..angles import joint_angles, unwrap_deg
+from ..errors import GapWarning, MissingMarkerError
+from ..geometry import frame_from_bones, frame_from_zy, rotate_about_z, unit
+from ..trial import Trial
+
+__all__ = [
+    "NEXUS_OUTPUTS",
+    "nexus_angles",
+    "nexus_angles_from_markers",
+    "segment_frames",
+    "progression_frame",
+    "progression_axis",
+    "tibial_torsion_from_markers",
+    "vicon_outputs",
+]
+
+#: The 30 outputs (10 labels x 3 components) of the nexus definition, in table order.
+NEXUS_OUTPUTS: tuple[str, ...] = (
+    "LHipAngles",
+    "LKneeAngles",
+    "LAnkleAngles",
+    "RHipAngles",
+    "RKneeAngles",
+    "RAnkleAngles",
+    "LPelvisAngles",
+    "RPelvisAngles",
+    "LFootProgressAngles",
+    "RFootProgressAngles",
+)
+
+#: Travel of LASI (mm) beyond which the progression axis is the lab axis of travel.
+PROGRESSION_TRAVEL_MM = 800.0
+
+_BONES = {"pelvis": "PEL", "Lfemur": "LFE", "Rfemur": "RFE", "Ltibia": "LTI",
+          "Rtibia": "RTI", "Lfoot": "LFO", "Rfoot": "RFO"}
+
+# reduced construction: (origin, z target, y target, y sign) as in the seed
+_REDUCED = {
+    "pelvis": ("PELO", "PELP", "PELL", +1),
+    "Lfemur": ("LFEO", "LFEP", "LKNE", +1),
+    "Rfemur": ("RFEO", "RFEP", "RKNE", -1),
+    "Ltibia": ("LTIO", "LFEO", "LANK", +1),  # torsioned tibia
+    "Rtibia": ("RTIO", "RFEO", "RANK", -1),
+    "Lfoot": ("LFOO", "LFOP", "LFOL", +1),
+    "Rfoot": ("RFOO", "RFOP", "RFOL", +1),
+}
+
+Source = Literal["bones", "reduced"]
+
+
+def _has(m: Mapping[str, object], labels: tuple[str, ...]) -> bool:
+    return all(k in m for k in labels)
+
+
+def segment_frames(
+    markers: Mapping[str, NDArray[np.float64]], prefer: Literal["bones", "reduced"] = "bones"
+) -> tuple[dict[str, NDArray[np.float64]], dict[str, Source]]:
+    """Build each lower-limb segment frame from bones, else from the reduced set.
+
+    Returns
+    -------
+    frames : dict of str to ndarray, shape (n, 3, 3)
+        ``pelvis``, ``Lfemur`` ... ``Rfoot``. For the tibiae the frame is the one the source
+        gives: untorsioned from the bones, torsioned from the reduced set.
+    sources : dict of str to {"bones", "reduced"}
+    """
+    frames: dict[str, NDArray[np.float64]] = {}
+    sources: dict[str, Source] = {}
+    for seg, bone in _BONES.items():
+        bone_labels = (bone + "O", bone + "L", bone + "P")
+        o, zt, yt, ysign = _REDUCED[seg]
+        use_bones = _has(markers, bone_labels) and (
+            prefer == "bones" or not _has(markers, (o, zt, yt))
+        )
+        if use_bones:
+            frames[seg] = frame_from_bones(*(markers[k] for k in bone_labels))
+            sources[seg] = "bones"
+        elif _has(markers, (o, zt, yt)):
+            origin = markers[o]
+            frames[seg] = frame_from_zy(markers[zt] - origin, ysign * (markers[yt] - origin))
+            sources[seg] = "reduced"
+    return frames, sources
+
+
+def tibial_torsion_from_markers(
+    markers: Mapping[str, NDArray[np.float64]], side: str
+) -> float | None:
+    """Recover the tibial torsion (radians) from the ``xTI*`` bones and ``xANK``.
+
+    The torsioned tibia's y axis is along ``+-(ANK - AJC)``; its angle about the
+    untorsioned tibia's z axis is ``-TT`` on the left and ``+TT`` on the right. The median
+    over frames is returned, or None when the markers are absent.
+    """
+    bone = side + "TI"
+    labels = (bone + "O", bone + "L", bone + "P", side + "ANK")
+    if not _has(markers, labels):
+        return None
+    R = frame_from_bones(markers[bone + "O"], markers[bone + "L"], markers[bone + "P"])
+    sign = 1.0 if side == "L" else -1.0
+    v = np.einsum("nki,nk->ni", R, unit(sign * (markers[side + "ANK"] - markers[bone + "O"])))
+    theta = np.arctan2(-v[:, 0], v[:, 1])
+    if not np.isfinite(theta).any():
+        return None
+    th = float(np.nanmedian(theta))
+    return -th if side == "L" else th
+
+
+def progression_axis(
+    markers: Mapping[str, NDArray[np.float64]],
+    pelvis: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """The forward lab axis of Plug-in Gait's progression frame, shape (3,).
+
+    If LASI (else PELO) travels more than 800 mm between its first and last valid
+    frames, forward is the lab axis (+-X or +-Y) of the larger displacement. Otherwise it
+    is the direction the pelvis faces (its x axis, horizontal), averaged over the middle
+    10 % of frames (``int(0.1 * n)`` frames; a trial of fewer than 10 frames keeps +X, as
+    Nexus does on a 1-frame static), snapped to the nearest of +-X, +-Y (Vicon snaps it: a
+    treadmill trial matches exactly -Y).
+    """
+    for lab in ("LASI", "RASI", "PELO", "SACR"):
+        if lab in markers:
+            pts = markers[lab]
+            ok = np.flatnonzero(np.isfinite(pts).all(axis=1))
+            if ok.size >= 2:
+                d = pts[ok[-1]] - pts[ok[0]]
+                if np.hypot(d[0], d[1]) > PROGRESSION_TRAVEL_MM:
+                    return _snap(d)
+                break
+    if pelvis is not None:
+        n = pelvis.shape[0]
+        count = int(0.1 * n)
+        if count == 0:  # fewer than 10 frames: Nexus keeps the lab's +X
+            return np.array([1.0, 0.0, 0.0])
+        start = (n - count) // 2
+        x = pelvis[start : start + count, :, 0]
+        facing = np.nanmean(x, axis=0) if np.isfinite(x).any() else None
+        if facing is not None and np.hypot(facing[0], facing[1]) > 0:
+            return _snap(facing)
+        finite = np.isfinite(pelvis[:, 0, 0])
+        if finite.any():
+            return _snap(np.nanmean(pelvis[finite, :, 0], axis=0))
+    return np.array([1.0, 0.0, 0.0])
+
+
+def _snap(d: NDArray[np.float64]) -> NDArray[np.float64]:
+    axis = np.zeros(3)
+    k = int(np.argmax(np.abs(d[:2])))
+    axis[k] = 1.0 if d[k] >= 0 else -1.0
+    return axis
+
+
+def progression_frame(forward: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """The progression frame (x forward, z lab up, y = z x x), broadcast to (n, 3, 3)."""
+    x = np.asarray(forward, dtype=np.float64)
+    z = np.array([0.0, 0.0, 1.0])
+    y = np.cross(z, x)
+    R = np.stack([x, y, z], axis=-1)
+    return np.broadcast_to(R, (n, 3, 3))
+
+
+def nexus_angles_from_markers(
+    markers: Mapping[str, NDArray[np.float64]],
+    n_frames: int,
+    *,
+    tibial_torsion: Mapping[str, float] | None = None,
+    progression: NDArray[np.float64] | str | None = None,
+    prefer: Literal["bones", "reduced"] = "bones",
+) -> dict[str, NDArray[np.float64]]:
+    """The 30 Nexus outputs from markers (pure function; see :func:`nexus_angles`).
+
+    Parameters
+    ----------
+    markers : mapping of str to ndarray, shape (n, 3), mm
+    n_frames : int
+    tibial_torsion : mapping {"L": rad, "R": rad}, optional
+        Missing sides are recovered from the bones and ANK, else taken as 0.
+    progression : ndarray (3,) or {"+X", "-X", "+Y", "-Y"}, optional
+        The forward axis; by default Plug-in Gait's rule (:func:`progression_axis`).
+    prefer : {"bones", "reduced"}
+        Which construction to use when a segment has both.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_frames, 3)
+        The labels of :data:`NEXUS_OUTPUTS` whose segments are available.
+    """
+    frames, sources = segment_frames(markers, prefer=prefer)
+    tt: dict[str, float] = dict(tibial_torsion or {})
+    out: dict[str, NDArray[np.float64]] = {}
+    for side in "LR":
+        sign = -1.0 if side == "L" else 1.0  # torsioned = untorsioned @ Rz(sign * TT)
+        tib = frames.get(side + "tibia")
+        untors = tors = None
+        if tib is not None:
+            if side not in tt:
+                rec = tibial_torsion_from_markers(markers, side) if sources[side + "tibia"] == "bones" else None
+                tt[side] = rec if rec is not None else 0.0
+            if sources[side + "tibia"] == "bones":
+                untors = tib
+                tors = rotate_about_z(tib, sign * tt[side])
+            else:
+                tors = tib
+                untors = rotate_about_z(tib, -sign * tt[side])
+        fem = frames.get(side + "femur")
+        foot = frames.get(side + "foot")
+        pel = frames.get("pelvis")
+        if pel is not None and fem is not None:
+            out[f"{side}HipAngles"] = joint_angles(pel, fem, "Hip", side)
+        if fem is not None and untors is not None:
+            out[f"{side}KneeAngles"] = joint_angles(fem, untors, "Knee", side)
+        if tors is not None and foot is not None:
+            out[f"{side}AnkleAngles"] = joint_angles(tors, foot, "Ankle", side)
+    pel = frames.get("pelvis")
+    if isinstance(progression, str):
+        axis_names = {"+X": (1, 0, 0), "-X": (-1, 0, 0), "+Y": (0, 1, 0), "-Y": (0, -1, 0)}
+        forward = np.asarray(axis_names[progression.upper()], dtype=np.float64)
+    elif progression is not None:
+        forward = np.asarray(progression, dtype=np.float64)
+    else:
+        forward = progression_axis(markers, pel)
+    prog = progression_frame(forward, n_frames)
+    for side in "LR":
+        if pel is not None:
+            out[f"{side}PelvisAngles"] = _continuous(joint_angles(prog, pel, "Pelvis", side))
+        foot = frames.get(side + "foot")
+        if foot is not None:
+            out[f"{side}FootProgressAngles"] = _continuous(
+                joint_angles(prog, foot, "FootProgress", side)
+            )
+    return {k: out[k] for k in NEXUS_OUTPUTS if k in out}
+
+
+def _continuous(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.stack([unwrap_deg(a[:, k]) for k in range(3)], axis=1)
+
+
+def nexus_angles(
+    trial: Trial,
+    *,
+    strict: bool = True,
+    tibial_torsion: Mapping[str, float] | None = None,
+    progression: NDArray[np.float64] | str | None = None,
+    prefer: Literal["bones", "reduced"] = "bones",
+) -> dict[str, NDArray[np.float64]]:
+    """Every lower-limb angle Vicon Nexus writes, computed from a trial.
+
+    Parameters
+    ----------
+    trial : Trial
+    strict : bool
+        Raise :class:`MissingMarkerError` when a segment can be built neither from bones
+        nor from the reduced set; otherwise its outputs are left out.
+    tibial_torsion : mapping {"L": rad, "R": rad}, optional
+        Overrides ``PROCESSING:L/RTibialTorsion``.
+    progression : optional
+        Forward axis override (see :func:`nexus_angles_from_markers`).
+    prefer : {"bones", "reduced"}
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_frames, 3)
+        ``LHipAngles`` ... ``RFootProgressAngles`` (:data:`NEXUS_OUTPUTS`), degrees.
+    """
+    tt: dict[str, float] = {}
+    for side, name in (("L", "LTibialTorsion"), ("R", "RTibialTorsion")):
+        if tibial_torsion is not None and side in tibial_torsion:
+            tt[side] = float(tibial_torsion[side])
+        elif name in trial.subject and (
+            trial.subject[name] != 0.0 or not _has(trial.markers, (side + "TIO", side + "TIL", side + "TIP", side + "ANK"))
+        ):
+            tt[side] = float(trial.subject[name])
+    frames, _ = segment_frames(trial.markers, prefer=prefer)
+    missing = [seg for seg in _BONES if seg not in frames]
+    if missing and strict:
+        need = []
+        for seg in missing:
+            o, zt, yt, _s = _REDUCED[seg]
+            bone = _BONES[seg]
+            absent = [k for k in (o, zt, yt) if k not in trial.markers]
+            need.append(f"{bone}O/L/P or {'/'.join(absent)}")
+        raise MissingMarkerError(
+            f"{trial.source or trial.name}: cannot build the "
+            f"{', '.join(missing)} segment(s) for the nexus definition: missing "
+            f"{'; '.join(need)}; process the trial with Plug-in Gait in Nexus or pass "
+            "--static STATIC.c3d to compute the virtual markers"
+        )
+    out = nexus_angles_from_markers(
+        trial.markers, trial.n_frames, tibial_torsion=tt, progression=progression, prefer=prefer
+    )
+    return out
+
+
+#: Label variants under which Vicon's own outputs are stored, most specific first.
+def vicon_outputs(trial: Trial) -> dict[str, NDArray[np.float64]]:
+    """Vicon's stored angle outputs, under their plain labels.
+
+    Files that also hold another tool's outputs keep Vicon's as ``LHipAnglesV`` or
+    ``LViconHipAngles`` beside a foreign ``LHipAngles``; those variants win.
+    """
+    found: dict[str, NDArray[np.float64]] = {}
+    for label in NEXUS_OUTPUTS:
+        side, rest = label[0], label[1:]
+        for cand in (f"{side}Vicon{rest}", f"{label}V", label):
+            if cand in trial.outputs:
+                found[label] = trial.outputs[cand]
+                break
+    return found
