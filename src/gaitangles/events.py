@@ -1,0 +1,443 @@
+"""Gait events: foot strike and foot off, from the file, from a CSV, or detected.
+
+Three sources, one result (a tuple of :class:`~gaitangles.Event`, sorted by time):
+
+* :func:`trial_events`: the events Vicon stored in the C3D ``EVENT`` group (the reader has
+  already normalised labels and contexts and turned ``EVENT:TIMES`` into seconds), restricted
+  to the exported frames;
+* :func:`read_events_csv`: a CSV with columns ``side,event,frame[,time]``;
+* :func:`detect_events`: kinematic detection after Zeni et al. (2008): foot strike at the
+  forward-most excursion of the heel relative to the pelvis, foot off at the rearmost
+  excursion of the toe, along the direction the pelvis faces.
+
+Times are seconds from the start of the capture (Vicon's ``EVENT:TIMES``); capture frame
+``f`` lies at ``(f - 1) / rate`` s, so sample ``i`` of a trial lies at
+``(first_frame - 1 + i) / rate`` s (:func:`sample_times`).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import EventError, MissingMarkerError
+from .trial import Event, Trial
+
+__all__ = [
+    "EVENT_LABELS",
+    "sample_times",
+    "event_sample",
+    "trial_events",
+    "read_events_csv",
+    "events_table",
+    "detect_events",
+    "progression_signals",
+    "foot_events",
+]
+
+#: The two gait events, as Vicon labels them.
+EVENT_LABELS: tuple[str, str] = ("Foot Strike", "Foot Off")
+
+_SIDE_CONTEXT = {"L": "Left", "R": "Right"}
+
+
+def sample_times(trial: Trial) -> NDArray[np.float64]:
+    """Capture time of every sample, shape (n_frames,), in s (``(frame - 1) / rate``)."""
+    return (trial.frames.astype(np.float64) - 1.0) / trial.rate
+
+
+def event_sample(trial: Trial, event: Event) -> float:
+    """Fractional sample index of an event in the trial's arrays (0 = first exported frame)."""
+    return event.time * trial.rate + 1.0 - trial.first_frame
+
+
+def _inside(trial: Trial, event: Event) -> bool:
+    # the same rule as the capture frame: round(time * rate) + 1 within the exported frames
+    return trial.first_frame <= event.frame <= trial.first_frame + trial.n_frames - 1
+
+
+def foot_events(events: Iterable[Event]) -> tuple[Event, ...]:
+    """Only the left/right foot strikes and foot offs, sorted by time."""
+    out = [e for e in events if e.label in EVENT_LABELS and e.side is not None]
+    return tuple(sorted(out, key=lambda e: (e.time, e.context)))
+
+
+def trial_events(trial: Trial, *, inside: bool = True) -> tuple[Event, ...]:
+    """Foot strikes and foot offs stored in the trial.
+
+    Parameters
+    ----------
+    trial : Trial
+    inside : bool
+        Drop the events whose capture frame lies outside the exported frames (Vicon keeps
+        events of the whole capture, e.g. biomechZoo HC040A14 spans frames 105-592 while
+        the file holds 207-399).
+
+    Returns
+    -------
+    tuple of Event
+        Sorted by time; ``General`` events and other labels are left out.
+    """
+    evs = foot_events(trial.events)
+    if inside:
+        evs = tuple(e for e in evs if _inside(trial, e))
+    return evs
+
+
+def _parse_side(value: str, where: str) -> str:
+    v = value.strip().lower()
+    if v in ("l", "left"):
+        return "L"
+    if v in ("r", "right"):
+        return "R"
+    raise EventError(f"{where}: side must be L or R (or Left/Right), got {value!r}")
+
+
+def _parse_label(value: str, where: str) -> str:
+    from .io._common import normalise_event_label
+
+    lab = normalise_event_label(value)
+    if lab not in EVENT_LABELS:
+        raise EventError(
+            f"{where}: event must be 'Foot Strike' or 'Foot Off' (or FS/FO), got {value!r}"
+        )
+    return lab
+
+
+def read_events_csv(
+    path: str | os.PathLike[str], rate: float, *, trial: Trial | None = None
+) -> tuple[Event, ...]:
+    """Read events from a CSV with columns ``side,event,frame[,time]``.
+
+    Parameters
+    ----------
+    path : path-like
+        ``side`` is L/R (or Left/Right), ``event`` is ``Foot Strike``/``Foot Off`` (any
+        case, or FS/FO), ``frame`` is the capture frame (Nexus numbering) and ``time``,
+        optional, the seconds from the start of the capture. Without ``time`` an event lies
+        exactly on its frame, ``(frame - 1) / rate``. The file written by
+        ``gaitangles events -o`` reads back unchanged.
+    rate : float
+        The trial's frame rate in Hz.
+    trial : Trial, optional
+        When given, events outside its exported frames are dropped.
+
+    Returns
+    -------
+    tuple of Event
+        Sorted by time.
+
+    Raises
+    ------
+    EventError
+        A missing column or a value that cannot be read; the message names the line.
+    """
+    p = Path(path)
+    with open(p, newline="", encoding="utf-8-sig") as fh:
+        reader = csv.DictReader(fh)
+        fields = {(f or "").strip().lower(): f for f in reader.fieldnames or []}
+        for need in ("side", "event", "frame"):
+            if need not in fields:
+                raise EventError(
+                    f"{p}: events CSV needs the columns side,event,frame[,time]; "
+                    f"'{need}' is missing (found: {', '.join(fields) or 'nothing'})"
+                )
+        events = []
+        for lineno, row in enumerate(reader, start=2):
+            where = f"{p} line {lineno}"
+            if not any((v or "").strip() for v in row.values() if isinstance(v, str)):
+                continue
+            side = _parse_side(row[fields["side"]] or "", where)
+            label = _parse_label(row[fields["event"]] or "", where)
+            try:
+                frame = int(round(float(row[fields["frame"]])))
+                t_text = (row.get(fields["time"]) or "").strip() if "time" in fields else ""
+                time = float(t_text) if t_text else (frame - 1) / rate
+            except (TypeError, ValueError) as exc:
+                raise EventError(f"{where}: frame/time must be numbers ({exc})") from None
+            events.append(Event(label=label, context=_SIDE_CONTEXT[side], time=time,
+                                frame=frame))
+    evs = foot_events(events)
+    if trial is not None:
+        evs = tuple(e for e in evs if _inside(trial, e))
+    return evs
+
+
+def events_table(events: Sequence[Event]) -> dict[str, NDArray[np.generic]]:
+    """The events as columns ``side`` (L/R), ``event``, ``frame`` (capture), ``time`` (s)."""
+    evs = foot_events(events)
+    return {
+        "side": np.array([e.side for e in evs], dtype=object),
+        "event": np.array([e.label for e in evs], dtype=object),
+        "frame": np.array([e.frame for e in evs], dtype=np.int64),
+        "time": np.round(np.array([e.time for e in evs], dtype=np.float64), 9),
+    }
+
+
+# --------------------------------------------------------------------------------------
+# Kinematic detection (Zeni, Richards & Higginson 2008, Gait & Posture 27:710-714)
+# --------------------------------------------------------------------------------------
+
+
+def _first(markers: dict[str, NDArray[np.float64]], names: Sequence[str]) -> str | None:
+    for n in names:
+        a = markers.get(n)
+        if a is not None and np.isfinite(a).all(axis=1).any():
+            return n
+    return None
+
+
+def _fill_gaps(x: NDArray[np.float64], max_gap: int) -> NDArray[np.float64]:
+    """Linearly fill interior NaN runs of at most ``max_gap`` samples, shape (n, k)."""
+    x = np.array(x, dtype=np.float64, copy=True)
+    n = x.shape[0]
+    ok = np.isfinite(x).all(axis=1)
+    if ok.all() or not ok.any():
+        return x
+    idx = np.arange(n)
+    good = idx[ok]
+    # length of the gap each missing sample belongs to
+    prev_good = np.maximum.accumulate(np.where(ok, idx, -1))
+    next_good = np.minimum.accumulate(np.where(ok, idx, n)[::-1])[::-1]
+    gap = next_good - prev_good - 1
+    fill = ~ok & (prev_good >= 0) & (next_good < n) & (gap <= max_gap)
+    for k in range(x.shape[1]):
+        x[fill, k] = np.interp(idx[fill], good, x[ok, k])
+    return x
+
+
+def progression_signals(
+    trial: Trial, *, max_gap_s: float = 0.1
+) -> dict[str, NDArray[np.float64]]:
+    """Heel and toe positions relative to the pelvis along the pelvis's forward direction.
+
+    The forward direction is, frame by frame, the horizontal part of (mid-ASIS - SACR)
+    (SACR, or the mid-point of LPSI/RPSI), so the signals do not depend on whether the
+    subject walks along +X, -X, +Y, turns, or walks on a treadmill. The lab's vertical is Z
+    (Vicon). The heel falls back to the ankle marker (LANK/RANK) when LHEE/RHEE are absent
+    (pre-2000 marker sets).
+
+    Parameters
+    ----------
+    trial : Trial
+    max_gap_s : float
+        Marker gaps up to this long (s) are filled linearly for detection only.
+
+    Returns
+    -------
+    dict
+        ``"LHEE"``, ``"LTOE"``, ``"RHEE"``, ``"RTOE"``: shape (n_frames,), in mm, NaN where
+        a marker is missing; ``"heel_markers"``: the labels used (as an object array).
+
+    Raises
+    ------
+    MissingMarkerError
+        When the pelvis or a foot marker is absent.
+    """
+    m = dict(trial.markers)
+    max_gap = max(int(round(max_gap_s * trial.rate)), 0)
+    for side in "LR":
+        if f"{side}PSI" in m:
+            m[f"{side}PSI"] = _fill_gaps(m[f"{side}PSI"], max_gap)
+    if _first(m, ("LPSI",)) and _first(m, ("RPSI",)):
+        psis = 0.5 * (m["LPSI"] + m["RPSI"])
+        m["_MPSI"] = psis
+    back = _first(m, ("SACR", "_MPSI"))
+    needed = {"LASI": _first(m, ("LASI",)), "RASI": _first(m, ("RASI",)), "SACR/PSIS": back}
+    heels = {s: _first(m, (f"{s}HEE", f"{s}ANK")) for s in "LR"}
+    toes = {s: _first(m, (f"{s}TOE",)) for s in "LR"}
+    missing = [k for k, v in needed.items() if v is None]
+    missing += [f"{s}HEE" for s, v in heels.items() if v is None]
+    missing += [f"{s}TOE" for s, v in toes.items() if v is None]
+    if missing:
+        raise MissingMarkerError(
+            f"{trial.source or trial.name}: cannot detect gait events: markers "
+            f"{', '.join(missing)} are missing; give the events with --events FILE "
+            "(columns side,event,frame)"
+        )
+    asis = _fill_gaps(0.5 * (m["LASI"] + m["RASI"]), max_gap)
+    sacr = _fill_gaps(m[back], max_gap)  # type: ignore[index]
+    centre = 0.5 * (asis + sacr)
+    fwd = asis - sacr
+    fwd[:, 2] = 0.0
+    norm = np.linalg.norm(fwd, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fwd = np.where(norm > 1e-9, fwd / norm, np.nan)
+    out: dict[str, NDArray[np.float64]] = {}
+    for s in "LR":
+        for key, lab in ((f"{s}HEE", heels[s]), (f"{s}TOE", toes[s])):
+            foot = _fill_gaps(m[lab], max_gap)  # type: ignore[index]
+            out[key] = np.einsum("ij,ij->i", foot - centre, fwd)
+    out["heel_markers"] = np.array([heels["L"], heels["R"]], dtype=object)
+    return out
+
+
+def _extrema(
+    x: NDArray[np.float64], half_window: int, maxima: bool, guard: int
+) -> NDArray[np.int64]:
+    """Indices where ``x`` is the extreme of the window of +-half_window around it.
+
+    Vectorised. A sample is a peak when it equals the maximum of the centred window (cut
+    at the ends of the trial; gaps ignored), the ``guard`` samples either side of it are
+    present (so no peak at an edge of the trial or of a gap, where the true extreme may be
+    hidden), and it lies on the far side of the middle of the signal's 5-95 % range (heel
+    in front of the pelvis for a foot strike, toe behind for a foot off).
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    y = x if maxima else -x
+    n = y.size
+    if n < 2 * guard + 1 or not np.isfinite(y).any():
+        return np.zeros(0, dtype=np.int64)
+    pad = np.full(half_window, np.nan)
+    yp = np.concatenate((pad, y, pad))
+    win = sliding_window_view(yp, 2 * half_window + 1)  # (n, w), row i centred on y[i]
+    wmax = np.max(np.where(np.isfinite(win), win, -np.inf), axis=1)
+    gp = np.concatenate((np.full(guard, np.nan), y, np.full(guard, np.nan)))
+    near_ok = np.isfinite(sliding_window_view(gp, 2 * guard + 1)).all(axis=1)
+    with np.errstate(invalid="ignore"):
+        peak = near_ok & (y >= wmax)
+    # a plateau gives several equal samples; keep the first of each run
+    peak[1:] &= ~(peak[:-1] & (y[1:] == y[:-1]))
+    lo, hi = np.nanpercentile(y, [5, 95])
+    with np.errstate(invalid="ignore"):
+        peak &= y > lo + 0.5 * (hi - lo)
+    return np.flatnonzero(peak).astype(np.int64)
+
+
+def detect_events(
+    trial: Trial,
+    *,
+    method: str = "zeni-velocity",
+    min_cycle_s: float = 0.5,
+    max_gap_s: float = 0.1,
+    heel_stop_mm_s: float = 50.0,
+) -> tuple[Event, ...]:
+    """Detect foot strikes and foot offs from the markers (Zeni et al. 2008).
+
+    Foot strike = the frame where the heel is furthest in front of the pelvis, foot off =
+    the frame where the toe is furthest behind it, both measured along the horizontal
+    direction the pelvis faces (see :func:`progression_signals`), which makes the method
+    independent of the walking direction. A frame counts only when it is the extreme of a
+    complete, gap-free window of ``min_cycle_s / 2`` either side and lies beyond the middle
+    of the signal's 5-95 % range; extrema at the ends of the trial are never events.
+
+    With ``method="zeni-velocity"`` (the default) each foot strike is then refined: it is
+    the first frame, within 0.2 s after Zeni's estimate, where the heel stops descending,
+    i.e. its vertical velocity rises above ``-heel_stop_mm_s`` (50 mm/s, the threshold of
+    Ghoussayni et al. 2004). Zeni's heel maximum comes before contact, while the heel is
+    still decelerating (4-8 frames early at 100-120 Hz on the Vicon files of
+    ``docs/cycles.md``); the refinement uses the lab vertical only, so it too does not
+    depend on the walking direction. ``method="zeni"`` gives the plain published method.
+
+    Parameters
+    ----------
+    trial : Trial
+        Needs LASI, RASI, SACR (or LPSI+RPSI), L/RHEE (or L/RANK) and L/RTOE.
+    method : {"zeni-velocity", "zeni"}
+        See above.
+    min_cycle_s : float
+        Shortest plausible gait cycle (s); events of one kind and side are at least half
+        of it apart.
+    max_gap_s : float
+        Marker gaps up to this long are filled linearly before detection.
+
+    Returns
+    -------
+    tuple of Event
+        Sorted by time; ``time = (frame - 1) / rate`` (on whole frames).
+
+    References
+    ----------
+    Zeni JA, Richards JG, Higginson JS (2008). Two simple methods for determining gait
+    events during treadmill and overground walking using kinematic data. Gait Posture
+    27(4):710-714.
+
+    Ghoussayni S, Stevens C, Durham S, Ewins D (2004). Assessment and validation of a
+    simple automated method for the detection of gait events and intervals. Gait Posture
+    20(3):266-272.
+    """
+    if method not in ("zeni-velocity", "zeni"):
+        raise ValueError(f"method must be 'zeni-velocity' or 'zeni', got {method!r}")
+    sig = progression_signals(trial, max_gap_s=max_gap_s)
+    max_gap = max(int(round(max_gap_s * trial.rate)), 0)
+    search = max(int(round(0.2 * trial.rate)), 1)
+    guard = max(int(round(0.03 * trial.rate)), 1)
+    half = max(int(round(0.5 * min_cycle_s * trial.rate)), 1)
+    events: list[Event] = []
+    for s in "LR":
+        for key, label, maxima in ((f"{s}HEE", "Foot Strike", True),
+                                   (f"{s}TOE", "Foot Off", False)):
+            idx = _extrema(sig[key], half, maxima, guard)
+            if maxima and method == "zeni-velocity":
+                heel = _fill_gaps(trial.markers[str(sig["heel_markers"]["LR".index(s)])],
+                                  max_gap)
+                vz = np.gradient(heel[:, 2]) * trial.rate
+                idx = _heel_stop(vz, idx, search, heel_stop_mm_s)
+            for i in idx:
+                frame = int(trial.first_frame + i)
+                events.append(Event(label=label, context=_SIDE_CONTEXT[s],
+                                    time=(frame - 1) / trial.rate, frame=frame))
+    return foot_events(events)
+
+
+def _heel_stop(
+    vz: NDArray[np.float64], idx: NDArray[np.int64], search: int, threshold: float
+) -> NDArray[np.int64]:
+    """First sample in ``[i, i + search)`` with ``vz > -threshold``, for each ``i`` in idx.
+
+    ``vz`` shape (n,) in mm/s; an estimate with no such sample (or only gaps) is kept.
+    """
+    if idx.size == 0:
+        return idx
+    n = vz.size
+    offs = np.arange(search)
+    win = idx[:, None] + offs[None, :]  # (n_events, search)
+    valid = win < n
+    v = np.where(valid, vz[np.minimum(win, n - 1)], np.nan)
+    with np.errstate(invalid="ignore"):
+        hit = v > -threshold
+    first = np.argmax(hit, axis=1)
+    found = hit.any(axis=1)
+    return np.where(found, idx + first, idx).astype(np.int64)
+
+
+def check_events(trial: Trial, events: Sequence[Event], source: str) -> None:
+    """Raise :class:`EventError` when no side has two foot strikes (no full cycle)."""
+    for s in "LR":
+        if sum(1 for e in events if e.side == s and e.label == "Foot Strike") >= 2:
+            return
+    raise EventError(
+        f"{trial.source or trial.name}: no complete gait cycle ({source}: "
+        f"{len(events)} foot events within the exported frames; a cycle needs two foot "
+        "strikes of one side); use --detect-events or --events FILE"
+    )
+
+
+def match_events(
+    reference: Sequence[Event], detected: Sequence[Event], *, max_frames: int
+) -> dict[tuple[str, str], NDArray[np.int64]]:
+    """Frame differences ``detected - reference`` per (side, label), nearest match.
+
+    Every reference event is paired with the nearest detected event of the same side and
+    label; pairs further apart than ``max_frames`` count as missed (left out of the
+    differences). Returns ``{("L", "Foot Strike"): array of int frames, ...}``; the number
+    of misses is ``len(reference of that kind) - len(differences)``.
+    """
+    out: dict[tuple[str, str], NDArray[np.int64]] = {}
+    for s in "LR":
+        for lab in EVENT_LABELS:
+            ref = np.array([e.frame for e in reference if e.side == s and e.label == lab])
+            det = np.array([e.frame for e in detected if e.side == s and e.label == lab])
+            if ref.size == 0 or det.size == 0:
+                out[(s, lab)] = np.zeros(0, dtype=np.int64)
+                continue
+            d = det[None, :] - ref[:, None]
+            nearest = d[np.arange(ref.size), np.argmin(np.abs(d), axis=1)]
+            out[(s, lab)] = nearest[np.abs(nearest) <= max_frames].astype(np.int64)
+    return out
