@@ -10,7 +10,8 @@ Differences from the seed (``docs/conventions.md``, ``../shared/PLUGIN-GAIT.md``
   tibia is the torsioned one and the knee uses it turned back;
 * ``TT`` (tibial torsion, radians) comes from the caller, else ``PROCESSING:L/RTibialTorsion``,
   else it is recovered from the ``LTI*`` bones and ``LANK`` (the angle between the two tibia
-  y axes about the tibia's z axis);
+  y axes about the tibia's z axis); in a KAD-Med static (medial malleolus markers ``LMED`` /
+  ``RMED`` present) the stored tibia already is the torsioned one and ``TT`` is taken as 0;
 * pelvis and foot progression angles are measured against the PiG progression frame
   (:func:`progression_frame`) and kept continuous across +-180 deg.
 """
@@ -76,6 +77,10 @@ Source = Literal["bones", "reduced"]
 
 def _has(m: Mapping[str, object], labels: tuple[str, ...]) -> bool:
     return all(k in m for k in labels)
+
+
+def _has_values(m: Mapping[str, NDArray[np.float64]], label: str) -> bool:
+    return label in m and bool(np.isfinite(m[label]).any())
 
 
 def segment_frames(
@@ -292,6 +297,10 @@ def nexus_angles(
     for side, name in (("L", "LTibialTorsion"), ("R", "RTibialTorsion")):
         if tibial_torsion is not None and side in tibial_torsion:
             tt[side] = float(tibial_torsion[side])
+        elif _has_values(trial.markers, side + "MED"):
+            # KAD-Med static: the malleoli define the stored tibia, which is already the
+            # torsioned one; Nexus measures knee and ankle against it unturned.
+            tt[side] = 0.0
         elif name in trial.subject and (
             trial.subject[name] != 0.0 or not _has(trial.markers, (side + "TIO", side + "TIL", side + "TIP", side + "ANK"))
         ):
