@@ -38,6 +38,9 @@ __all__ = [
     "detect_events",
     "progression_signals",
     "foot_events",
+    "gait_events",
+    "match_events",
+    "check_events",
 ]
 
 #: The two gait events, as Vicon labels them.
@@ -441,3 +444,35 @@ def match_events(
             nearest = d[np.arange(ref.size), np.argmin(np.abs(d), axis=1)]
             out[(s, lab)] = nearest[np.abs(nearest) <= max_frames].astype(np.int64)
     return out
+
+
+def gait_events(
+    trial: Trial,
+    *,
+    detect: bool = False,
+    events_file: str | os.PathLike[str] | None = None,
+) -> tuple[tuple[Event, ...], str]:
+    """The foot events to use for a trial, and where they came from.
+
+    Parameters
+    ----------
+    trial : Trial
+    detect : bool
+        Detect them from the markers (:func:`detect_events`) instead of the file's.
+    events_file : path-like, optional
+        Read them from a CSV (:func:`read_events_csv`); wins over ``detect``.
+
+    Returns
+    -------
+    events : tuple of Event
+        Within the exported frames, sorted by time.
+    source : str
+        ``"events file NAME"``, ``"detected (Zeni et al. 2008 + heel stop)"`` or
+        ``"stored in the file"``.
+    """
+    if events_file is not None:
+        return (read_events_csv(events_file, trial.rate, trial=trial),
+                f"events file {Path(events_file).name}")
+    if detect:
+        return detect_events(trial), "detected (Zeni et al. 2008 + heel stop)"
+    return trial_events(trial), "stored in the file"

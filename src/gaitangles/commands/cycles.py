@@ -1,0 +1,83 @@
+"""``gaitangles cycles INPUT -o cycles.csv|.parquet [--summary [FILE]]``."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+from ..cycles import cycle_table, split_cycles, summary_table
+from ..errors import GapWarning
+from ..events import check_events, gait_events
+from ..io import read_trial
+from ..io.writers import write_table
+from ..pipeline import compute_angles
+from ._model import add_model_options, prepare_trial
+from ._shared import add_definition, add_input, check_output_suffix, resolve_input
+
+
+def add_event_options(p: argparse.ArgumentParser) -> None:
+    """``--detect-events`` and ``--events FILE`` (shared with ``report``)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--detect-events", action="store_true",
+                   help="detect the gait events from the markers instead of using the "
+                   "file's (Zeni et al. 2008 + heel stop; see docs/cycles.md)")
+    g.add_argument("--events", type=Path, default=None, metavar="FILE",
+                   help="read the events from a CSV with columns side,event,frame[,time] "
+                   "(as written by 'gaitangles events -o')")
+
+
+def summary_path(output: Path, summary: str | None) -> Path | None:
+    """Where ``--summary`` writes: its argument, or ``<output stem>_summary<suffix>``."""
+    if summary is None:
+        return None
+    if summary == "":
+        return output.with_name(f"{output.stem}_summary{output.suffix}")
+    return Path(summary)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "cycles",
+        help="time-normalised gait cycles (long table) and their mean/SD",
+        description="Split a trial into gait cycles (foot strike to the next foot strike of "
+        "the same side), time-normalise each angle to 0..100 %% (101 points, linear "
+        "interpolation on frame times) and write a long table: side, cycle, percent, the "
+        "nine angles of that side (plus pelvis and foot progression with --definition "
+        "nexus), foot_off, start_frame, end_frame, gaps, trial.",
+    )
+    add_input(p)
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help="output .csv or .parquet")
+    p.add_argument("--summary", nargs="?", const="", default=None, metavar="FILE",
+                   help="also write mean and SD per percent and side (default file: "
+                   "<output>_summary.csv/.parquet beside the output)")
+    add_event_options(p)
+    add_definition(p)
+    add_model_options(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    path = resolve_input(args, "cycles")
+    allowed = (".csv", ".parquet")
+    check_output_suffix(args.output, allowed)
+    spath = summary_path(args.output, args.summary)
+    check_output_suffix(spath, allowed)
+    trial = read_trial(path)
+    events, source = gait_events(trial, detect=args.detect_events, events_file=args.events)
+    check_events(trial, events, source)
+    trial = prepare_trial(trial, args)
+    angles = compute_angles(trial, args.definition)
+    cycles = split_cycles(events)
+    table = cycle_table(trial, angles, cycles)
+    gappy = sorted({f"{s}{c}" for s, c, g in zip(table["side"], table["cycle"], table["gaps"])
+                    if g})
+    if gappy:
+        warnings.warn(GapWarning(
+            f"{path}: cycles with missing angle samples (kept, flagged in column 'gaps'): "
+            + ", ".join(gappy)), stacklevel=1)
+    write_table(table, args.output)
+    if spath is not None:
+        write_table(summary_table(table), spath)
+    return 0
