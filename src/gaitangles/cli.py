@@ -23,6 +23,8 @@ COMMANDS: tuple[str, ...] = (
     "angles",
     "info",
     "compare",
+    "events",
+    "cycles",
 )
 
 
