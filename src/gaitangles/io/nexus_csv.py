@@ -31,11 +31,11 @@ _SECTIONS = {"trajectories": "trajectories", "model outputs": "model outputs"}
 
 
 def _is_number(cell: str) -> bool:
+    """True for a finite number (``nan``/``inf`` cells are not numbers here)."""
     try:
-        float(cell)
+        return bool(np.isfinite(float(cell)))
     except ValueError:
         return False
-    return True
 
 
 def rotation_matrix_from_rotvec(rotvec_deg: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -115,6 +115,26 @@ def _parse_block(
     return out
 
 
+#: Largest frame number accepted (Nexus numbers capture frames from 1).
+_MAX_FRAME = 2**31 - 1
+
+
+def _check_frames(path: Path, frames: NDArray[np.float64]) -> None:
+    """Frame numbers must be whole, positive and roughly consecutive."""
+    bad = frames[(frames != np.round(frames)) | (frames < 0) | (frames > _MAX_FRAME)]
+    if bad.size:
+        raise InvalidFileError(
+            f"{path}: the Frame column holds {bad[0]:g}, not a capture frame number; "
+            "export the trial again from Nexus"
+        )
+    span = frames[-1] - frames[0] + 1
+    if span > 2 * frames.size + 1000:
+        raise InvalidFileError(
+            f"{path}: the Frame column jumps from {frames[0]:g} to {frames[-1]:g} with only "
+            f"{frames.size} rows; the file is damaged, export the trial again from Nexus"
+        )
+
+
 def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
     """Read a Nexus CSV export into a :class:`~gaitangles.Trial`.
 
@@ -181,13 +201,18 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
             "found); export the trial from Nexus with File > Export > CSV"
         )
 
-    frames_all = np.unique(np.concatenate([s[5][:, 0] for s in sections if s[5].size]))
-    frames_all = frames_all[np.isfinite(frames_all)].astype(np.int64)
-    if frames_all.size == 0:
+    if not any(s[5].size for s in sections):
         raise InvalidFileError(f"{path}: the CSV export holds no data rows")
+    frames_all = np.unique(np.concatenate([s[5][:, 0] for s in sections if s[5].size]))
+    _check_frames(path, frames_all)
+    frames_all = frames_all.astype(np.int64)
     first = int(frames_all[0])
     n_frames = int(frames_all[-1]) - first + 1
     rate = sections[0][1]
+    if not 0 < rate <= 1e6:
+        raise InvalidFileError(
+            f"{path}: the CSV declares a frame rate of {rate:g} Hz; export the trial again"
+        )
 
     markers: dict[str, NDArray[np.float64]] = {}
     outputs: dict[str, NDArray[np.float64]] = {}
