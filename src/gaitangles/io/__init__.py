@@ -15,15 +15,22 @@ __all__ = ["read_trial", "read_c3d", "read_nexus_csv"]
 _READERS = {".c3d": read_c3d, ".csv": read_nexus_csv}
 
 
-def read_trial(path: str | os.PathLike[str], **kwargs: object) -> Trial:
+def read_trial(
+    path: str | os.PathLike[str], *, engine: str = "ezc3d", **kwargs: object
+) -> Trial:
     """Read a Vicon trial (C3D or Nexus CSV export), chosen by the file's suffix.
 
     Parameters
     ----------
     path : path-like
         A ``.c3d`` or ``.csv`` file.
+    engine : {"ezc3d", "fast"}
+        C3D decoder: ``"ezc3d"`` (the reference, default) or ``"fast"``, the
+        memory-mapped reader of :mod:`gaitangles.io.c3d_fast` (same values, checked on
+        every real file; 30-100x faster, see docs/performance.md).
     **kwargs
-        Passed to the C3D reader (``allow_truncated``).
+        Passed to the C3D reader (``allow_truncated``; with ``engine="fast"`` also
+        ``labels``, the only points to decode).
 
     Raises
     ------
@@ -32,6 +39,8 @@ def read_trial(path: str | os.PathLike[str], **kwargs: object) -> Trial:
     UnsupportedFormatError
         The suffix is neither ``.c3d`` nor ``.csv``.
     """
+    if engine not in ("ezc3d", "fast"):
+        raise ValueError(f"engine must be 'ezc3d' or 'fast', got {engine!r}")
     p = Path(path)
     if not p.exists():
         raise _NotFound(f"{p}: no such file; check the path (current folder: {Path.cwd()})")
@@ -44,6 +53,10 @@ def read_trial(path: str | os.PathLike[str], **kwargs: object) -> Trial:
         )
     if reader is read_nexus_csv:
         return read_nexus_csv(p)
+    if engine == "fast":
+        from .c3d_fast import read_c3d_fast
+
+        return read_c3d_fast(p, **kwargs)  # type: ignore[arg-type]
     return read_c3d(p, **kwargs)  # type: ignore[arg-type]
 
 

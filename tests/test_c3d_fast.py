@@ -1,0 +1,341 @@
+"""The memory-mapped C3D reader against ezc3d (the reference), value for value.
+
+Oracles: ezc3d's decoding of the same bytes (every C3D of ../shared/data, and synthetic
+files of both storage formats and the three processor types), and the arrays written
+into the synthetic files. The Intel float files are written by ezc3d; the integer, DEC
+and SGI variants are built here byte by byte from them and ezc3d must read them the same.
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import SHARED_DATA
+
+from gaitangles.errors import InvalidFileError, TruncatedFileError
+from gaitangles.io import read_trial
+from gaitangles.io.c3d import read_c3d
+from gaitangles.io.c3d_fast import read_c3d_fast
+
+ezc3d = pytest.importorskip("ezc3d")
+
+REAL_C3D = sorted(SHARED_DATA.glob("**/*.c3d")) if SHARED_DATA.exists() else []
+
+
+# --------------------------------------------------------------------------- comparison
+def _same_value(a: object, b: object) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        x, y = np.asarray(a), np.asarray(b)
+        return x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype.kind == "f")
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same_value(p, q) for p, q in zip(a, b))
+    return a == b
+
+
+def assert_same_trial(ref, fast) -> None:  # type: ignore[no-untyped-def]
+    """Every field of two trials equal; arrays bit for bit (NaN where NaN)."""
+    for attr in ("rate", "first_frame", "n_frames", "events", "point_units", "subject_name",
+                 "software", "storage"):
+        assert getattr(ref, attr) == getattr(fast, attr), attr
+    assert dict(ref.subject) == dict(fast.subject)
+    assert dict(ref.output_types) == dict(fast.output_types)
+    for field in ("markers", "outputs"):
+        a, b = getattr(ref, field), getattr(fast, field)
+        assert list(a) == list(b), field
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=f"{field} {k}")
+    p, q = ref.parameters, fast.parameters
+    # ezc3d invents an unnamed empty group for unused group ids and empty mandatory
+    # parameters (ANALOG:FORMAT, BITS, FORCE_PLATFORM:CAL_MATRIX) absent from the file.
+    assert [g for g in p if g or p[g]] == list(q)
+    for g in q:
+        for name, value in p[g].items():
+            if name not in q[g]:
+                assert len(value) == 0, f"{g}:{name} missing"
+                continue
+            assert _same_value(value, q[g][name]), f"{g}:{name}: {value!r} != {q[g][name]!r}"
+        assert set(q[g]) <= set(p[g]), g
+
+
+@pytest.mark.reference
+@pytest.mark.parametrize("path", REAL_C3D, ids=lambda p: str(p.relative_to(SHARED_DATA)))
+def test_every_real_file_matches_ezc3d(path: Path) -> None:
+    assert_same_trial(read_c3d(path), read_c3d_fast(path))
+
+
+def test_real_files_present() -> None:
+    if not REAL_C3D:
+        pytest.skip("../shared/data is absent on this machine")
+    assert len(REAL_C3D) >= 40
+
+
+def test_example_matches_and_engine_keyword(example_c3d: Path) -> None:
+    ref = read_trial(example_c3d)
+    assert_same_trial(ref, read_trial(example_c3d, engine="fast"))
+    assert_same_trial(ref, read_trial(example_c3d, engine="ezc3d"))
+    with pytest.raises(ValueError, match="engine"):
+        read_trial(example_c3d, engine="btk")
+
+
+def test_label_subset_is_the_full_read_restricted(example_c3d: Path) -> None:
+    full = read_c3d(example_c3d)
+    some = read_c3d_fast(example_c3d, labels={"LFEO", "RKNE", "LHipAngles", "NOPE"})
+    assert set(some.markers) == {"RKNE", "LFEO"} and set(some.outputs) == {"LHipAngles"}
+    for k, v in some.markers.items():
+        np.testing.assert_array_equal(v, full.markers[k])
+    np.testing.assert_array_equal(some.outputs["LHipAngles"], full.outputs["LHipAngles"])
+    assert some.n_frames == full.n_frames and some.events == full.events
+
+
+# --------------------------------------------------------------------------- synthetic files
+N_FRAMES = 120
+N_POINTS = 300  # > 255: ezc3d writes POINT:LABELS2
+
+
+def _synthetic_points(rng: np.random.Generator) -> np.ndarray:
+    """(3, N_POINTS, N_FRAMES) in metres (POINT:UNITS m), with NaN gaps."""
+    pts = rng.uniform(-2.0, 2.0, size=(3, N_POINTS, N_FRAMES)).round(3)
+    pts[:, 5, 10:20] = np.nan
+    pts[:, 7, :] = np.nan
+    pts[:, 299, 0] = np.nan
+    return pts
+
+
+def _label(i: int) -> str:
+    return "LHipAngles" if i == 3 else "RKneeAngles" if i == 4 else f"M{i:03d}"
+
+
+def _write_intel(path: Path, pts: np.ndarray, start: int = 1001) -> None:
+    """Write an Intel float C3D with ezc3d: prefixed labels, angles, events, analogs."""
+    n = pts.shape[2]
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [120.0]
+    c["parameters"]["POINT"]["LABELS"]["value"] = [f"Sub1:{_label(i)}" for i in range(pts.shape[1])]
+    c["parameters"]["POINT"]["UNITS"]["value"] = ["m"]
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [240.0]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = ["EMG1", "EMG2"]
+    c["parameters"]["ANALOG"]["USED"]["value"] = [2]
+    c.add_parameter("POINT", "ANGLES", ["Sub1:LHipAngles", "Sub1:RKneeAngles"])
+    c.add_parameter("EVENT", "USED", [2])
+    c.add_parameter("EVENT", "LABELS", ["Foot Strike", "foot off"])
+    c.add_parameter("EVENT", "CONTEXTS", ["Left", "Right"])
+    c.add_parameter("EVENT", "TIMES", np.array([[0.0, 0.0], [0.5, 0.75]]))
+    c.add_parameter("PROCESSING", "LLegLength", [870.0])
+    c.add_parameter("PROCESSING", "Bodymass", [61.5])
+    end = start + n - 1
+    for name, value in (("ACTUAL_START_FIELD", start), ("ACTUAL_END_FIELD", end)):
+        lo = value & 0xFFFF
+        p = ezc3d.ezc3d.Parameter(name, "")
+        p.set([lo - 65536 if lo > 32767 else lo, value >> 16], [2])  # int16 words
+        c._storage["parameters"].add_parameter("TRIAL", p)
+    c["header"]["points"]["first_frame"] = start - 1  # 0-based in ezc3d's header
+    data = np.ones((4, pts.shape[1], n))
+    data[:3] = pts
+    c["data"]["points"] = data
+    t = np.arange(2 * n) / 240.0
+    c["data"]["analogs"] = np.stack([np.sin(t), np.cos(3 * t)])[None].round(4)
+    c.write(str(path))
+
+
+def _walk_parameters(buf: bytearray, start: int):  # type: ignore[no-untyped-def]
+    """Yield (kind, offset_pos, entry) over an Intel parameter section."""
+    pos = start + 4
+    while True:
+        nchar = struct.unpack_from("b", buf, pos)[0]
+        gid = struct.unpack_from("b", buf, pos + 1)[0]
+        if nchar == 0:
+            return
+        name = bytes(buf[pos + 2 : pos + 2 + abs(nchar)]).decode()
+        off_pos = pos + 2 + abs(nchar)
+        offset = struct.unpack_from("<h", buf, off_pos)[0]
+        entry = {"gid": gid, "name": name, "off_pos": off_pos}
+        if gid > 0:
+            body = off_pos + 2
+            entry["type"] = struct.unpack_from("b", buf, body)[0]
+            ndim = buf[body + 1]
+            dims = tuple(buf[body + 2 : body + 2 + ndim])
+            entry["data"] = body + 2 + ndim
+            entry["count"] = int(np.prod(dims)) if dims else 1
+        yield entry
+        if offset == 0:
+            return
+        pos = off_pos + offset
+
+
+def _to_dec(values: np.ndarray) -> bytes:
+    """IEEE float32 to DEC F-float bytes (times 4, 16-bit words swapped)."""
+    vals = np.asarray(values, dtype="<f4")
+    vals = np.where(vals == 0, np.float32(0.0), vals)  # DEC has no -0 (a reserved operand)
+    words = (vals * np.float32(4.0)).view("<u2").reshape(-1, 2)
+    return np.ascontiguousarray(words[:, ::-1]).tobytes()
+
+
+def _floats(values: np.ndarray, processor: int) -> bytes:
+    if processor == 85:
+        return _to_dec(values)
+    return np.asarray(values, dtype=">f4" if processor == 86 else "<f4").tobytes()
+
+
+def _ints(values: np.ndarray, processor: int) -> bytes:
+    return np.asarray(values, dtype=">i2" if processor == 86 else "<i2").tobytes()
+
+
+def transcode(intel: bytes, processor: int, integer_scale: float | None = None) -> bytes:
+    """Rebuild an Intel float C3D for another processor type and/or integer storage.
+
+    Header words, parameter offsets and values, and the data section are re-encoded;
+    gaps become 0, 0, 0 with residual -1 (ezc3d writes NaN, which DEC floats cannot hold);
+    with ``integer_scale`` the points are stored as int16 multiples of it (residual word
+    -1 for a gap, 0 otherwise) and the analogs as rounded int16.
+    """
+    src = bytearray(intel)
+    param_start = (src[0] - 1) * 512
+    data_block = struct.unpack_from("<H", src, 16)[0]
+    n_points, n_analog = struct.unpack_from("<2H", src, 2)
+    out = bytearray(src[: (data_block - 1) * 512])
+    # header: int16 words except the scale (12-15) and rate (20-23) floats
+    for off in list(range(2, 12, 2)) + [16, 18] + list(range(24, 308, 2)):
+        out[off : off + 2] = _ints(np.frombuffer(src, "<i2", 1, off), processor)
+    scale = np.frombuffer(src, "<f4", 1, 12)
+    if integer_scale is not None:
+        scale = np.array([integer_scale], dtype="<f4")
+    out[12:16] = _floats(scale, processor)
+    out[20:24] = _floats(np.frombuffer(src, "<f4", 1, 20), processor)
+    out[param_start + 3] = processor
+    groups = {}
+    for e in _walk_parameters(src, param_start):
+        out[e["off_pos"] : e["off_pos"] + 2] = _ints(np.frombuffer(src, "<i2", 1, e["off_pos"]),
+                                                     processor)
+        if e["gid"] < 0:
+            groups[-e["gid"]] = e["name"]
+            continue
+        a, n = e["data"], e["count"]
+        if e["type"] == 2:
+            out[a : a + 2 * n] = _ints(np.frombuffer(src, "<i2", n, a), processor)
+        elif e["type"] == 4:
+            vals = np.frombuffer(src, "<f4", n, a)
+            if groups.get(e["gid"]) == "POINT" and e["name"] == "SCALE" and integer_scale:
+                vals = np.array([integer_scale], dtype="<f4")
+            out[a : a + 4 * n] = _floats(vals, processor)
+    words = np.frombuffer(src, "<f4", offset=(data_block - 1) * 512)
+    stride = 4 * n_points + n_analog
+    n_frames = words.size // stride
+    frames = words[: n_frames * stride].reshape(n_frames, stride)
+    pts = frames[:, : 4 * n_points].reshape(n_frames, n_points, 4).astype(np.float64)
+    gap = (pts[..., 3] < 0) | np.isnan(pts[..., :3]).any(axis=-1)
+    if integer_scale is None:  # gaps as Vicon writes them: 0, 0, 0 and residual -1
+        pts[gap] = (0.0, 0.0, 0.0, -1.0)
+        block = np.concatenate([pts.reshape(n_frames, -1), frames[:, 4 * n_points :]], axis=1)
+        out += _floats(block.ravel(), processor)
+    else:
+        ints = np.round(np.nan_to_num(pts) / integer_scale)
+        ints[..., 3] = 0
+        ints[gap] = (0, 0, 0, -1)
+        ana = np.round(frames[:, 4 * n_points :] * 1000)
+        block = np.concatenate([ints.reshape(n_frames, -1), ana], axis=1)
+        out += _ints(block.ravel(), processor)
+    out += bytes(-len(out) % 512)
+    return bytes(out)
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(7)
+    folder = tmp_path_factory.mktemp("c3d_fast")
+    pts = _synthetic_points(rng)
+    intel = folder / "intel_float.c3d"
+    _write_intel(intel, pts)
+    return folder, intel, pts
+
+
+VARIANTS = [(p, s) for p in (84, 85, 86) for s in (None, 0.001)]
+
+
+@pytest.mark.parametrize(("processor", "iscale"), VARIANTS,
+                         ids=[f"{p}-{'int' if s else 'float'}" for p, s in VARIANTS])
+def test_synthetic_formats_match_ezc3d_and_the_written_values(synthetic, processor, iscale):  # type: ignore[no-untyped-def]
+    folder, intel, pts = synthetic
+    path = folder / f"p{processor}_{'int' if iscale else 'float'}.c3d"
+    path.write_bytes(transcode(intel.read_bytes(), processor, iscale))
+    fast = read_c3d_fast(path)
+    if processor == 86:
+        # ezc3d 1.7 refuses MIPS files ("not supported yet"): the reference is the same
+        # content as an Intel file, read by ezc3d
+        intel_twin = folder / f"p84_{'int' if iscale else 'float'}_twin.c3d"
+        intel_twin.write_bytes(transcode(intel.read_bytes(), 84, iscale))
+        assert_same_trial(read_c3d(intel_twin), fast.with_changes(source=intel_twin))
+        with pytest.raises(RuntimeError, match="MIPS"):
+            ezc3d.c3d(str(path))
+        path = intel_twin
+    else:
+        assert_same_trial(read_c3d(path), fast)
+    # ezc3d reads the transcoded file as it reads the ezc3d-written original
+    ez_new = ezc3d.c3d(str(path))
+    ez_old = ezc3d.c3d(str(intel))
+    assert ez_new["parameters"]["POINT"]["LABELS2"]["value"] == ez_old["parameters"]["POINT"][
+        "LABELS2"]["value"]
+    np.testing.assert_array_equal(np.isnan(ez_new["data"]["points"]), np.isnan(ez_old["data"]["points"]))
+    atol = 0.5 * iscale if iscale else 0.0
+    np.testing.assert_allclose(ez_new["data"]["points"][:3], ez_old["data"]["points"][:3],
+                               atol=atol * 1.0001, rtol=0 if iscale else 1e-7)
+    # the values written: metres -> mm for markers, angles unscaled, NaN gaps
+    assert fast.storage == ("integer" if iscale else "float")
+    assert fast.subject_name == "Sub1" and fast.point_units == "m"
+    assert fast.first_frame == 1001 and fast.n_frames == N_FRAMES and fast.rate == 120.0
+    assert set(fast.outputs) == {"LHipAngles", "RKneeAngles"}
+    assert len(fast.markers) == N_POINTS - 2
+    tol = 0.5 * iscale * 1.0001 if iscale else 1e-6  # float32 storage of 3-decimal values
+    for i in (0, 5, 7, 150, 256, 299):
+        lab = _label(i)
+        np.testing.assert_allclose(fast.markers[lab], pts[:, i, :].T * 1000.0,
+                                   atol=tol * 1000.0, rtol=0, err_msg=lab)
+    np.testing.assert_allclose(fast.outputs["LHipAngles"], pts[:, 3, :].T, atol=tol, rtol=0)
+    assert np.isnan(fast.markers["M007"]).all()
+    assert np.isnan(fast.markers["M005"][10:20]).all()
+    assert not np.isnan(fast.markers["M005"][20:]).any()
+    assert [(e.label, e.context, e.frame) for e in fast.events] == [
+        ("Foot Strike", "Left", 61), ("Foot Off", "Right", 91)]
+    assert dict(fast.subject) == pytest.approx({"LLegLength": 870.0, "Bodymass": 61.5})
+
+
+def test_more_than_65535_frames_from_the_trial_fields(tmp_path: Path) -> None:
+    n = 70_000
+    pts = np.zeros((3, 2, n))
+    pts[0] = np.arange(n) * 1e-3
+    pts[1] = 1.0
+    pts[2, 1] = -np.arange(n) * 1e-3
+    path = tmp_path / "long.c3d"
+    _write_intel(path, pts, start=1)  # header: frames 1-65535, TRIAL: 1-70000
+    fast = read_c3d_fast(path)
+    assert fast.n_frames == n and fast.first_frame == 1
+    np.testing.assert_allclose(fast.markers["M000"][:, 0], np.arange(n, dtype=np.float32) * np.float32(1e-3) * 1000, rtol=1e-6)
+    np.testing.assert_allclose(fast.markers["M001"][:, 2], -np.arange(n) * 1.0, rtol=1e-6)
+    # ezc3d 1.7 stops at the 16-bit header's 65535 frames; those agree exactly
+    ref = read_c3d(path)
+    assert ref.n_frames == 65535
+    np.testing.assert_array_equal(fast.markers["M000"][:65535], ref.markers["M000"])
+
+
+def test_errors(tmp_path: Path, example_c3d: Path) -> None:
+    bad = tmp_path / "notc3d.c3d"
+    bad.write_bytes(b"hello" * 200)
+    with pytest.raises(InvalidFileError, match="not a C3D"):
+        read_c3d_fast(bad)
+    raw = example_c3d.read_bytes()
+    cut = tmp_path / "cut.c3d"
+    cut.write_bytes(raw[: len(raw) - 20_000])
+    with pytest.raises(TruncatedFileError, match="truncated"):
+        read_c3d_fast(cut)
+    part = read_c3d_fast(cut, allow_truncated=True)
+    full = read_c3d(example_c3d)
+    assert 0 < part.n_frames < full.n_frames
+    np.testing.assert_array_equal(part.markers["LFEO"], full.markers["LFEO"][: part.n_frames])
+    proc = bytearray(raw)
+    proc[(raw[0] - 1) * 512 + 3] = 99
+    odd = tmp_path / "odd.c3d"
+    odd.write_bytes(bytes(proc))
+    with pytest.raises(InvalidFileError, match="processor type 99"):
+        read_c3d_fast(odd)
