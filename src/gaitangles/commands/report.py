@@ -1,0 +1,69 @@
+"""``gaitangles report INPUT... -o report.html|.pdf|.png``: the kinematics page."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+from ..errors import GapWarning, UnsupportedFormatError
+from ..report import REPORT_SUFFIXES, kinematics_data, write_report
+from ._model import add_model_options, prepare_trial
+from ._shared import add_definition, check_output_suffix
+from .cycles import add_event_options
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "report",
+        help="the standard kinematics page (HTML, PDF or PNG)",
+        description="Draw the standard kinematics page of one or more trials: rows pelvis "
+        "(with --definition nexus), hip, knee, ankle, foot progression (nexus); columns "
+        "sagittal, frontal, transverse; mean +- 1 SD over all cycles of all trials, left "
+        "red and right green (Vicon's colours), a vertical line at the mean foot off. "
+        "The .html is one self-contained file that opens offline.",
+    )
+    p.add_argument("inputs", nargs="*", type=Path, metavar="INPUT",
+                   help=".c3d or Nexus .csv trials (their cycles are pooled)")
+    p.add_argument("--example", action="store_true",
+                   help="use the real Nexus 2.10 trial shipped with gaitangles")
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help="report.html, report.pdf or report.png")
+    p.add_argument("--normative", type=Path, default=None, metavar="FILE",
+                   help="normative band CSV: percent, <Angle>_mean, <Angle>_sd "
+                   "(e.g. a 'cycles --summary' file); see docs/cycles.md")
+    p.add_argument("--title", default="Lower-limb kinematics (Plug-in Gait)",
+                   help="page title")
+    add_event_options(p)
+    add_definition(p)
+    add_model_options(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from .. import example_path
+
+    inputs = list(args.inputs) + ([example_path()] if args.example else [])
+    if not inputs:
+        raise UnsupportedFormatError(
+            "gaitangles report: no input file given; name one or more .c3d/.csv trials "
+            "or use --example"
+        )
+    check_output_suffix(args.output, REPORT_SUFFIXES)
+    if args.normative is not None and not args.normative.is_file():
+        raise FileNotFoundError(2, "normative file not found", str(args.normative))
+    data = kinematics_data(
+        inputs,
+        definition=args.definition,
+        detect_events=args.detect_events,
+        events_files=[args.events] * len(inputs) if args.events is not None else None,
+        prepare=lambda t: prepare_trial(t, args),
+    )
+    for d in data:
+        if d.gappy():
+            warnings.warn(GapWarning(
+                f"{d.name}: cycles with missing angle samples (kept; the mean uses the "
+                f"cycles that have a value): {', '.join(d.gappy())}"), stacklevel=1)
+    write_report(data, args.output, normative=args.normative, definition=args.definition,
+                 title=args.title)
+    return 0

@@ -1,0 +1,295 @@
+"""The standard kinematics page: joint angles over the normalised gait cycle.
+
+Rows: pelvis (when computed), hip, knee, ankle, foot progression (when computed); columns:
+sagittal, frontal, transverse. Left side in red and right in green (Vicon's colours), mean
++- 1 SD over all cycles of all trials, a vertical line at each side's mean foot off, an
+optional grey normative band. matplotlib is imported only inside these functions, and no
+pyplot state is used: the figure is a plain :class:`matplotlib.figure.Figure`.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .cycles import N_POINTS, summary_table
+from .errors import InvalidFileError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+__all__ = ["SIDE_COLOURS", "PANELS", "plot_kinematics", "read_normative", "page_rows"]
+
+#: Vicon's convention: left red, right green.
+SIDE_COLOURS: dict[str, str] = {"L": "#d7191c", "R": "#1a9641"}
+NORMATIVE_COLOUR = "#9e9e9e"
+
+#: Panel per (row, plane): column name, title, (positive, negative) direction, y range.
+PANELS: dict[str, tuple[tuple[str, str, tuple[str, str], tuple[float, float]] | None, ...]] = {
+    "pelvis": (
+        ("PelvisTilt", "Pelvic Tilt", ("Ant", "Post"), (-10.0, 40.0)),
+        ("PelvisObliquity", "Pelvic Obliquity", ("Up", "Down"), (-20.0, 20.0)),
+        ("PelvisRotation", "Pelvic Rotation", ("Int", "Ext"), (-30.0, 30.0)),
+    ),
+    "hip": (
+        ("HipFlexion", "Hip Flexion", ("Flex", "Ext"), (-20.0, 60.0)),
+        ("HipAdduction", "Hip Adduction", ("Add", "Abd"), (-30.0, 30.0)),
+        ("HipRotation", "Hip Rotation", ("Int", "Ext"), (-30.0, 30.0)),
+    ),
+    "knee": (
+        ("KneeFlexion", "Knee Flexion", ("Flex", "Ext"), (-15.0, 75.0)),
+        ("KneeAdduction", "Knee Adduction", ("Var", "Val"), (-30.0, 30.0)),
+        ("KneeRotation", "Knee Rotation", ("Int", "Ext"), (-30.0, 30.0)),
+    ),
+    "ankle": (
+        ("AnkleFlexion", "Ankle Dorsiflexion", ("Dors", "Plan"), (-30.0, 30.0)),
+        ("AnkleAdduction", "Ankle Inversion", ("Inv", "Ev"), (-30.0, 30.0)),
+        ("AnkleRotation", "Ankle Rotation", ("Int", "Ext"), (-30.0, 30.0)),
+    ),
+    "footprogress": (
+        None,
+        None,
+        ("FootProgressRotation", "Foot Progression", ("Int", "Ext"), (-30.0, 30.0)),
+    ),
+}
+
+PLANES = ("Sagittal", "Frontal", "Transverse")
+
+
+def _has(table: Mapping[str, Any], col: str) -> bool:
+    return col in table and bool(np.isfinite(np.asarray(table[col], dtype=float)).any())
+
+
+def page_rows(table: Mapping[str, Any]) -> list[str]:
+    """Rows the page shows for a cycle table: pelvis and foot progression only if present."""
+    rows = []
+    for row, panels in PANELS.items():
+        cols = [p[0] for p in panels if p is not None]
+        if row in ("hip", "knee", "ankle") or any(_has(table, c) for c in cols):
+            rows.append(row)
+    return rows
+
+
+def read_normative(path: str | os.PathLike[str]) -> dict[str, tuple[NDArray[np.float64], ...]]:
+    """Read a normative band CSV.
+
+    Format: a column ``percent`` (0..100, any number of rows, increasing) and, for any of
+    the angle columns of the cycle table (``HipFlexion``, ``PelvisTilt``...), a pair
+    ``<Angle>_mean`` and ``<Angle>_sd`` in degrees. The summary written by
+    ``gaitangles cycles --summary`` has exactly these columns and is accepted as is: if a
+    ``side`` column is present, the L and R rows are pooled (mean of the means, root mean
+    of the variances).
+
+    Returns
+    -------
+    dict
+        ``{angle: (mean, sd)}``, each shape (101,), interpolated to 0..100 %.
+    """
+    p = Path(path)
+    with open(p, newline="", encoding="utf-8-sig") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows or "percent" not in rows[0]:
+        raise InvalidFileError(
+            f"{p}: a normative CSV needs a 'percent' column and <Angle>_mean/<Angle>_sd "
+            "columns (e.g. HipFlexion_mean, HipFlexion_sd); see docs/cycles.md"
+        )
+
+    def col(name: str, sel: list[dict[str, str]]) -> NDArray[np.float64]:
+        try:
+            return np.array([float(r[name]) if r[name] not in ("", None) else np.nan
+                             for r in sel])
+        except ValueError as exc:
+            raise InvalidFileError(f"{p}: column '{name}' is not numeric ({exc})") from None
+
+    groups = [rows]
+    if "side" in rows[0]:
+        groups = [[r for r in rows if r["side"].strip().upper() == s] for s in "LR"]
+        groups = [g for g in groups if g] or [rows]
+    names = [k[: -len("_mean")] for k in rows[0] if k.endswith("_mean")
+             and f"{k[: -len('_mean')]}_sd" in rows[0]]
+    if not names:
+        raise InvalidFileError(
+            f"{p}: no <Angle>_mean/<Angle>_sd column pairs found (columns: "
+            f"{', '.join(rows[0])}); see docs/cycles.md"
+        )
+    grid = np.arange(N_POINTS, dtype=np.float64)
+    out: dict[str, tuple[NDArray[np.float64], ...]] = {}
+    for nm in names:
+        means, variances = [], []
+        for g in groups:
+            pct = col("percent", g)
+            order = np.argsort(pct)
+            means.append(np.interp(grid, pct[order], col(f"{nm}_mean", g)[order]))
+            variances.append(np.interp(grid, pct[order], col(f"{nm}_sd", g)[order]) ** 2)
+        out[nm] = (np.mean(means, axis=0), np.sqrt(np.mean(variances, axis=0)))
+    return out
+
+
+def _nice_limits(lo: float, hi: float, data: NDArray[np.float64]) -> tuple[float, float]:
+    finite = data[np.isfinite(data)]
+    if finite.size:
+        lo = min(lo, 10.0 * np.floor(finite.min() / 10.0))
+        hi = max(hi, 10.0 * np.ceil(finite.max() / 10.0))
+    return lo, hi
+
+
+def plot_kinematics(
+    table: Mapping[str, Any],
+    *,
+    normative: Mapping[str, tuple[NDArray[np.float64], ...]] | None = None,
+    axes: Any = None,
+    title: str | None = "Lower-limb kinematics (Plug-in Gait)",
+    subtitle: str | None = None,
+    notes: Sequence[str] = (),
+) -> Figure:
+    """Draw the standard kinematics page.
+
+    Parameters
+    ----------
+    table : mapping or DataFrame
+        A cycle table (:func:`gaitangles.cycles.cycle_table`, or several trials' stacked
+        with :func:`gaitangles.cycles.concat_tables`).
+    normative : mapping, optional
+        ``{angle: (mean, sd)}``, each shape (101,) in degrees (:func:`read_normative`).
+    axes : array of Axes, shape (n_rows, 3), optional
+        Draw into these (rows as :func:`page_rows` lists them); a new figure otherwise.
+    title, subtitle : str, optional
+        Page heading; the default subtitle lists the trials and cycle counts.
+    notes : sequence of str
+        Lines printed on the page (events source, angle definition...): in the empty
+        panels beside foot progression when that row is shown, else in the footer.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    rows = page_rows(table)
+    summ = summary_table(table)
+    sides = [s for s in ("L", "R") if (np.asarray(summ["side"]) == s).any()]
+    n_cycles = {s: int(np.asarray(summ["n_cycles"])[np.asarray(summ["side"]) == s][0])
+                for s in sides}
+    pct = np.arange(N_POINTS)
+
+    if axes is None:
+        height = 2.4 + 1.95 * len(rows)
+        fig = Figure(figsize=(8.27, height), dpi=100)
+        top = 1.0 - 1.65 / height
+        gs = fig.add_gridspec(len(rows), 3, left=0.085, right=0.985, top=top,
+                              bottom=0.55 / height, hspace=0.55, wspace=0.33)
+        ax = np.array([[fig.add_subplot(gs[r, c]) for c in range(3)]
+                       for r in range(len(rows))])
+        own = True
+    else:
+        ax = np.asarray(axes, dtype=object).reshape(len(rows), 3)
+        fig = ax[0, 0].figure
+        own = False
+
+    side_col = np.asarray(summ["side"])
+    for r, row in enumerate(rows):
+        for c, panel in enumerate(PANELS[row]):
+            a = ax[r, c]
+            if panel is None:
+                a.set_axis_off()
+                continue
+            col, name, (pos, neg), (lo, hi) = panel
+            a.axhline(0.0, color="#555555", lw=0.6, zorder=1)
+            shown: list[NDArray[np.float64]] = []
+            if normative is not None and col in normative:
+                m, sd = normative[col]
+                a.fill_between(pct, m - sd, m + sd, color=NORMATIVE_COLOUR, alpha=0.45,
+                               lw=0, zorder=0)
+                shown.append(np.concatenate((m - sd, m + sd)))
+            for s in sides:
+                rows_s = side_col == s
+                if f"{col}_mean" not in summ:
+                    continue
+                m = np.asarray(summ[f"{col}_mean"], dtype=float)[rows_s]
+                sd = np.asarray(summ[f"{col}_sd"], dtype=float)[rows_s]
+                sdz = np.where(np.isfinite(sd), sd, 0.0)
+                colour = SIDE_COLOURS[s]
+                a.fill_between(pct, m - sdz, m + sdz, color=colour, alpha=0.2, lw=0,
+                               zorder=2)
+                a.plot(pct, m, color=colour, lw=1.5, zorder=3)
+                fo = float(np.asarray(summ["foot_off_mean"], dtype=float)[rows_s][0])
+                if np.isfinite(fo):
+                    a.axvline(fo, color=colour, lw=1.0, zorder=2.5)
+                shown.append(np.concatenate((m - sdz, m + sdz)))
+            data = np.concatenate(shown) if shown else np.zeros(0)
+            a.set_ylim(*_nice_limits(lo, hi, data))
+            a.set_xlim(0, 100)
+            a.set_xticks(range(0, 101, 20))
+            a.set_title(name, fontsize=8.5, fontweight="bold", pad=3)
+            a.set_ylabel(f"{neg} \u2212   deg   {pos} +", fontsize=7, labelpad=1)
+            a.tick_params(labelsize=7, length=2.5, pad=1.5)
+            a.grid(True, color="#e6e6e6", lw=0.5, zorder=0)
+            a.set_axisbelow(True)
+            for sp in ("top", "right"):
+                a.spines[sp].set_visible(False)
+            if r == len(rows) - 1 or (row == "ankle" and rows[-1] == "footprogress"
+                                      and c < 2):
+                a.set_xlabel("% gait cycle", fontsize=7.5, labelpad=1)
+    for c, plane in enumerate(PLANES):
+        for r in range(len(rows)):
+            if PANELS[rows[r]][c] is not None:
+                ax[r, c].annotate(plane, xy=(0.5, 1.0), xycoords="axes fraction",
+                                  xytext=(0, 16), textcoords="offset points", ha="center",
+                                  fontsize=9, color="#333333", style="italic")
+                break
+
+    if own:
+        handles = [Line2D([], [], color=SIDE_COLOURS[s], lw=2,
+                          label=f"{'Left' if s == 'L' else 'Right'} ({'red' if s == 'L' else 'green'}), "
+                          f"{n_cycles[s]} cycle{'s' if n_cycles[s] != 1 else ''}")
+                   for s in sides]
+        handles.append(Patch(color="#888888", alpha=0.35, lw=0, label="mean \u00b1 1 SD"))
+        handles.append(Line2D([], [], color="#444444", lw=1, label="vertical: mean foot off"))
+        if normative is not None:
+            handles.append(Patch(color=NORMATIVE_COLOUR, alpha=0.45, lw=0,
+                                 label="normative \u00b1 1 SD"))
+        if subtitle is None:
+            subtitle = _trials_line(table)
+        height = fig.get_figheight()
+        if title:
+            fig.text(0.085, 1.0 - 0.28 / height, title, fontsize=13, fontweight="bold",
+                     va="top")
+        if subtitle:
+            fig.text(0.085, 1.0 - 0.58 / height, subtitle, fontsize=7.5, va="top",
+                     color="#333333", wrap=True)
+        fig.legend(handles=handles, loc="upper left", ncol=len(handles), fontsize=7.5,
+                   frameon=False, bbox_to_anchor=(0.075, 1.0 - 1.0 / height),
+                   handlelength=1.8, columnspacing=1.4)
+        if notes and rows[-1] == "footprogress":
+            box = ax[-1, 0].get_position()
+            fig.text(box.x0, box.y1, "\n".join(notes), fontsize=7.5, va="top",
+                     color="#333333", linespacing=1.7)
+        elif notes:
+            fig.text(0.085, 1.0 - 0.80 / height, "   ·   ".join(notes), fontsize=7,
+                     va="top", color="#555555")
+        fig.text(0.985, 0.15 / height, "Left red, right green (Vicon's colours). "
+                 "Angles in degrees; the sign shown on each axis is positive.",
+                 fontsize=6.5, ha="right", color="#555555")
+    return fig
+
+
+def _trials_line(table: Mapping[str, Any]) -> str:
+    trial = np.asarray(table["trial"]).astype(str)
+    side = np.asarray(table["side"]).astype(str)
+    cyc = np.asarray(table["cycle"])
+    parts = []
+    for name in dict.fromkeys(trial.tolist()):
+        sel = trial == name
+        counts = {s: len(set(cyc[sel & (side == s)].tolist())) for s in "LR"}
+        parts.append(f"{name} (L {counts['L']}, R {counts['R']})")
+    text = "Trials: " + ", ".join(parts)
+    return text if len(text) < 160 else text[:157] + "..."
+
