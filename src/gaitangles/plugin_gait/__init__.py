@@ -1,0 +1,13 @@
+"""Plug-in Gait: the model from physical markers, and Nexus's angle definition.
+
+* :func:`calibrate` -- static trial -> subject values (Nexus PROCESSING names).
+* :func:`apply_model` -- dynamic trial -> a copy with the virtual markers and the subject.
+* :func:`virtual_markers` -- the pure function behind it (markers, subject) -> bones.
+"""
+
+from __future__ import annotations
+
+from .calibration import calibrate
+from .model import apply_model, chord, segment_frames, virtual_markers
+
+__all__ = ["calibrate", "apply_model", "virtual_markers", "segment_frames", "chord"]

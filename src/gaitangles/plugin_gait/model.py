@@ -1,0 +1,417 @@
+"""Plug-in Gait lower body from the physical markers: the dynamic model.
+
+Pure functions over time-first arrays (points ``(n, 3)`` in mm, frames ``(n, 3, 3)`` whose
+columns are the segment's x, y, z axes in lab coordinates). Every frame is computed at
+once; there is no per-frame Python loop. A frame whose input markers are missing (NaN)
+gives NaN in exactly the outputs that need them; coincident or collinear markers give
+NaN and a :class:`~gaitangles.errors.DegenerateGeometryWarning`, never an exception.
+
+The construction (Davis et al. 1991; Vicon's Plug-in Gait reference guide), with the
+details checked against the Nexus bones of the files in ``docs/plugin_gait.md``:
+
+* pelvis: y = unit(LASI - RASI), x = the part of (mid-ASIS - SACR) perpendicular to y
+  (SACR = mid-PSIS when there is no SACR marker), z = x cross y. The bone origin ``PELO``
+  is the midpoint of the hip joint centres; the bone scale is ``PelvisLength``.
+* hip joint centres: Davis's regression in the pelvis frame from the mid-ASIS point, with
+  Nexus's float32 theta and beta (:data:`THETA`, :data:`BETA`) and the mean leg length.
+* knee and ankle centres: the chord function (:func:`chord`), closed form.
+* femur: origin KJC, z = unit(HJC - KJC), y = +-(KNE - KJC) (left / right), scale |HJC - KJC|.
+* tibia: the torsioned tibia has origin AJC, z = unit(KJC - AJC), y = +-(ANK - AJC); the
+  untorsioned tibia (Nexus's ``xTI*`` bones, the knee's distal segment) is the torsioned
+  one turned about z by +TT (left) / -TT (right).
+* foot: the uncorrected foot z = unit(AJC - TOE), y from the torsioned tibia's y, turned
+  by the static offsets: ``R_foot = R_uncorrected Ry(-StaticPlantFlex) Rx(-+StaticRotOff)``
+  (left ``-``, right ``+``).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import DegenerateGeometryWarning, MissingMarkerError
+from ..geometry import cross, dot, frame_from_zy, rotate_about_z, unit
+from ..trial import Trial
+
+__all__ = [
+    "THETA",
+    "BETA",
+    "PHYSICAL_MARKERS",
+    "pelvis_frame",
+    "hip_joint_centres",
+    "chord",
+    "virtual_markers",
+    "segment_frames",
+    "default_asis_trocanter",
+    "apply_model",
+]
+
+#: Davis's theta and beta as Nexus uses them: 0.5 rad and 0.314 rad rounded to float32.
+THETA: float = float(np.float32(0.5))
+BETA: float = float(np.float32(0.314))
+
+#: The physical markers of the lower-body model (SACR may replace LPSI and RPSI).
+PHYSICAL_MARKERS: tuple[str, ...] = (
+    "LASI", "RASI", "LPSI", "RPSI", "SACR",
+    "LTHI", "LKNE", "LTIB", "LANK", "LHEE", "LTOE",
+    "RTHI", "RKNE", "RTIB", "RANK", "RHEE", "RTOE",
+)
+
+Array = NDArray[np.float64]
+
+
+def _warn_degenerate(what: str, bad: NDArray[np.bool_], n: int) -> None:
+    if bad.any():
+        warnings.warn(
+            DegenerateGeometryWarning(
+                f"{what}: coincident or collinear markers in {int(bad.sum())}/{n} frames; "
+                "those frames are NaN"
+            ),
+            stacklevel=3,
+        )
+
+
+def _frame_ok(R: Array) -> NDArray[np.bool_]:
+    return np.isfinite(R).all(axis=(1, 2))
+
+
+def default_asis_trocanter(leg_length: float) -> float:
+    """Davis's ASIS-trochanter distance from the leg length, mm: 0.1288 L - 48.56."""
+    return 0.1288 * leg_length - 48.56
+
+
+def pelvis_frame(lasi: Array, rasi: Array, sacr: Array) -> Array:
+    """Pelvis frames, shape (n, 3, 3).
+
+    Parameters
+    ----------
+    lasi, rasi, sacr : ndarray, shape (n, 3), mm
+        ASIS markers and the sacrum (or the mid-point of the PSIS markers).
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+        Columns x (anterior), y (left), z (up); NaN where undefined.
+    """
+    y = unit(lasi - rasi)
+    back = (lasi + rasi) / 2.0 - sacr
+    x = unit(back - dot(back, y)[:, None] * y)
+    z = cross(x, y)
+    return np.stack([x, y, z], axis=-1)
+
+
+def hip_joint_centres(
+    pelvis2lab: Array,
+    mid_asis: Array,
+    subject: Mapping[str, float],
+) -> tuple[Array, Array]:
+    """Left and right hip joint centres in the lab, Davis's regression as Nexus does it.
+
+    In the pelvis frame, with C = 0.115 * mean leg length - 15.3, r = marker radius and
+    aa = InterAsisDistance / 2::
+
+        x = C cos(theta) sin(beta) - (AsisTroc + r) cos(beta)
+        y = +-(aa - C sin(theta))            (left +)
+        z = -C cos(theta) cos(beta) - (AsisTroc + r) sin(beta)
+
+    Parameters
+    ----------
+    pelvis2lab : ndarray, shape (n, 3, 3)
+    mid_asis : ndarray, shape (n, 3), mm
+    subject : mapping
+        ``LLegLength``, ``RLegLength``, ``InterAsisDistance``, ``MarkerDiameter`` (mm);
+        ``L/RAsisTrocanterDistance`` (mm; 0 or absent: Davis's default from the leg).
+
+    Returns
+    -------
+    (ndarray, ndarray), each shape (n, 3), mm
+    """
+    ll, rl = _req(subject, "LLegLength"), _req(subject, "RLegLength")
+    iad = _req(subject, "InterAsisDistance")
+    r = _req(subject, "MarkerDiameter") / 2.0
+    c = 0.115 * (ll + rl) / 2.0 - 15.3
+    aa = iad / 2.0
+    out = []
+    for side, leg, sign in (("L", ll, 1.0), ("R", rl, -1.0)):
+        at = float(subject.get(f"{side}AsisTrocanterDistance", 0.0) or 0.0)
+        if at == 0.0:
+            at = default_asis_trocanter(leg)
+        local = np.array(
+            [
+                c * np.cos(THETA) * np.sin(BETA) - (at + r) * np.cos(BETA),
+                sign * (aa - c * np.sin(THETA)),
+                -c * np.cos(THETA) * np.cos(BETA) - (at + r) * np.sin(BETA),
+            ]
+        )
+        out.append(mid_asis + np.einsum("nij,j->ni", pelvis2lab, local))
+    return out[0], out[1]
+
+
+def chord(
+    proximal: Array,
+    lateral: Array,
+    wand: Array,
+    delta: float,
+    offset: float = 0.0,
+    iterations: int = 4,
+) -> Array:
+    """The chord function: a joint centre from a lateral and a wand marker, vectorised.
+
+    The joint centre J lies at ``delta`` from the lateral marker K with (K - J)
+    perpendicular to (P - J) (P the proximal joint centre): J is on the circle of centre
+    ``K + (delta^2 / L) u`` and radius ``delta sqrt(1 - (delta / L)^2)`` about
+    u = unit(P - K), L = |P - K|. Its position on the circle is set by the wand W: about
+    the segment axis z = unit(P - J), the direction of W makes the angle ``offset`` with
+    the lateral direction unit(K - J), right-handed about z (Nexus's thigh / shank
+    rotation: ``offset = +ThighRotation`` on the left, ``-ThighRotation`` on the right).
+
+    With ``offset = 0`` the solution is closed form (W in the plane of P, K, J, on the
+    other side of the line P-K). Otherwise J is turned about u by the residual angle a
+    fixed number of secant steps, all frames at once (3 steps reach float64 round-off
+    on gait data; the test suite checks the residual).
+
+    Parameters
+    ----------
+    proximal, lateral, wand : ndarray, shape (n, 3), mm
+    delta : float
+        (joint width + marker diameter) / 2, mm.
+    offset : float
+        Radians (see above).
+    iterations : int
+        Secant steps when ``offset != 0``.
+
+    Returns
+    -------
+    ndarray, shape (n, 3), mm
+        NaN where a marker is missing, where W is on the line P-K, or where
+        ``delta >= |P - K|``.
+    """
+    pk = proximal - lateral
+    length = np.sqrt(dot(pk, pk))
+    u = unit(pk)
+    wk = wand - lateral
+    v = wk - dot(wk, u)[:, None] * u
+    w = -unit(v)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = delta / length
+        s = np.sqrt(1.0 - c * c)
+    centre = lateral + (delta * c)[:, None] * u
+    radial = (delta * s)[:, None] * w
+    if offset:
+        n = radial.shape[0]
+
+        def residual(psi: Array) -> Array:
+            j = centre + _turn(radial, u, psi)
+            z = unit(proximal - j)
+            lat = unit(lateral - j)
+            wj = wand - j
+            return np.arctan2(dot(wj, cross(z, lat)), dot(wj, lat)) - offset
+
+        # Secant iterations on the angle psi by which J turns about u (vectorised).
+        psi0 = np.zeros(n)
+        r0 = residual(psi0)
+        psi1 = r0.copy()
+        for _ in range(iterations):
+            r1 = residual(psi1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                slope = (r1 - r0) / (psi1 - psi0)
+                nxt = np.where(np.abs(r1) > 0.0, psi1 - r1 / slope, psi1)
+            psi0, r0, psi1 = psi1, r1, np.where(np.isfinite(nxt), nxt, psi1)
+        radial = _turn(radial, u, psi1)
+    return centre + radial
+
+
+def _turn(v: Array, axis: Array, angle: Array) -> Array:
+    """Rodrigues turn of vectors ``v`` perpendicular to unit ``axis`` by ``angle`` (n,)."""
+    return v * np.cos(angle)[:, None] + cross(axis, v) * np.sin(angle)[:, None]
+
+
+def _req(subject: Mapping[str, float], name: str) -> float:
+    """A required length (mm): present, finite and positive (PROCESSING zeros = unset)."""
+    value = subject.get(name)
+    if value is None or not np.isfinite(value) or float(value) <= 0.0:
+        from ..subject import missing_parameter_error
+
+        raise missing_parameter_error(name, value)
+    return float(value)
+
+
+def _get(markers: Mapping[str, Array], name: str, needed_for: str) -> Array:
+    if name not in markers:
+        raise MissingMarkerError(
+            f"marker '{name}' is missing; the Plug-in Gait model needs it for {needed_for}"
+        )
+    return np.asarray(markers[name], dtype=np.float64)
+
+
+def _sacrum(markers: Mapping[str, Array]) -> Array:
+    if "LPSI" in markers and "RPSI" in markers:
+        psi = (np.asarray(markers["LPSI"]) + np.asarray(markers["RPSI"])) / 2.0
+        if "SACR" in markers:  # use SACR where the PSIS pair is missing
+            sacr = np.asarray(markers["SACR"], dtype=np.float64)
+            gap = ~np.isfinite(psi).all(axis=1)
+            psi = np.where(gap[:, None], sacr, psi)
+        return psi
+    return _get(markers, "SACR", "the pelvis (or LPSI and RPSI)")
+
+
+def segment_frames(
+    markers: Mapping[str, Array], subject: Mapping[str, float]
+) -> dict[str, Array]:
+    """Joint centres and segment frames of the lower-body model.
+
+    Parameters
+    ----------
+    markers : mapping of str to ndarray, shape (n, 3), mm
+        The physical markers of :data:`PHYSICAL_MARKERS` (SACR or LPSI/RPSI).
+    subject : mapping of str to float
+        Nexus PROCESSING names: ``MarkerDiameter``, ``InterAsisDistance``,
+        ``L/RLegLength``, ``L/RKneeWidth``, ``L/RAnkleWidth``, and optionally
+        ``L/RAsisTrocanterDistance``, ``L/RTibialTorsion``, ``L/RThighRotation``,
+        ``L/RShankRotation``, ``L/RStaticPlantFlex``, ``L/RStaticRotOff`` (radians).
+
+    Returns
+    -------
+    dict
+        Points ``(n, 3)``: ``PelvisOrigin`` (mid-ASIS), ``LHJC``, ``RHJC``, ``LKJC``,
+        ``RKJC``, ``LAJC``, ``RAJC``; frames ``(n, 3, 3)``: ``pelvis``, ``Lfemur``,
+        ``Rfemur``, ``Ltibia`` (untorsioned), ``Ltibia_torsioned``, ``Lfoot``,
+        ``Lfoot_uncorrected`` and the R ones.
+    """
+    md = _req(subject, "MarkerDiameter")
+    lasi = _get(markers, "LASI", "the pelvis")
+    rasi = _get(markers, "RASI", "the pelvis")
+    n = lasi.shape[0]
+    sacr = _sacrum(markers)
+    pel = pelvis_frame(lasi, rasi, sacr)
+    present = np.isfinite(lasi).all(1) & np.isfinite(rasi).all(1) & np.isfinite(sacr).all(1)
+    _warn_degenerate("pelvis (LASI, RASI, SACR/PSIS)", present & ~_frame_ok(pel), n)
+    mid = (lasi + rasi) / 2.0
+    lhjc, rhjc = hip_joint_centres(pel, mid, subject)
+    out: dict[str, Array] = {
+        "PelvisOrigin": mid, "pelvis": pel, "LHJC": lhjc, "RHJC": rhjc,
+    }
+    for side, sign in (("L", 1.0), ("R", -1.0)):
+        hjc = out[f"{side}HJC"]
+        kne = _get(markers, f"{side}KNE", f"the {side} knee centre")
+        thi = _get(markers, f"{side}THI", f"the {side} knee centre")
+        ank = _get(markers, f"{side}ANK", f"the {side} ankle centre")
+        tib = _get(markers, f"{side}TIB", f"the {side} ankle centre")
+        toe = _get(markers, f"{side}TOE", f"the {side} foot")
+        kw = _req(subject, f"{side}KneeWidth")
+        aw = _req(subject, f"{side}AnkleWidth")
+        tt = float(subject.get(f"{side}TibialTorsion", 0.0))
+        thr = float(subject.get(f"{side}ThighRotation", 0.0))
+        shr = float(subject.get(f"{side}ShankRotation", 0.0))
+        kjc = chord(hjc, kne, thi, (kw + md) / 2.0, sign * thr)
+        ajc = chord(kjc, ank, tib, (aw + md) / 2.0, sign * shr)
+        fem = frame_from_zy(hjc - kjc, sign * (kne - kjc))
+        tib_t = frame_from_zy(kjc - ajc, sign * (ank - ajc))
+        tib_u = rotate_about_z(tib_t, sign * tt)
+        unc = frame_from_zy(ajc - toe, tib_u[:, :, 1])
+        pf = float(subject.get(f"{side}StaticPlantFlex", 0.0))
+        ro = float(subject.get(f"{side}StaticRotOff", 0.0))
+        foot = unc @ _ry(-pf) @ _rx(-sign * ro)
+        for what, R, inputs in (
+            ("femur", fem, (hjc, kne, thi)),
+            ("tibia", tib_t, (kjc, ank, tib)),
+            ("foot", unc, (ajc, toe)),
+        ):
+            have = np.all([np.isfinite(p).all(1) for p in inputs], axis=0)
+            _warn_degenerate(f"{side} {what}", have & ~_frame_ok(R), n)
+        out.update({
+            f"{side}KJC": kjc, f"{side}AJC": ajc,
+            f"{side}femur": fem, f"{side}tibia": tib_u, f"{side}tibia_torsioned": tib_t,
+            f"{side}foot": foot, f"{side}foot_uncorrected": unc,
+        })
+    return out
+
+
+def _ry(a: float) -> Array:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rx(a: float) -> Array:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _bones(prefix: str, origin: Array, R: Array, scale: Array | float) -> dict[str, Array]:
+    s = np.broadcast_to(np.asarray(scale, dtype=np.float64), origin.shape[:1])[:, None]
+    return {
+        f"{prefix}O": origin,
+        f"{prefix}A": origin + s * R[:, :, 0],
+        f"{prefix}L": origin + s * R[:, :, 1],
+        f"{prefix}P": origin + s * R[:, :, 2],
+    }
+
+
+def virtual_markers(
+    markers: Mapping[str, Array], subject: Mapping[str, float]
+) -> dict[str, Array]:
+    """Plug-in Gait virtual markers (Nexus bone labels) from the physical markers.
+
+    Parameters
+    ----------
+    markers : mapping of str to ndarray, shape (n, 3), mm
+        Physical markers (see :func:`segment_frames`).
+    subject : mapping of str to float
+        Subject parameters with Nexus PROCESSING names (lengths mm, angles radians).
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n, 3), mm
+        ``PELO/PELA/PELL/PELP``, ``LFEO..LFEP``, ``RFEO..``, ``LTIO..`` (untorsioned
+        tibia), ``RTIO..``, ``LFOO..``, ``RFOO..``, and the joint centres ``LHJC``,
+        ``RHJC``, ``LKJC``, ``RKJC``, ``LAJC``, ``RAJC``. Bone points lie at
+        ``O + scale * axis``: the pelvis scale is |LHJC - RHJC| (Nexus's PelvisLength), the
+        femur |HJC - KJC|, the tibia |KJC - AJC| - KneeWidth / 5 (as measured on the Nexus
+        bones), the foot |AJC - TOE|. The foot origin is the TOE marker (Nexus's ``xFOO`` is
+        elsewhere on the foot axis: compare foot axes only).
+    """
+    f = segment_frames(markers, subject)
+    vm: dict[str, Array] = {}
+    hip_mid = (f["LHJC"] + f["RHJC"]) / 2.0
+    # Nexus's PelvisLength is the inter-HJC distance (IAD - 2 C sin(theta)).
+    vm.update(_bones("PEL", hip_mid, f["pelvis"], np.linalg.norm(f["LHJC"] - f["RHJC"], axis=1)))
+    for side in "LR":
+        hjc, kjc, ajc = f[f"{side}HJC"], f[f"{side}KJC"], f[f"{side}AJC"]
+        toe = np.asarray(markers[f"{side}TOE"], dtype=np.float64)
+        vm.update(_bones(f"{side}FE", kjc, f[f"{side}femur"], np.linalg.norm(hjc - kjc, axis=1)))
+        tib_scale = np.linalg.norm(kjc - ajc, axis=1) - float(subject[f"{side}KneeWidth"]) / 5.0
+        vm.update(_bones(f"{side}TI", ajc, f[f"{side}tibia"], tib_scale))
+        vm.update(_bones(f"{side}FO", toe, f[f"{side}foot"], np.linalg.norm(ajc - toe, axis=1)))
+    for k in ("LHJC", "RHJC", "LKJC", "RKJC", "LAJC", "RAJC"):
+        vm[k] = f[k]
+    return vm
+
+
+
+def apply_model(dynamic: Trial, subject: Mapping[str, float]) -> Trial:
+    """A copy of a dynamic trial with the Plug-in Gait virtual markers and subject values.
+
+    Parameters
+    ----------
+    dynamic : Trial
+        A trial with the physical markers (see :func:`segment_frames`).
+    subject : mapping of str to float
+        Resolved subject parameters (:func:`gaitangles.subject.resolve_subject`, or the
+        dict :func:`gaitangles.plugin_gait.calibrate` returns), Nexus PROCESSING names.
+
+    Returns
+    -------
+    Trial
+        ``markers`` = the trial's markers with the computed virtual markers added (any
+        stored ones of the same labels replaced); ``subject`` = the trial's PROCESSING
+        values updated with ``subject``; Vicon's stored outputs are kept, untouched.
+    """
+    vm = virtual_markers(dynamic.markers, subject)
+    markers = dict(dynamic.markers)
+    markers.update(vm)
+    merged = dict(dynamic.subject)
+    merged.update({k: float(v) for k, v in subject.items()})
+    return dynamic.with_changes(markers=markers, subject=merged)

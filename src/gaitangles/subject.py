@@ -1,0 +1,305 @@
+"""Subject parameters for the Plug-in Gait model: where they come from, in which units.
+
+Names are Nexus's ``PROCESSING`` names (``LLegLength``, ``RKneeWidth``, ``MarkerDiameter``,
+``LTibialTorsion``...). The VSK spelling (``LeftLegLength``, ``RightKneeWidth``), the
+Workstation spelling (``Marker Diameter``, ``Left Foot Flat``) and the MP spelling
+(``$LLegLength``) are mapped onto them by :func:`canonical_name`.
+
+Units (checked on the files in ``../shared/data``, see ``docs/plugin_gait.md``):
+
+* lengths in mm everywhere;
+* angles (``*TibialTorsion``, ``*ThighRotation``, ``*ShankRotation``, ``*StaticPlantFlex``,
+  ``*StaticRotOff``, ``*AnkleAbAdd``) in **radians** in PROCESSING and in VSK files
+  (``Test.vsk``'s LeftStaticPlantFlex = 0.25269871950149536 is byte for byte the value in
+  ``Static_trial.c3d``'s PROCESSING) and in **degrees** in MP files (``42798.mp``:
+  ``$LTibialTorsion = -19``); :func:`read_mp` converts them to radians.
+
+Precedence (:func:`resolve_subject`): the CLI, then a subject file written by
+``gaitangles calibrate``, then the VSK, then the MP file, then the PROCESSING group of the
+static trial, then that of the dynamic trial. A zero in a PROCESSING group means "not
+set" (Nexus writes zeros before calibration) and gives way to a later source; an explicit
+zero from the CLI, a subject file, a VSK or an MP file is kept.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import warnings
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from .errors import DefaultParameterWarning, InvalidFileError, MissingParameterError
+
+__all__ = [
+    "ANGLE_PARAMETERS",
+    "REQUIRED_PARAMETERS",
+    "DEFAULT_MARKER_DIAMETER",
+    "canonical_name",
+    "parse_assignments",
+    "read_vsk",
+    "read_mp",
+    "read_subject_file",
+    "write_subject_file",
+    "resolve_subject",
+    "missing_parameter_error",
+]
+
+#: Nexus's default marker diameter (mm) when no source gives one.
+DEFAULT_MARKER_DIAMETER = 14.0
+
+#: Parameters the dynamic model cannot do without (lengths, mm).
+REQUIRED_PARAMETERS: tuple[str, ...] = (
+    "LLegLength", "RLegLength", "LKneeWidth", "RKneeWidth", "LAnkleWidth", "RAnkleWidth",
+)
+
+_ANGLE_STEMS = ("TibialTorsion", "ThighRotation", "ShankRotation", "StaticPlantFlex",
+                "StaticRotOff", "AnkleAbAdd")
+#: Angle-valued parameters (radians inside gaitangles).
+ANGLE_PARAMETERS: frozenset[str] = frozenset(s + a for s in "LR" for a in _ANGLE_STEMS)
+
+_WHERE = {
+    "LLegLength": "the subject's measurements (VSK LeftLegLength)",
+    "InterAsisDistance": "a static trial (measured) or the VSK",
+}
+
+
+def canonical_name(name: str) -> str:
+    """Map a VSK / MP / Workstation / PROCESSING parameter name to the PROCESSING name.
+
+    >>> canonical_name("LeftLegLength"), canonical_name("$RKneeWidth")
+    ('LLegLength', 'RKneeWidth')
+    >>> canonical_name("Marker Diameter"), canonical_name("Left Foot Flat")
+    ('MarkerDiameter', 'LFootFlat')
+    """
+    n = name.strip().lstrip("$").replace(" ", "")
+    for long, short in (("Left", "L"), ("Right", "R")):
+        if n.startswith(long) and len(n) > len(long) and n[len(long)].isupper():
+            n = short + n[len(long):]
+    return n
+
+
+def missing_parameter_error(name: str, value: object = None) -> MissingParameterError:
+    """The error for a required parameter that no source gave (or gave as 0)."""
+    vsk = name
+    if name[:1] in "LR" and name[1:2].isupper():
+        vsk = ("Left" if name[0] == "L" else "Right") + name[1:]
+    got = "" if value is None else f" (got {value!r}; zeros mean 'not set' in PROCESSING)"
+    where = _WHERE.get(name, "the subject's measurements")
+    return MissingParameterError(
+        f"subject parameter '{name}' is needed by the Plug-in Gait model and no source gives "
+        f"it{got}; it comes from {where}: pass --subject {vsk}=VALUE, a VSK file (--vsk, "
+        f"parameter {vsk}), an MP file (--mp, ${name}), a subject file (--subject-file), or "
+        "a static/dynamic C3D whose PROCESSING group holds it"
+    )
+
+
+def parse_assignments(items: Iterable[str]) -> dict[str, float]:
+    """Parse ``NAME=VALUE`` strings (CLI ``--subject``), values as stored (radians, mm)."""
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise InvalidFileError(
+                f"--subject {item!r}: expected NAME=VALUE, e.g. --subject LeftLegLength=920"
+            )
+        try:
+            v = float(value)
+        except ValueError:
+            raise InvalidFileError(
+                f"--subject {item!r}: the value {value!r} is not a number"
+            ) from None
+        out[canonical_name(name)] = v
+    return out
+
+
+def read_vsk(path: str | os.PathLike[str]) -> dict[str, float]:
+    """Subject parameters of a Vicon VSK (XML) file, angles in radians as stored.
+
+    Every ``<StaticParameter>`` / ``<Parameter>`` with a numeric ``VALUE`` is kept;
+    one without a ``VALUE`` (unset in Nexus) is left out.
+    """
+    import xml.etree.ElementTree as ET
+
+    p = Path(path)
+    try:
+        root = ET.parse(p).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise InvalidFileError(f"{p}: not a readable VSK (XML) file: {exc}") from None
+    out: dict[str, float] = {}
+    for el in root.iter():
+        if el.tag not in ("StaticParameter", "Parameter"):
+            continue
+        name, value = el.get("NAME"), el.get("VALUE")
+        if not name or value is None:
+            continue
+        try:
+            out[canonical_name(name)] = float(value)
+        except ValueError:
+            continue
+    if not out:
+        raise InvalidFileError(f"{p}: no subject parameters (<StaticParameter NAME VALUE>)")
+    return out
+
+
+_MP_LINE = re.compile(r"^\s*\$?([A-Za-z][\w ]*?)\s*=\s*([-+0-9.eE]+)")
+
+
+def read_mp(path: str | os.PathLike[str]) -> dict[str, float]:
+    """Subject parameters of a Vicon MP file (``$Name = value``); angles to radians.
+
+    MP files store angles in degrees (``$LTibialTorsion = -19``); they are converted to
+    radians so that every source has the units of PROCESSING.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(errors="replace")
+    except OSError as exc:
+        raise InvalidFileError(f"{p}: cannot read the MP file: {exc}") from None
+    out: dict[str, float] = {}
+    for line in text.splitlines():
+        m = _MP_LINE.match(line)
+        if not m:
+            continue
+        name = canonical_name(m.group(1))
+        try:
+            v = float(m.group(2))
+        except ValueError:
+            continue
+        out[name] = math.radians(v) if name in ANGLE_PARAMETERS else v
+    if not out:
+        raise InvalidFileError(f"{p}: no '$Name = value' lines: not an MP file")
+    return out
+
+
+def read_subject_file(path: str | os.PathLike[str]) -> dict[str, float]:
+    """A subject JSON written by ``gaitangles calibrate`` (or by hand): ``{name: value}``.
+
+    Either a flat object of numbers or ``{"parameters": {...}}``; angles in radians.
+    """
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text())
+    except (OSError, ValueError) as exc:
+        raise InvalidFileError(f"{p}: not a readable subject JSON file: {exc}") from None
+    if isinstance(data, dict) and isinstance(data.get("parameters"), dict):
+        data = data["parameters"]
+    if not isinstance(data, dict):
+        raise InvalidFileError(f"{p}: expected a JSON object of parameter: number")
+    out: dict[str, float] = {}
+    for k, v in data.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            continue
+        out[canonical_name(str(k))] = float(v)
+    return out
+
+
+def write_subject_file(
+    values: Mapping[str, float], path: str | os.PathLike[str], *, source: str = ""
+) -> None:
+    """Write ``values`` as subject JSON (atomic), with a note on units."""
+    from .io.writers import atomic_path
+
+    doc: dict[str, Any] = {
+        "units": "lengths mm, angles radians (Nexus PROCESSING names)",
+        "source": source,
+        "parameters": {k: float(v) for k, v in sorted(values.items())},
+    }
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def _processing(src: object) -> dict[str, float]:
+    if src is None:
+        return {}
+    subj = getattr(src, "subject", src)
+    out = {}
+    for k, v in dict(subj).items():  # type: ignore[call-overload]
+        try:
+            out[canonical_name(str(k))] = float(v)
+        except (TypeError, ValueError):
+            continue
+    return out
+
+
+def _load(src: object, reader: Any) -> dict[str, float]:
+    if src is None:
+        return {}
+    if isinstance(src, Mapping):
+        return {canonical_name(str(k)): float(v) for k, v in src.items()}
+    return dict(reader(src))
+
+
+def resolve_subject(
+    cli: Mapping[str, float] | Iterable[str] | None = None,
+    vsk: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    mp: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    subject_file: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    static: object = None,
+    dynamic: object = None,
+    *,
+    required: Iterable[str] = REQUIRED_PARAMETERS,
+) -> dict[str, float]:
+    """Merge subject parameters from every source, highest precedence first.
+
+    Parameters
+    ----------
+    cli : mapping or iterable of ``"NAME=VALUE"``, optional
+        ``--subject`` values (any spelling, units as PROCESSING: mm, radians).
+    vsk, mp, subject_file : path or mapping, optional
+        A VSK file, an MP file (degrees, converted), a ``gaitangles calibrate`` JSON.
+    static, dynamic : Trial or mapping, optional
+        Trials (or their ``subject`` mappings) whose PROCESSING values are used last,
+        the static's first. Zeros there mean "not set".
+    required : iterable of str
+        Names that must end up positive; others are optional.
+
+    Returns
+    -------
+    dict of str to float
+        PROCESSING names to values (mm, radians). ``MarkerDiameter`` is always present.
+
+    Raises
+    ------
+    MissingParameterError
+        A required parameter is absent from every source (the message names it and
+        where it could come from).
+
+    Warns
+    -----
+    DefaultParameterWarning
+        ``MarkerDiameter`` came from no source: Nexus's default of 14 mm is used.
+    """
+    if cli is not None and not isinstance(cli, Mapping):
+        cli = parse_assignments(cli)
+    explicit = [
+        _load(cli, dict),
+        _load(subject_file, read_subject_file),
+        _load(vsk, read_vsk),
+        _load(mp, read_mp),
+    ]
+    processing = [_processing(static), _processing(dynamic)]
+    out: dict[str, float] = {}
+    for layer in reversed(processing):
+        for k, v in layer.items():
+            if v != 0.0 or k not in out:
+                out[k] = v
+    for layer in reversed(explicit):
+        out.update(layer)
+    if not out.get("MarkerDiameter"):
+        warnings.warn(
+            DefaultParameterWarning(
+                "MarkerDiameter is not given by any source; using Nexus's default of "
+                f"{DEFAULT_MARKER_DIAMETER:g} mm (set it with --subject MarkerDiameter=VALUE)"
+            ),
+            stacklevel=2,
+        )
+        out["MarkerDiameter"] = DEFAULT_MARKER_DIAMETER
+    for name in required:
+        v = out.get(name)
+        if v is None or not (v > 0.0):
+            raise missing_parameter_error(name, v)
+    return out
