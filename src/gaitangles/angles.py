@@ -20,7 +20,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import frame_from_zy
+from .geometry import _dot_cf, frame_from_zy, frames_cf
 
 __all__ = [
     "ANGLE_COLUMNS",
@@ -105,13 +105,29 @@ def unwrap_deg(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+def _cardan_cf(
+    parent: NDArray[np.float64], child: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Y-X-Z kernel on component-first frames ``(..., 3 axes, 3 comps, n)``, radians."""
+
+    def entry(i: int, j: int) -> NDArray[np.float64]:  # R[i, j] = parent_i . child_j
+        return _dot_cf(parent[..., i, :, :], child[..., j, :, :])
+
+    r12 = entry(1, 2)
+    np.clip(r12, -1.0, 1.0, out=r12)
+    e1 = np.arctan2(entry(0, 2), entry(2, 2))
+    e2 = np.arcsin(np.negative(r12, out=r12))
+    e3 = np.arctan2(entry(1, 0), entry(1, 1))
+    return e1, e2, e3
+
+
 def cardan_yxz(
     parent2lab: NDArray[np.float64], child2lab: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Y-X-Z Cardan angles of ``child`` in ``parent``, in degrees.
 
     Only the five entries of ``R = parent^T child`` that the decomposition needs are
-    formed (row-wise dot products of the frames' columns).
+    formed (dot products of the frames' columns).
 
     Parameters
     ----------
@@ -123,17 +139,10 @@ def cardan_yxz(
     E1, E2, E3 : ndarray, shape (n,)
         ``R = Ry(E1) Rx(E2) Rz(E3)``; E1 and E3 in (-180, 180], E2 in [-90, 90].
     """
-    px, py, pz = parent2lab[:, :, 0], parent2lab[:, :, 1], parent2lab[:, :, 2]
-    cx, cy, cz = child2lab[:, :, 0], child2lab[:, :, 1], child2lab[:, :, 2]
-    r02 = np.einsum("ij,ij->i", px, cz)
-    r22 = np.einsum("ij,ij->i", pz, cz)
-    r12 = np.einsum("ij,ij->i", py, cz)
-    r10 = np.einsum("ij,ij->i", py, cx)
-    r11 = np.einsum("ij,ij->i", py, cy)
-    e1 = np.degrees(np.arctan2(r02, r22))
-    e2 = np.degrees(np.arcsin(np.clip(-r12, -1.0, 1.0)))
-    e3 = np.degrees(np.arctan2(r10, r11))
-    return e1, e2, e3
+    p = np.transpose(np.asarray(parent2lab), (2, 1, 0))
+    c = np.transpose(np.asarray(child2lab), (2, 1, 0))
+    e1, e2, e3 = _cardan_cf(p, c)
+    return np.degrees(e1), np.degrees(e2), np.degrees(e3)
 
 
 def joint_angles(
@@ -159,14 +168,20 @@ def joint_angles(
         :data:`SIGN_RULES`; the ankle's first column is dorsiflexion (E1 offset by 90 deg).
     """
     e = cardan_yxz(parent2lab, child2lab)
-    rule = SIGN_RULES[joint][side]
     out = np.empty((parent2lab.shape[0], 3))
-    for k, (src, sign) in enumerate(rule):
-        out[:, k] = sign * e[src]
+    _apply_rule(e, joint, side, out.T)
+    return out
+
+
+def _apply_rule(
+    e: tuple[NDArray[np.float64], ...], joint: str, side: str, out: NDArray[np.float64]
+) -> None:
+    """Write the clinical angles of ``joint`` (degrees) into ``out`` (3, n) from E1..E3."""
+    for k, (src, sign) in enumerate(SIGN_RULES[joint][side]):
+        np.multiply(e[src], sign, out=out[k])
     off = _FLEXION_OFFSET.get(joint)
     if off is not None:
-        out[:, 0] = _wrap180(out[:, 0] + off)
-    return out
+        out[0] = _wrap180(out[0] + off)
 
 
 def _wrap180(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -190,33 +205,42 @@ def seed_frames(markers: Mapping[str, NDArray[np.float64]]) -> dict[str, NDArray
         Columns are x (anterior), y (left), z (proximal). The feet are returned in Plug-in
         Gait's axes: the seed's foot vectors x_P, y_P, z_P are this frame's z, y, x.
     """
-    m = markers
-    spec = {
-        # segment: (origin, z target, y target, y sign)
-        "pelvis": ("PELO", "PELP", "PELL", +1),
-        "Lfemur": ("LFEO", "LFEP", "LKNE", +1),  # (23) with the typo LFEQ read as LFEO
-        "Rfemur": ("RFEO", "RFEP", "RKNE", -1),  # (26): y = RFEO - RKNE
-        "Ltibia": ("LTIO", "LFEO", "LANK", +1),
-        "Rtibia": ("RTIO", "RFEO", "RANK", -1),  # (32): y = RTIO - RANK
-        "Lfoot": ("LFOO", "LFOP", "LFOL", +1),
-        "Rfoot": ("RFOO", "RFOP", "RFOL", +1),
-    }
     out = {}
-    for seg, (o, zt, yt, ysign) in spec.items():
-        if not all(k in m for k in (o, zt, yt)):
+    for seg, (o, zt, yt, ysign) in _SEED_SPEC.items():
+        if not all(k in markers for k in (o, zt, yt)):
             continue
-        origin = m[o]
-        out[seg] = frame_from_zy(m[zt] - origin, ysign * (m[yt] - origin))
+        origin = markers[o]
+        out[seg] = frame_from_zy(markers[zt] - origin, ysign * (markers[yt] - origin))
     return out
 
 
-def seed_angles(markers: Mapping[str, NDArray[np.float64]]) -> dict[str, NDArray[np.float64]]:
+#: Frames per block in :func:`seed_angles`: small enough that a block's working set stays
+#: in the CPU cache (measured in benchmarks/bench_angles.py).
+CHUNK_FRAMES = 4096
+
+_SEED_SPEC = {
+    # segment: (origin, z target, y target, y sign) -- equations (19)-(39)
+    "pelvis": ("PELO", "PELP", "PELL", +1.0),
+    "Lfemur": ("LFEO", "LFEP", "LKNE", +1.0),  # (23) with the typo LFEQ read as LFEO
+    "Rfemur": ("RFEO", "RFEP", "RKNE", -1.0),  # (26): y = RFEO - RKNE
+    "Ltibia": ("LTIO", "LFEO", "LANK", +1.0),
+    "Rtibia": ("RTIO", "RFEO", "RANK", -1.0),  # (32): y = RTIO - RANK
+    "Lfoot": ("LFOO", "LFOP", "LFOL", +1.0),
+    "Rfoot": ("RFOO", "RFOP", "RFOL", +1.0),
+}
+
+
+def seed_angles(
+    markers: Mapping[str, NDArray[np.float64]], chunk: int = CHUNK_FRAMES
+) -> dict[str, NDArray[np.float64]]:
     """The 18 angles of the seed's formulas (1)-(39), vectorised over frames.
 
     Parameters
     ----------
     markers : mapping of str to ndarray, shape (n, 3), mm
         The virtual markers of :data:`SEED_MARKERS`.
+    chunk : int
+        Frames computed per block (a speed setting; results do not depend on it).
 
     Returns
     -------
@@ -225,19 +249,53 @@ def seed_angles(markers: Mapping[str, NDArray[np.float64]]) -> dict[str, NDArray
         the ankle dorsiflexion, adduction, foot internal rotation). A joint whose markers
         are absent from ``markers`` is all NaN; a frame with a missing (NaN) or
         coincident marker is NaN for exactly the joints that need it.
+
+    Notes
+    -----
+    Each block stacks the segment chains ``pelvis -> femur -> tibia -> foot`` of both
+    sides as one ``(2 sides, 4 segments, ...)`` array, so all frames are built and all six
+    joints decomposed in single numpy calls (parents and children are slices of the same
+    array); there is no per-frame Python loop.
     """
-    frames = seed_frames(markers)
     n = next(iter(markers.values())).shape[0] if markers else 0
-    out = {}
-    for side in "LR":
-        for joint, (p, c) in JOINT_SEGMENTS.items():
-            pk = p if p == "pelvis" else side + p
-            ck = side + c
-            if pk in frames and ck in frames:
-                out[f"{side}{joint}Angles"] = joint_angles(frames[pk], frames[ck], joint, side)
-            else:
-                out[f"{side}{joint}Angles"] = np.full((n, 3), np.nan)
-    return out
+    out = np.full((n, 3 * len(JOINT_OUTPUTS)), np.nan)
+    chain = [["pelvis", side + "femur", side + "tibia", side + "foot"] for side in "LR"]
+    # a segment whose markers are absent is computed from NaN and so gives NaN joints
+    labels = sorted({k for s in _SEED_SPEC.values() for k in s[:3]})
+    present = [k for k in labels if k in markers]
+    if not present or n == 0:
+        return {label: out[:, 3 * i : 3 * i + 3] for i, label in enumerate(JOINT_OUTPUTS)}
+    index = {k: i for i, k in enumerate(labels)}
+    take = [[[index[_SEED_SPEC[seg][j]] for seg in row] for row in chain] for j in range(3)]
+    # y = sign * (target - origin), written as (to - from) so no multiplication is needed
+    y_to = [[index[_SEED_SPEC[seg][2 if _SEED_SPEC[seg][3] > 0 else 0]] for seg in row]
+            for row in chain]
+    y_from = [[index[_SEED_SPEC[seg][0 if _SEED_SPEC[seg][3] > 0 else 2]] for seg in row]
+              for row in chain]
+    nan_block = np.full((min(chunk, n), 3), np.nan)
+    arrays = [
+        np.asarray(markers[k], dtype=np.float64) if k in markers else None for k in labels
+    ]
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        c = stop - start
+        b = np.stack(
+            [a[start:stop] if a is not None else nan_block[:c] for a in arrays]
+        ).transpose(0, 2, 1)  # (labels, 3, frames): one gather, one transpose per block
+        z_dir = b[take[1]]  # (2 sides, 4 segments, 3, frames)
+        z_dir -= b[take[0]]
+        y_dir = b[y_to]
+        y_dir -= b[y_from]
+        frames = frames_cf(z_dir, y_dir)
+        e = _cardan_cf(frames[:, :3], frames[:, 1:])  # (2 sides, 3 joints, frames), radians
+        for x in e:
+            np.degrees(x, out=x)
+        block = np.empty((2, 3, 3, c))  # side, joint, component, frame
+        for si, side in enumerate("LR"):
+            for ji, joint in enumerate(JOINT_SEGMENTS):
+                _apply_rule(tuple(x[si, ji] for x in e), joint, side, block[si, ji])
+        out[start:stop] = block.reshape(18, c).T
+    return {label: out[:, 3 * i : 3 * i + 3] for i, label in enumerate(JOINT_OUTPUTS)}
 
 
 def angles_to_columns(angles: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:

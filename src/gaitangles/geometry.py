@@ -16,6 +16,7 @@ __all__ = [
     "cross",
     "dot",
     "frame_from_zy",
+    "frames_cf",
     "frame_from_bones",
     "rotate_about_z",
     "relative_rotation",
@@ -49,11 +50,72 @@ def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Row-wise cross product of two (n, 3) arrays."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return np.ascontiguousarray(_cross_cf(np.asarray(a).T, np.asarray(b).T).T)
+
+
+def _dot_cf(
+    a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
+    """Dot product of component-first vectors ``(..., 3, n)`` -> ``(..., n)``."""
+    out = np.multiply(a[..., 0, :], b[..., 0, :], out=out)
+    tmp = a[..., 1, :] * b[..., 1, :]
+    out += tmp
+    np.multiply(a[..., 2, :], b[..., 2, :], out=tmp)
+    out += tmp
     return out
+
+
+def _unit_cf(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Normalise component-first vectors ``(..., 3, n)`` in place; degenerate -> NaN."""
+    norm = _dot_cf(v, v)
+    np.sqrt(norm, out=norm)
+    bad = norm <= DEGENERATE_NORM
+    if bad.any():
+        norm[bad] = np.nan
+    np.divide(1.0, norm, out=norm)
+    v *= norm[..., None, :]
+    return v
+
+
+def _cross_cf(
+    a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
+    """Cross product of component-first vectors ``(..., 3, n)``."""
+    if out is None:
+        out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    np.multiply(a1, b2, out=out[..., 0, :])
+    out[..., 0, :] -= a2 * b1
+    np.multiply(a2, b0, out=out[..., 1, :])
+    out[..., 1, :] -= a0 * b2
+    np.multiply(a0, b1, out=out[..., 2, :])
+    out[..., 2, :] -= a1 * b0
+    return out
+
+
+def frames_cf(z_dir: NDArray[np.float64], y_dir: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Frame kernel in component-first layout (the one implementation of frame building).
+
+    Parameters
+    ----------
+    z_dir, y_dir : ndarray, shape (..., 3, n)
+        Component-first directions.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3, n)
+        ``[..., axis, component, frame]`` with axes x, y, z.
+    """
+    shape = np.broadcast_shapes(z_dir.shape, y_dir.shape)
+    frames = np.empty(shape[:-2] + (3,) + shape[-2:])
+    z = frames[..., 2, :, :]
+    z[...] = z_dir
+    _unit_cf(z)
+    x = _cross_cf(y_dir, z, out=frames[..., 0, :, :])
+    _unit_cf(x)
+    _cross_cf(z, x, out=frames[..., 1, :, :])
+    return frames
 
 
 def unit(v: ArrayLike) -> NDArray[np.float64]:
@@ -68,11 +130,7 @@ def unit(v: ArrayLike) -> NDArray[np.float64]:
     ndarray, shape (n, 3)
     """
     a = as_points(v)
-    norm = np.sqrt(dot(a, a))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        bad = ~(norm > DEGENERATE_NORM)
-        norm[bad] = np.nan
-        return a / norm[:, None]
+    return np.ascontiguousarray(_unit_cf(np.array(a.T, dtype=np.float64)).T)
 
 
 def frame_from_zy(z_dir: ArrayLike, y_dir: ArrayLike) -> NDArray[np.float64]:
@@ -93,10 +151,9 @@ def frame_from_zy(z_dir: ArrayLike, y_dir: ArrayLike) -> NDArray[np.float64]:
     ndarray, shape (n, 3, 3)
         Columns x, y, z (segment to lab); NaN where the directions are zero or parallel.
     """
-    z = unit(z_dir)
-    x = unit(cross(as_points(y_dir), z))
-    y = cross(z, x)
-    return np.stack([x, y, z], axis=-1)
+    z = np.array(as_points(z_dir).T, dtype=np.float64)
+    y = np.ascontiguousarray(as_points(y_dir).T)
+    return np.ascontiguousarray(np.transpose(frames_cf(z, y), (2, 1, 0)))
 
 
 def frame_from_bones(
