@@ -26,6 +26,8 @@ COMMANDS: tuple[str, ...] = (
     "events",
     "cycles",
     "report",
+    "calibrate",
+    "markers",
 )
 
 
@@ -65,6 +67,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("gaitangles: interrupted; outputs already written are complete", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # ``gaitangles angles ... | head``: the reader has gone; quiet
+        _silence_stdout()
+        return 0
     except (GaitAnglesError, OSError) as exc:
         if debug:
             raise
@@ -81,6 +86,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     finally:
         warnings.formatwarning = old_format
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # not a real file (tests)
+        pass
 
 
 def _one_line(exc: BaseException) -> str:
