@@ -36,6 +36,7 @@ from .errors import DefaultParameterWarning, InvalidFileError, MissingParameterE
 
 __all__ = [
     "ANGLE_PARAMETERS",
+    "MODEL_PARAMETERS",
     "REQUIRED_PARAMETERS",
     "DEFAULT_MARKER_DIAMETER",
     "canonical_name",
@@ -54,6 +55,15 @@ DEFAULT_MARKER_DIAMETER = 14.0
 #: Parameters the dynamic model cannot do without (lengths, mm).
 REQUIRED_PARAMETERS: tuple[str, ...] = (
     "LLegLength", "RLegLength", "LKneeWidth", "RKneeWidth", "LAnkleWidth", "RAnkleWidth",
+)
+
+#: The parameters of the lower-body model (what ``gaitangles calibrate`` writes).
+MODEL_PARAMETERS: tuple[str, ...] = (
+    "MarkerDiameter", "InterAsisDistance", "PelvisLength", "Bodymass", "Height",
+    *(s + n for s in "LR" for n in (
+        "LegLength", "KneeWidth", "AnkleWidth", "AsisTrocanterDistance", "TibialTorsion",
+        "ThighRotation", "ShankRotation", "StaticPlantFlex", "StaticRotOff", "SoleDelta",
+        "FootFlat")),
 )
 
 _ANGLE_STEMS = ("TibialTorsion", "ThighRotation", "ShankRotation", "StaticPlantFlex",

@@ -1,16 +1,108 @@
-"""Model options: compute Plug-in Gait virtual markers from physical markers when needed."""
+"""Model options: compute Plug-in Gait virtual markers from physical markers when needed.
+
+``--model auto`` (default) keeps a trial's Nexus bones when it has them and otherwise runs
+the model of :mod:`gaitangles.plugin_gait`; ``--model plugingait`` always runs it (the
+stored bones are replaced); ``--model bones`` never does. Subject values come from
+``--subject NAME=VALUE`` (repeatable), ``--subject-file``, ``--vsk``, ``--mp``, then the
+PROCESSING groups of the static and dynamic trials (:func:`gaitangles.subject.resolve_subject`);
+with ``--static`` the static trial is calibrated first (:func:`gaitangles.plugin_gait.calibrate`).
+"""
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
+from pathlib import Path
 
 from ..trial import Trial
 
+__all__ = ["add_model_options", "prepare_trial", "model_subject", "needs_model"]
 
-def add_model_options(p: argparse.ArgumentParser) -> None:
-    """Options that select and parameterise the Plug-in Gait model (issue: PiG model)."""
+
+def add_model_options(p: argparse.ArgumentParser, *, static: bool = True) -> None:
+    """Options that select and parameterise the Plug-in Gait model."""
+    g = p.add_argument_group("Plug-in Gait model (virtual markers from physical markers)")
+    if static:
+        g.add_argument(
+            "--static", type=Path, default=None, metavar="STATIC.c3d",
+            help="static trial to calibrate the model on (foot offsets, inter-ASIS distance)",
+        )
+    g.add_argument("--vsk", type=Path, default=None, metavar="SUBJECT.vsk",
+                   help="Vicon subject file (angles in radians)")
+    g.add_argument("--mp", type=Path, default=None, metavar="SUBJECT.mp",
+                   help="Vicon MP file (angles in degrees, converted)")
+    g.add_argument(
+        "--subject", action="append", default=[], metavar="NAME=VALUE",
+        help="a subject parameter, VSK or PROCESSING name, mm / radians (repeatable), "
+        "e.g. --subject LeftLegLength=920 --subject MarkerDiameter=14",
+    )
+    g.add_argument("--subject-file", type=Path, default=None, metavar="subject.json",
+                   help="subject values written by 'gaitangles calibrate'")
+    g.add_argument(
+        "--model", choices=("auto", "bones", "plugingait"), default="auto",
+        help="auto: compute the virtual markers only when the trial lacks Nexus's bones "
+        "(default); bones: use the stored ones; plugingait: always compute them",
+    )
+
+
+def needs_model(trial: Trial, args: argparse.Namespace) -> bool:
+    """Whether ``prepare_trial`` will run the model on ``trial``."""
+    from ..pipeline import missing_seed_markers
+
+    mode = getattr(args, "model", "auto")
+    if mode == "bones":
+        return False
+    if mode == "plugingait":
+        return True
+    return bool(missing_seed_markers(trial.markers))
+
+
+def model_subject(
+    args: argparse.Namespace,
+    *,
+    dynamic: Trial | None = None,
+    static: Trial | None = None,
+) -> dict[str, float]:
+    """Resolve the subject from the CLI options and trials, calibrating on ``static``."""
+    from ..plugin_gait import calibrate
+    from ..subject import parse_assignments, resolve_subject
+
+    cli: Mapping[str, float] = parse_assignments(getattr(args, "subject", []) or [])
+    subject = resolve_subject(
+        cli=cli,
+        vsk=getattr(args, "vsk", None),
+        mp=getattr(args, "mp", None),
+        subject_file=getattr(args, "subject_file", None),
+        static=static,
+        dynamic=dynamic,
+    )
+    if static is not None:
+        subject = calibrate(static, subject)
+        subject.update(cli)  # the command line wins over what the static measured
+    return subject
+
+
+def _read_static(args: argparse.Namespace) -> Trial | None:
+    path = getattr(args, "static", None)
+    if path is None:
+        return None
+    from ..io import read_trial
+
+    return read_trial(path)
 
 
 def prepare_trial(trial: Trial, args: argparse.Namespace) -> Trial:
-    """Return the trial to compute angles on (with computed virtual markers if asked)."""
-    return trial
+    """Return the trial to compute angles on (with computed virtual markers if asked).
+
+    When :func:`needs_model` says so, the returned copy holds the computed virtual markers
+    (``PELO``... ``RFOP`` and the joint centres) and, in ``subject``, the values used
+    (tibial torsion in radians etc.), so that ``compute_angles(trial, "seed")`` and
+    ``compute_angles(trial, "nexus")`` work on it. Otherwise ``trial`` is returned as is.
+    """
+    if not needs_model(trial, args):
+        return trial
+    from ..plugin_gait import apply_model
+
+    static = _read_static(args)
+    subject = model_subject(args, dynamic=trial, static=static)
+    return apply_model(trial, subject)

@@ -1,0 +1,97 @@
+"""``gaitangles markers DYNAMIC --static STATIC -o virtual.c3d|.csv``: export virtual markers."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UnsupportedFormatError
+from ..io import read_trial
+from ..trial import Trial
+from ._model import add_model_options, model_subject
+
+SUFFIXES = (".c3d", ".csv")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "markers",
+        help="compute the Plug-in Gait virtual markers (PELO ... RFOP) from physical markers",
+        description="Run the Plug-in Gait model on a dynamic trial and write its markers "
+        "with the computed virtual markers (Nexus labels PELO/PELA/PELL/PELP, LFEO..., "
+        "LTIO..., LFOO..., joint centres LHJC/LKJC/LAJC...) to a new C3D or a CSV "
+        "(frame, time, LABEL_X, LABEL_Y, LABEL_Z in mm).",
+    )
+    p.add_argument("input", type=Path, help="the dynamic trial (.c3d)")
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help="virtual.c3d or virtual.csv")
+    p.add_argument("--only-virtual", action="store_true",
+                   help="write only the computed markers and LKNE/RKNE/LANK/RANK (default: all markers)")
+    add_model_options(p)
+    return p
+
+
+def _selected(trial: Trial, virtual: dict[str, np.ndarray], only: bool) -> dict[str, np.ndarray]:
+    if only:  # the seed's reduced set also needs the lateral knee and ankle markers
+        out = {k: np.asarray(trial.markers[k]) for k in ("LKNE", "RKNE", "LANK", "RANK")
+               if k in trial.markers}
+        out.update(virtual)
+        return out
+    out = {k: np.asarray(v) for k, v in trial.markers.items() if k not in virtual}
+    out.update(virtual)
+    return out
+
+
+def write_markers_c3d(trial: Trial, markers: dict[str, np.ndarray], path: Path) -> None:
+    """Write markers (n, 3) mm to a new float C3D (ezc3d), gaps as NaN with residual -1."""
+    import ezc3d
+
+    from ..io.writers import atomic_path
+
+    labels = list(markers)
+    n = trial.n_frames
+    pts = np.ones((4, len(labels), n))
+    for i, lab in enumerate(labels):
+        pts[:3, i, :] = np.asarray(markers[lab], dtype=np.float64).T
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = np.array([float(trial.rate)])
+    c["parameters"]["POINT"]["LABELS"]["value"] = labels
+    c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    c["data"]["points"] = pts
+    c["header"]["points"]["first_frame"] = int(trial.first_frame) - 1
+    start = int(trial.first_frame)
+    c.add_parameter("TRIAL", "ACTUAL_START_FIELD", [start & 0xFFFF, start >> 16])
+    with atomic_path(path) as tmp:
+        named = tmp.with_suffix(".c3d")  # ezc3d wants the extension
+        try:
+            c.write(str(named))
+            named.replace(tmp)
+        finally:
+            named.unlink(missing_ok=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..io.writers import write_table
+    from ..plugin_gait import virtual_markers
+
+    suffix = args.output.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise UnsupportedFormatError(
+            f"{args.output}: unsupported output type '{args.output.suffix}'; use .c3d or .csv"
+        )
+    trial = read_trial(args.input)
+    static = read_trial(args.static) if args.static is not None else None
+    subject = model_subject(args, dynamic=trial, static=static)
+    vm = virtual_markers(trial.markers, subject)
+    markers = _selected(trial, vm, args.only_virtual)
+    if suffix == ".c3d":
+        write_markers_c3d(trial, markers, args.output)
+    else:
+        table: dict[str, np.ndarray] = {"frame": trial.frames, "time": np.round(trial.times, 9)}
+        for lab, xyz in markers.items():
+            for k, comp in enumerate("XYZ"):
+                table[f"{lab}_{comp}"] = np.asarray(xyz)[:, k]
+        write_table(table, args.output)
+    return 0
