@@ -27,6 +27,8 @@ class Pair:
     note: str = ""
     #: overrides for the static calibration only (sessions processed differently)
     static_settings: dict[str, float] = field(default_factory=dict)
+    #: expected static results when the static's PROCESSING is all zeros (OpenMA's tests)
+    expected: dict[str, float] = field(default_factory=dict)
 
 
 def _ff(md: float, leg: float, kw: tuple[float, float], aw: tuple[float, float], ff: bool):
@@ -48,9 +50,13 @@ PAIRS: tuple[Pair, ...] = (
     Pair("PiG3_FF_N18", P + "PiG_Calibration3_FF_N18.c3d", P + "PiG_Motion3_FF_N18.c3d",
          _ff(14, 920, (102, 102), (70, 70), True)),
     Pair("FlatFoot-Full", P + "PiG_Calibration-FlatFoot-Full.c3d",
-         P + "PiG_Motion-FlatFoot-Full.c3d", _ff(16, 800, (105, 105), (55, 55), True)),
+         P + "PiG_Motion-FlatFoot-Full.c3d", _ff(16, 800, (105, 105), (55, 55), True),
+         expected={"LStaticPlantFlex": 0.115969, "RStaticPlantFlex": 0.162755,
+                   "LStaticRotOff": 0.00446829, "RStaticRotOff": -0.0163829}),
     Pair("FlatFoot-Hole", P + "PiG_Calibration-FlatFoot-Hole.c3d",
-         P + "PiG_Motion-FlatFoot-Hole.c3d", _ff(16, 940, (110, 120), (70, 70), True)),
+         P + "PiG_Motion-FlatFoot-Hole.c3d", _ff(16, 940, (110, 120), (70, 70), True),
+         expected={"LStaticPlantFlex": 0.197419, "RStaticPlantFlex": 0.209483,
+                   "LStaticRotOff": 0.0178294, "RStaticRotOff": -0.0183813}),
     Pair("FlatFoot-One", P + "PiG_Calibration-FlatFoot-One.c3d",
          P + "PiG_Motion-FlatFoot-One.c3d", _ff(16, 940, (110, 120), (70, 70), True)),
     Pair("PiG4", O + "PiG_Calibration4.c3d", O + "PiG_Motion4_noFF_noHO.c3d",
@@ -104,7 +110,7 @@ def evaluate(pair: Pair, data: Path, *, nexus_params: bool = False) -> dict[str,
     """
     import gaitangles as ga
     from gaitangles.pipeline import compute_angles
-    from gaitangles.plugin_gait import apply_model, calibrate
+    from gaitangles.plugin_gait import apply_model, calibrate_with_sources
     from gaitangles.plugin_gait.nexus import vicon_outputs
     from gaitangles.subject import resolve_subject
 
@@ -115,9 +121,8 @@ def evaluate(pair: Pair, data: Path, *, nexus_params: bool = False) -> dict[str,
         if nexus_params:
             subj = resolve_subject(cli=pair.settings, static=td, dynamic=ts)
         else:
-            subj = resolve_subject(cli={**pair.settings, **pair.static_settings},
-                                   static=ts, dynamic=td)
-            subj = calibrate(ts, subj)
+            subj = calibrate_with_sources(cli={**pair.settings, **pair.static_settings},
+                                          static=ts, dynamic=td)
             subj.update(pair.settings)
         bare = td.without(VIRTUAL, outputs=True)
         model = apply_model(bare, subj)
@@ -127,6 +132,7 @@ def evaluate(pair: Pair, data: Path, *, nexus_params: bool = False) -> dict[str,
     pos, foot = vm_errors(td.markers, model.markers)
     off = {}
     ref = {k: v for k, v in ts.subject.items()}
+    ref.update(pair.expected)
     for k in ("LStaticPlantFlex", "RStaticPlantFlex", "LStaticRotOff", "RStaticRotOff"):
         if ref.get(k):
             off[k] = abs(subj[k] - ref[k])

@@ -11,7 +11,6 @@ with ``--static`` the static trial is calibrated first (:func:`gaitangles.plugin
 from __future__ import annotations
 
 import argparse
-from collections.abc import Mapping
 from pathlib import Path
 
 from ..trial import Trial
@@ -64,22 +63,16 @@ def model_subject(
     static: Trial | None = None,
 ) -> dict[str, float]:
     """Resolve the subject from the CLI options and trials, calibrating on ``static``."""
-    from ..plugin_gait import calibrate
-    from ..subject import parse_assignments, resolve_subject
+    from ..plugin_gait import calibrate_with_sources
 
-    cli: Mapping[str, float] = parse_assignments(getattr(args, "subject", []) or [])
-    subject = resolve_subject(
-        cli=cli,
+    return calibrate_with_sources(
+        cli=getattr(args, "subject", []) or [],
         vsk=getattr(args, "vsk", None),
         mp=getattr(args, "mp", None),
         subject_file=getattr(args, "subject_file", None),
         static=static,
         dynamic=dynamic,
     )
-    if static is not None:
-        subject = calibrate(static, subject)
-        subject.update(cli)  # the command line wins over what the static measured
-    return subject
 
 
 def _read_static(args: argparse.Namespace) -> Trial | None:

@@ -3,8 +3,8 @@
 What a Nexus static trial computes, checked against the PROCESSING values Nexus wrote
 (``docs/plugin_gait.md``):
 
-* ``InterAsisDistance``: kept when given (> 0), else the mean |LASI - RASI| over the
-  frames that have both markers;
+* ``InterAsisDistance``: kept when given (> 0), else |mean LASI - mean RASI| over the
+  frames that have both markers (not the mean of the per-frame distances);
 * ``L/RAsisTrocanterDistance``: kept when given, else 0.1288 LegLength - 48.56;
 * ``PelvisLength``: |LHJC - RHJC| (= InterAsisDistance - 2 C sin(theta));
 * ``L/RStaticPlantFlex``, ``L/RStaticRotOff``: per frame, the Y-X-Z angles of the
@@ -19,17 +19,18 @@ What a Nexus static trial computes, checked against the PROCESSING values Nexus 
 
 from __future__ import annotations
 
+import os
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from ..errors import MissingMarkerError
+from ..errors import DefaultParameterWarning, MissingMarkerError
 from ..geometry import frame_from_zy
 from ..trial import Trial
 from .model import default_asis_trocanter, segment_frames
 
-__all__ = ["calibrate", "CALIBRATED"]
+__all__ = ["calibrate", "calibrate_with_sources", "CALIBRATED"]
 
 #: The values :func:`calibrate` measures (the rest of its result is passed through).
 CALIBRATED: tuple[str, ...] = (
@@ -75,13 +76,17 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
                 "for the inter-ASIS distance and the pelvis"
             )
     if not out.get("InterAsisDistance", 0.0) > 0.0:
-        d = np.linalg.norm(np.asarray(m["LASI"]) - np.asarray(m["RASI"]), axis=1)
-        if not np.isfinite(d).any():
+        lasi, rasi = np.asarray(m["LASI"]), np.asarray(m["RASI"])
+        both = np.isfinite(lasi).all(axis=1) & np.isfinite(rasi).all(axis=1)
+        if not both.any():
             raise MissingMarkerError(
                 f"{static.name}: no frame has both LASI and RASI; the inter-ASIS distance "
                 "cannot be measured (give it with --subject InterAsisDistance=VALUE)"
             )
-        out["InterAsisDistance"] = float(np.nanmean(d))
+        # Nexus: the distance between the mean ASIS positions (checked to 2e-4 mm)
+        out["InterAsisDistance"] = float(
+            np.linalg.norm(lasi[both].mean(axis=0) - rasi[both].mean(axis=0))
+        )
     for side, leg in (("L", "LLegLength"), ("R", "RLegLength")):
         key = f"{side}AsisTrocanterDistance"
         if not out.get(key, 0.0) > 0.0 and out.get(leg, 0.0) > 0.0:
@@ -119,4 +124,45 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
             )
         out[f"{side}StaticPlantFlex"] = float(-np.mean(e1[ok]))
         out[f"{side}StaticRotOff"] = float(-sign * np.mean(e2[ok]))
+    return out
+
+
+def calibrate_with_sources(
+    cli: Mapping[str, float] | Iterable[str] | None = None,
+    vsk: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    mp: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    subject_file: str | os.PathLike[str] | Mapping[str, float] | None = None,
+    static: Trial | None = None,
+    dynamic: Trial | None = None,
+) -> dict[str, float]:
+    """Resolve the subject and, given a static trial, calibrate on it.
+
+    Without ``static`` this is :func:`gaitangles.subject.resolve_subject`. With it, the
+    calibration's inputs come from the CLI, subject file, VSK, MP and the *static's*
+    PROCESSING; the dynamic trial's PROCESSING (the results of whatever calibration Nexus
+    last ran, possibly on another static) only fills values still unset afterwards, and
+    explicit CLI values win over measured ones.
+    """
+    from ..subject import REQUIRED_PARAMETERS, parse_assignments, resolve_subject
+
+    cli_map: Mapping[str, float] = (
+        parse_assignments(cli) if cli is not None and not isinstance(cli, Mapping) else (cli or {})
+    )
+    if static is None:
+        return resolve_subject(cli=cli_map, vsk=vsk, mp=mp, subject_file=subject_file,
+                               dynamic=dynamic)
+    inputs = resolve_subject(cli=cli_map, vsk=vsk, mp=mp, subject_file=subject_file,
+                             static=static, required=())
+    later = resolve_subject(static=dynamic, required=()) if dynamic is not None else {}
+    for k in REQUIRED_PARAMETERS:
+        if not inputs.get(k, 0.0) > 0.0 and later.get(k, 0.0) > 0.0:
+            inputs[k] = later[k]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DefaultParameterWarning)  # warned once above
+        resolve_subject(cli=inputs, required=REQUIRED_PARAMETERS)  # names what is missing
+    out = calibrate(static, inputs)
+    for k, v in later.items():
+        if k not in out or (out[k] == 0.0 and v != 0.0 and k not in cli_map):
+            out[k] = v
+    out.update(cli_map)
     return out
