@@ -1,0 +1,83 @@
+"""``gaitangles batch INPUT... -o DATASET_DIR``: a whole archive to a Parquet dataset."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ._shared import add_definition
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "batch",
+        help="compute the angles of many trials into a Parquet dataset",
+        description="Compute the 18 joint angles of every trial named (files, folders "
+        "searched recursively, glob patterns of .c3d/.csv) in parallel, into a Parquet "
+        "dataset: DATASET_DIR/frames/*.parquet (one row per trial and frame: trial, frame, "
+        "time, the angles), DATASET_DIR/cycles/*.parquet with --cycles, and "
+        "DATASET_DIR/errors.csv (path, error_type, message of each file that failed). "
+        "Running it again skips the trials already written (resume after a kill). "
+        "Exit code 1 when some file failed.",
+        epilog="Read it back: pandas.read_parquet('DATASET_DIR/frames'), or in DuckDB "
+        "SELECT trial, avg(LKneeFlexion) FROM 'DATASET_DIR/frames/*.parquet' GROUP BY trial",
+    )
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="trial files, folders (recursive) or quoted patterns ('data/**/*.c3d')")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DATASET_DIR",
+                   help="the dataset folder (created; trials already in it are skipped)")
+    p.add_argument("--workers", type=_positive, default=None, metavar="N",
+                   help="parallel processes (default: all cores)")
+    add_definition(p)
+    p.add_argument("--cycles", action="store_true",
+                   help="also write the time-normalised gait cycles (file events)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS|local",
+                   help="run on a Dask cluster (tcp://host:8786) or a local Dask cluster "
+                   "('local'); needs pip install 'gaitangles[dask]'")
+    p.add_argument("--engine", choices=("fast", "ezc3d"), default="fast",
+                   help="C3D reader: fast (memory-mapped, default; checked equal to ezc3d) "
+                   "or ezc3d")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    return p
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--workers must be a whole number >= 1, got {text!r}")
+    return n
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..batch import run_batch
+
+    result = run_batch(
+        args.inputs,
+        args.output,
+        workers=args.workers,
+        definition=args.definition,
+        cycles=args.cycles,
+        scheduler=args.scheduler,
+        engine=args.engine,
+        progress=not args.no_progress,
+    )
+    failed = result.failed
+    print(
+        f"gaitangles batch: {result.n_done} trials written ({result.n_frames} frames), "
+        f"{result.skipped} already done, {len(failed)} failed -> {result.out_dir}",
+        file=sys.stderr,
+    )
+    if failed:
+        first = failed[0]
+        print(
+            f"gaitangles: error: {len(failed)} file(s) failed, listed in "
+            f"{result.out_dir / 'errors.csv'} (first: {first.error_type}: "
+            f"{first.message})",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
