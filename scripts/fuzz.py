@@ -428,7 +428,11 @@ class WorkerPool:
 
 
 def run_fuzz(
-    n: int, seed: int, target: str = "gaitangles", progress: bool = False
+    n: int,
+    seed: int,
+    target: str = "gaitangles",
+    progress: bool = False,
+    keep: Path | None = None,
 ) -> list[dict[str, object]]:
     """Run ``n`` seeded cases; return one record per case (kind, source, outcome, ...)."""
     results: list[dict[str, object]] = []
@@ -442,7 +446,11 @@ def run_fuzz(
                 res = pool.run(path)
                 res.update(case=case, kind=kind, source=source, mutation=desc)
                 results.append(res)
-                path.unlink()
+                if keep is not None and res["outcome"] not in GOOD_OUTCOMES:
+                    keep.mkdir(parents=True, exist_ok=True)
+                    path.replace(keep / f"{res['outcome']}-{kind}-{path.name}")
+                else:
+                    path.unlink()
                 if progress and len(results) % 500 == 0:
                     print(f"... {len(results)} cases", file=sys.stderr, flush=True)
     finally:
@@ -480,13 +488,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=20261212)
     ap.add_argument("--target", choices=("gaitangles", "ezc3d"), default="gaitangles")
     ap.add_argument("--json", type=Path, default=None, help="write every case's record here")
+    ap.add_argument("--keep", type=Path, default=None,
+                    help="keep the files of failing cases (crash, hang, unclean) here")
     ap.add_argument("--worker", choices=("gaitangles", "ezc3d"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
         _worker(args.worker)
         return 0
     t0 = time.perf_counter()
-    results = run_fuzz(args.cases, args.seed, args.target, progress=True)
+    results = run_fuzz(args.cases, args.seed, args.target, progress=True, keep=args.keep)
     print(f"target {args.target}, seed {args.seed}, {len(results)} cases, "
           f"{time.perf_counter() - t0:.0f} s wall")
     print(summarise(results))

@@ -429,6 +429,10 @@ def parse_parameter_section(
             raise InvalidFileError(
                 _param_damage(path, f"record {name!r} points past the section")
             )
+        if end > next_pos:
+            raise InvalidFileError(
+                _param_damage(path, f"record {name!r} overlaps the next record")
+            )
         rec.raw = section[start:max(next_pos, end)]
         records.append(rec)
         pos = next_pos
