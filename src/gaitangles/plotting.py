@@ -170,6 +170,7 @@ def plot_kinematics(
     matplotlib.figure.Figure
     """
     from matplotlib.figure import Figure
+    from matplotlib.legend_handler import HandlerTuple
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -251,11 +252,14 @@ def plot_kinematics(
                           label=f"{'Left' if s == 'L' else 'Right'} ({'red' if s == 'L' else 'green'}), "
                           f"{n_cycles[s]} cycle{'s' if n_cycles[s] != 1 else ''}")
                    for s in sides]
-        handles.append(Patch(color="#888888", alpha=0.35, lw=0, label="mean \u00b1 1 SD"))
-        handles.append(Line2D([], [], color="#444444", lw=1, label="vertical: mean foot off"))
+        labels = [h.get_label() for h in handles]
+        handles.append(tuple(Patch(color=SIDE_COLOURS[s], alpha=0.25, lw=0) for s in sides))
+        labels.append("mean \u00b1 1 SD")
+        handles.append(Line2D([], [], color="#444444", lw=1))
+        labels.append("vertical line: mean foot off")
         if normative is not None:
-            handles.append(Patch(color=NORMATIVE_COLOUR, alpha=0.45, lw=0,
-                                 label="normative \u00b1 1 SD"))
+            handles.append(Patch(color=NORMATIVE_COLOUR, alpha=0.45, lw=0))
+            labels.append("normative \u00b1 1 SD")
         if subtitle is None:
             subtitle = _trials_line(table)
         height = fig.get_figheight()
@@ -265,7 +269,8 @@ def plot_kinematics(
         if subtitle:
             fig.text(0.085, 1.0 - 0.58 / height, subtitle, fontsize=7.5, va="top",
                      color="#333333", wrap=True)
-        fig.legend(handles=handles, loc="upper left", ncol=len(handles), fontsize=7.5,
+        fig.legend(handles, labels, handler_map={tuple: HandlerTuple(ndivide=None, pad=0)},
+                   loc="upper left", ncol=len(handles), fontsize=7.5,
                    frameon=False, bbox_to_anchor=(0.075, 1.0 - 1.0 / height),
                    handlelength=1.8, columnspacing=1.4)
         if notes and rows[-1] == "footprogress":
