@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from .angles import ANGLE_COLUMNS, SEED_MARKERS
-from .errors import GaitAnglesError, UnsupportedFormatError
+from .errors import GaitAnglesError
 
 __all__ = [
     "BatchResult",
@@ -62,6 +62,10 @@ CHUNK_BYTES = 64 * 2**20
 
 class DatasetMismatchError(GaitAnglesError, ValueError):
     """The output folder holds a dataset made with other settings."""
+
+
+class MissingDependencyError(GaitAnglesError, ImportError):
+    """An optional dependency (Dask) is not installed."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -384,7 +388,7 @@ def done_trials(out_dir: Path, definition: str, cycles: bool) -> set[str]:
 
 
 def plan_chunks(
-    files: Sequence[tuple[Path, str]], n_workers: int
+    files: Sequence[tuple[Path, str]], n_workers: int, max_trials: int = CHUNK_TRIALS
 ) -> list[list[tuple[str, str]]]:
     """Group trials into chunks of similar input size, deterministically.
 
@@ -399,7 +403,7 @@ def plan_chunks(
     cur: list[tuple[str, str]] = []
     cur_bytes = 0
     for (p, name), size in zip(files, sizes):
-        if cur and (cur_bytes + size > target or len(cur) >= CHUNK_TRIALS):
+        if cur and (cur_bytes + size > target or len(cur) >= max_trials):
             chunks.append(cur)
             cur, cur_bytes = [], 0
         cur.append((str(p), name))
@@ -457,7 +461,7 @@ def _run_dask(
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as exc:
-        raise UnsupportedFormatError(
+        raise MissingDependencyError(
             "--scheduler needs Dask: pip install 'gaitangles[dask]' "
             f"(dask.distributed could not be imported: {exc})"
         ) from exc
@@ -488,6 +492,7 @@ def run_batch(
     scheduler: str | None = None,
     engine: str = "fast",
     progress: bool | Callable[[int], None] = False,
+    chunk_trials: int = CHUNK_TRIALS,
 ) -> BatchResult:
     """Compute the angles of every trial and write them as a Parquet dataset.
 
@@ -511,6 +516,8 @@ def run_batch(
     progress : bool or callable
         ``True``: a tqdm bar on stderr; a callable is called with the number of trials
         finished after each chunk.
+    chunk_trials : int
+        At most this many trials per task and Parquet part (:func:`plan_chunks`).
 
     Returns
     -------
@@ -534,7 +541,7 @@ def run_batch(
     named = [(f, trial_name(f, root)) for f in files]
     todo = [(f, n) for f, n in named if n not in done]
     n_workers = workers or os.cpu_count() or 1
-    chunks = plan_chunks(todo, n_workers)
+    chunks = plan_chunks(todo, n_workers, chunk_trials)
     kwargs = {"out_dir": str(out), "definition": definition, "cycles": cycles,
               "engine": engine}
     bar = None
