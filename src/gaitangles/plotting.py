@@ -182,9 +182,10 @@ def plot_kinematics(
     pct = np.arange(N_POINTS)
 
     if axes is None:
-        height = 2.4 + 1.95 * len(rows)
+        head = 1.65 if (not notes or rows[-1] == "footprogress") else 1.9
+        height = 0.75 + head + 1.95 * len(rows)
         fig = Figure(figsize=(8.27, height), dpi=100)
-        top = 1.0 - 1.65 / height
+        top = 1.0 - head / height
         gs = fig.add_gridspec(len(rows), 3, left=0.085, right=0.985, top=top,
                               bottom=0.55 / height, hspace=0.55, wspace=0.33)
         ax = np.array([[fig.add_subplot(gs[r, c]) for c in range(3)]
@@ -271,15 +272,21 @@ def plot_kinematics(
                      color="#333333", wrap=True)
         fig.legend(handles, labels, handler_map={tuple: HandlerTuple(ndivide=None, pad=0)},
                    loc="upper left", ncol=len(handles), fontsize=7.5,
-                   frameon=False, bbox_to_anchor=(0.075, 1.0 - 1.0 / height),
+                   frameon=False, bbox_to_anchor=(0.075, 1.0 - (head - 0.65) / height),
                    handlelength=1.8, columnspacing=1.4)
         if notes and rows[-1] == "footprogress":
             box = ax[-1, 0].get_position()
             fig.text(box.x0, box.y1, "\n".join(notes), fontsize=7.5, va="top",
                      color="#333333", linespacing=1.7)
         elif notes:
-            fig.text(0.085, 1.0 - 0.80 / height, "   ·   ".join(notes), fontsize=7,
-                     va="top", color="#555555")
+            lines: list[str] = []
+            for note in notes:  # pack whole notes into lines of at most ~150 characters
+                if lines and len(lines[-1]) + len(note) < 150:
+                    lines[-1] += "   ·   " + note
+                else:
+                    lines.append(note)
+            fig.text(0.085, 1.0 - 0.78 / height, "\n".join(lines[:2]), fontsize=7,
+                     va="top", color="#555555", linespacing=1.5)
         fig.text(0.985, 0.15 / height, "Left red, right green (Vicon's colours). "
                  "Angles in degrees; the sign shown on each axis is positive.",
                  fontsize=6.5, ha="right", color="#555555")
