@@ -114,6 +114,9 @@ def frames_cf(z_dir: NDArray[np.float64], y_dir: NDArray[np.float64]) -> NDArray
     _unit_cf(z)
     x = _cross_cf(y_dir, z, out=frames[..., 0, :, :])
     _unit_cf(x)
+    # a frame is defined by all its markers or not at all: where x is undefined (y marker
+    # missing, or y parallel to z) make z NaN too, so no angle comes from half a frame
+    z += 0.0 * x[..., 0:1, :]
     _cross_cf(z, x, out=frames[..., 1, :, :])
     return frames
 

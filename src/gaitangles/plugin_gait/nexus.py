@@ -8,10 +8,11 @@ Differences from the seed (``docs/conventions.md``, ``../shared/PLUGIN-GAIT.md``
   **ankle** against the *torsioned* tibia: the untorsioned one turned about its own z by
   ``-TT`` (left) / ``+TT`` (right); from the reduced set (``LTIO``, ``LANK``, ``LFEO``) the
   tibia is the torsioned one and the knee uses it turned back;
-* ``TT`` (tibial torsion, radians) comes from the caller, else ``PROCESSING:L/RTibialTorsion``,
-  else it is recovered from the ``LTI*`` bones and ``LANK`` (the angle between the two tibia
-  y axes about the tibia's z axis); in a KAD-Med static (medial malleolus markers ``LMED`` /
-  ``RMED`` present) the stored tibia already is the torsioned one and ``TT`` is taken as 0;
+* ``TT`` (tibial torsion, radians) comes from the caller; else, with the ``LTI*`` bones and
+  ``LANK`` present, from the file's own geometry (the angle between the two tibia y axes
+  about the tibia's z axis: equal to ``PROCESSING:L/RTibialTorsion`` on every dynamic trial,
+  and 0 in KAD-Med statics, whose stored tibia already is the torsioned one); else from
+  ``PROCESSING``; else 0;
 * pelvis and foot progression angles are measured against the PiG progression frame
   (:func:`progression_frame`) and kept continuous across +-180 deg.
 """
@@ -55,6 +56,9 @@ NEXUS_OUTPUTS: tuple[str, ...] = (
     "RFootProgressAngles",
 )
 
+#: A torsion recovered from the bones within this of PROCESSING's confirms PROCESSING (rad).
+TORSION_AGREEMENT_RAD = 1e-3
+
 #: Travel of LASI (mm) beyond which the progression axis is the lab axis of travel.
 PROGRESSION_TRAVEL_MM = 800.0
 
@@ -79,8 +83,6 @@ def _has(m: Mapping[str, object], labels: tuple[str, ...]) -> bool:
     return all(k in m for k in labels)
 
 
-def _has_values(m: Mapping[str, NDArray[np.float64]], label: str) -> bool:
-    return label in m and bool(np.isfinite(m[label]).any())
 
 
 def segment_frames(
@@ -195,6 +197,7 @@ def nexus_angles_from_markers(
     n_frames: int,
     *,
     tibial_torsion: Mapping[str, float] | None = None,
+    stored_torsion: Mapping[str, float] | None = None,
     progression: NDArray[np.float64] | str | None = None,
     prefer: Literal["bones", "reduced"] = "bones",
 ) -> dict[str, NDArray[np.float64]]:
@@ -205,7 +208,14 @@ def nexus_angles_from_markers(
     markers : mapping of str to ndarray, shape (n, 3), mm
     n_frames : int
     tibial_torsion : mapping {"L": rad, "R": rad}, optional
-        Missing sides are recovered from the bones and ANK, else taken as 0.
+        The torsion to use, whatever the markers say.
+    stored_torsion : mapping {"L": rad, "R": rad}, optional
+        The subject's torsion as stored (PROCESSING). With the tibia bones and ANK present,
+        the torsion the file's own geometry shows (:func:`tibial_torsion_from_markers`)
+        decides: where it agrees with PROCESSING (within 1e-3 rad, as on every dynamic trial
+        in ../shared/data) PROCESSING's exact value is used, otherwise the recovered one
+        (0 where Nexus stored the torsioned tibia as the bones: KAD-Med statics). Without
+        either, 0.
     progression : ndarray (3,) or {"+X", "-X", "+Y", "-Y"}, optional
         The forward axis; by default Plug-in Gait's rule (:func:`progression_axis`).
     prefer : {"bones", "reduced"}
@@ -225,8 +235,16 @@ def nexus_angles_from_markers(
         untors = tors = None
         if tib is not None:
             if side not in tt:
-                rec = tibial_torsion_from_markers(markers, side) if sources[side + "tibia"] == "bones" else None
-                tt[side] = rec if rec is not None else 0.0
+                rec = None
+                if sources[side + "tibia"] == "bones":
+                    rec = tibial_torsion_from_markers(markers, side)
+                stored = (stored_torsion or {}).get(side)
+                if rec is None:
+                    tt[side] = 0.0 if stored is None else stored
+                elif stored is not None and abs(rec - stored) < TORSION_AGREEMENT_RAD:
+                    tt[side] = stored  # the stored value is exact; rec carries float32 noise
+                else:
+                    tt[side] = rec
             if sources[side + "tibia"] == "bones":
                 untors = tib
                 tors = rotate_about_z(tib, sign * tt[side])
@@ -293,18 +311,11 @@ def nexus_angles(
     dict of str to ndarray, shape (n_frames, 3)
         ``LHipAngles`` ... ``RFootProgressAngles`` (:data:`NEXUS_OUTPUTS`), degrees.
     """
-    tt: dict[str, float] = {}
-    for side, name in (("L", "LTibialTorsion"), ("R", "RTibialTorsion")):
-        if tibial_torsion is not None and side in tibial_torsion:
-            tt[side] = float(tibial_torsion[side])
-        elif _has_values(trial.markers, side + "MED"):
-            # KAD-Med static: the malleoli define the stored tibia, which is already the
-            # torsioned one; Nexus measures knee and ankle against it unturned.
-            tt[side] = 0.0
-        elif name in trial.subject and (
-            trial.subject[name] != 0.0 or not _has(trial.markers, (side + "TIO", side + "TIL", side + "TIP", side + "ANK"))
-        ):
-            tt[side] = float(trial.subject[name])
+    stored = {
+        side: float(trial.subject[name])
+        for side, name in (("L", "LTibialTorsion"), ("R", "RTibialTorsion"))
+        if name in trial.subject
+    }
     frames, _ = segment_frames(trial.markers, prefer=prefer)
     missing = [seg for seg in _BONES if seg not in frames]
     if missing and strict:
@@ -320,10 +331,14 @@ def nexus_angles(
             f"{'; '.join(need)}; process the trial with Plug-in Gait in Nexus or pass "
             "--static STATIC.c3d to compute the virtual markers"
         )
-    out = nexus_angles_from_markers(
-        trial.markers, trial.n_frames, tibial_torsion=tt, progression=progression, prefer=prefer
+    return nexus_angles_from_markers(
+        trial.markers,
+        trial.n_frames,
+        tibial_torsion=tibial_torsion,
+        stored_torsion=stored,
+        progression=progression,
+        prefer=prefer,
     )
-    return out
 
 
 #: Label variants under which Vicon's own outputs are stored, most specific first.

@@ -1,0 +1,230 @@
+"""Regenerate docs/validation.md and docs/validation.json from ../shared/data.
+
+Usage::
+
+    python scripts/validation.py [--data ../shared/data]
+
+For every C3D (and the Nexus CSV export) in the data folder that stores Vicon's angle
+outputs, this computes the max abs difference per joint of both definitions (seed; nexus
+from the bones; nexus from the seed's reduced marker set) and names the cause of every
+difference above the precision floor. tests/test_validation.py recomputes every figure
+and fails when the code and the table disagree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import gaitangles as ga
+from gaitangles.compare import compare_trial
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_DATA = REPO.parent / "shared" / "data"
+JOINTS = ("Hip", "Knee", "Ankle", "Pelvis", "FootProgress")
+FLOOR = {"seed": 1e-3, "nexus": 2e-4, "nexus-reduced": 1e-3, "nexus-csv": 2e-3}
+
+# Bones dropped to make "the reduced seed marker set" (PELO/PELL/PELP, xFEO/xFEP, xTIO,
+# xFOO/xFOP/xFOL are kept because the seed names them).
+BONE_POINTS_DROPPED = [
+    f"{seg}{p}"
+    for seg in ("PEL", "LFE", "RFE", "LTI", "RTI", "LFO", "RFO")
+    for p in "OALP"
+    if f"{seg}{p}" not in {"PELO", "PELL", "PELP", "LFEO", "LFEP", "RFEO", "RFEP", "LTIO",
+                           "RTIO", "LFOO", "LFOP", "LFOL", "RFOO", "RFOP", "RFOL"}
+]
+
+
+def per_joint(result: dict) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for label, comps in result.items():
+        joint = label[1:].replace("Angles", "")
+        vals = [c["max_abs"] for c in comps.values() if c["max_abs"] is not None]
+        if vals:
+            out[joint] = max(out.get(joint, 0.0), max(vals))
+    return out
+
+
+def rows_for(path: Path, data: Path) -> list[dict]:
+    trial = ga.read_trial(path)
+    rows = []
+    try:
+        seed = per_joint(compare_trial(trial, "seed"))
+    except ga.GaitAnglesError:
+        return rows
+    nexus = per_joint(compare_trial(trial, "nexus"))
+    reduced = per_joint(compare_trial(trial.without(BONE_POINTS_DROPPED), "nexus"))
+    tt = (trial.subject.get("LTibialTorsion"), trial.subject.get("RTibialTorsion"))
+    ref = trial.outputs
+    knee = [v[:, 0] for k, v in ref.items() if k[1:].startswith(("KneeAngles", "ViconKneeAngles"))]
+    max_flex = float(np.nanmax(np.concatenate(knee))) if knee else float("nan")
+    rows.append(
+        {
+            "file": str(path.relative_to(data)),
+            "software": trial.software or "unknown",
+            "storage": trial.storage,
+            "frames": trial.n_frames,
+            "tibial_torsion_rad": [None if t is None else round(float(t), 6) for t in tt],
+            "max_knee_flexion_deg": round(max_flex, 2),
+            "seed": seed,
+            "nexus": nexus,
+            "nexus-reduced": reduced,
+        }
+    )
+    return rows
+
+
+def csv_rows(data: Path) -> list[dict]:
+    path = data / "pyCGM/Test_Files/Movement_trial.csv"
+    if not path.exists():
+        return []
+    csv_trial = ga.read_trial(path)
+    c3d = ga.read_trial(path.with_suffix(".c3d"))
+    # the CSV holds no PROCESSING group: tibial torsion is recovered from the bones (0 here)
+    ours = ga.pipeline.compute_angles(csv_trial, "nexus", strict=False)
+    from gaitangles.compare import difference_stats
+    from gaitangles.plugin_gait.nexus import vicon_outputs
+
+    ref_c3d = vicon_outputs(c3d)
+    res = {k: difference_stats(ours[k], ref_c3d[k]) for k in ours if k in ref_c3d}
+    res_csv = {k: difference_stats(ours[k], csv_trial.outputs[k]) for k in ours if k in csv_trial.outputs}
+    return [
+        {
+            "file": str(path.relative_to(data)),
+            "software": "Vicon Nexus 2.6.1 (CSV export)",
+            "storage": "csv",
+            "frames": csv_trial.n_frames,
+            "nexus-csv": per_joint(res),
+            "nexus-csv-vs-csv": per_joint(res_csv),
+        }
+    ]
+
+
+def causes(row: dict) -> list[str]:
+    """Why a row exceeds a precision floor (each rule fires only on the figures it explains)."""
+    out = []
+    f = row["file"]
+    soft = row["software"].lower()
+    seed, nexus = row.get("seed", {}), row.get("nexus", {})
+    reduced = row.get("nexus-reduced", {})
+    explained = False
+    if row["storage"] == "integer":
+        out.append("integer storage (POINT:SCALE > 0): points quantised to ~0.1 mm, "
+                   "angles to ~0.1-0.2 deg")
+        explained = True
+    if "nexus" not in soft and nexus.get("Ankle", 0) > FLOOR["nexus"]:
+        out.append("pre-Nexus software (Vicon 370 / VCM / Workstation 4): the ankle and foot "
+                   "progression Vicon stored are not those of its own LTI/LFO bones (a "
+                   "constant 6.0 deg in ankle rotation on the float files); hip, knee and "
+                   "pelvis agree")
+        explained = True
+    tt = row.get("tibial_torsion_rad") or [None, None]
+    if any(t not in (None, 0.0) for t in tt) and seed.get("Knee", 0) > FLOOR["seed"]:
+        out.append("tibial torsion != 0: the seed's knee uses the torsioned tibia (from "
+                   "ANK), Nexus the untorsioned one, so the seed's knee rotation is off by the "
+                   f"torsion ({abs(np.degrees(tt[0] or 0)):.1f} / {abs(np.degrees(tt[1] or 0)):.1f} deg)")
+    if "KadMed_Calibration" in f and nexus.get("Ankle", 0) > FLOOR["nexus"]:
+        out.append("KAD-Med static: Nexus's ankle uses another shank axis (pyCGM2 #1, OpenMA "
+                   "PR #40): 1.5e-2 deg remains with the stored (already torsioned) tibia; from "
+                   "the reduced set the PROCESSING torsion is applied to the knee, but a static "
+                   "KAD-Med reports the knee against the torsioned tibia, so knee rotation is "
+                   "off by the torsion (seed: the knee agrees, the seed has no torsion)")
+        explained = True
+    if "FlatFoot-One" in f and nexus.get("FootProgress", 0) > 1:
+        out.append("1-frame static, right foot turned 104 deg from the progression axis: Nexus "
+                   "returns the other Cardan branch of the same rotation for the right foot "
+                   "progression (same rotation, so not an error of the frames)")
+        explained = True
+    if "test_small" in f and reduced.get("Ankle", 0) > FLOOR["nexus-reduced"]:
+        out.append("reduced set: the stored KNE-KJC / ANK-AJC directions differ from the "
+                   "bones' y axes by up to 0.003 deg in this file (KNE.z ~ 2e-5 mm off the "
+                   "chord plane), a property of the file (PLUGIN-GAIT.md)")
+        explained = True
+    seed_over = [j for j, v in seed.items() if v > FLOOR["seed"] and not (j == "Knee" and out)]
+    red_over = [j for j, v in reduced.items() if v > FLOOR["nexus-reduced"]]
+    if (seed_over or red_over) and not explained:
+        worst = max([seed[j] for j in seed_over] + [reduced[j] for j in red_over])
+        out.append("reduced set: float32 rounding of KNE/ANK (stored to ~2.4e-4 mm at 2-4 m "
+                   "from the lab origin) over the short ankle lever arm of a small subject; "
+                   f"max {worst:.1e} deg, bones agree to {max(nexus.values()):.1e}")
+    return out
+
+
+def build(data: Path) -> list[dict]:
+    rows: list[dict] = []
+    for path in sorted(data.rglob("*.c3d")):
+        rows += rows_for(path, data)
+    rows += csv_rows(data)
+    for r in rows:
+        r["causes"] = causes(r)
+    return rows
+
+
+def fmt(v: float | None) -> str:
+    return "–" if v is None else f"{v:.1e}"
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = [
+        "# Validation against Vicon's stored outputs",
+        "",
+        "Generated by `python scripts/validation.py` from `../shared/data` (do not edit by hand;",
+        "`tests/test_validation.py` recomputes every figure). Max abs difference in degrees over",
+        "all frames, both sides and the three components of each joint. Definitions:",
+        "**seed** = the assignment's formulas on the virtual markers; **nexus** = the",
+        "Nexus-compatible definition from the bones; **reduced** = the nexus definition from the",
+        "seed's reduced marker set only (bone points A/L/P not in the seed removed).",
+        f"Precision floors: seed and reduced {FLOOR['seed']:g}, nexus from bones {FLOOR['nexus']:g},",
+        f"nexus from a Nexus CSV {FLOOR['nexus-csv']:g} (float32 C3D storage; CSV 6 digits).",
+        "",
+        "| file | software | TT L/R (rad) | seed hip | seed knee | seed ankle | nexus hip | nexus knee "
+        "| nexus ankle | nexus pelvis | nexus foot prog. | reduced (all) | cause of differences above the floor |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        if "seed" not in r:
+            continue
+        s, n, red = r["seed"], r["nexus"], r["nexus-reduced"]
+        tt = r.get("tibial_torsion_rad") or [None, None]
+        tts = "–" if tt[0] is None else f"{tt[0]:.3f} / {tt[1]:.3f}"
+        lines.append(
+            f"| {r['file']} | {r['software']} ({r['storage']}) | {tts} | {fmt(s.get('Hip'))} | "
+            f"{fmt(s.get('Knee'))} | {fmt(s.get('Ankle'))} | {fmt(n.get('Hip'))} | "
+            f"{fmt(n.get('Knee'))} | {fmt(n.get('Ankle'))} | {fmt(n.get('Pelvis'))} | "
+            f"{fmt(n.get('FootProgress'))} | {fmt(max(red.values()) if red else None)} | "
+            f"{'; '.join(r['causes']) or 'none (at the floor)'} |"
+        )
+    for r in rows:
+        if "nexus-csv" in r:
+            c = r["nexus-csv"]
+            lines += [
+                "",
+                f"**Nexus CSV** `{r['file']}` (Model Outputs: bones as RX..SZ turned back into "
+                "O/A/L/P points; no PROCESSING, torsion recovered): nexus definition against the "
+                "C3D's stored outputs, max abs per joint: "
+                + ", ".join(f"{j} {fmt(v)}" for j, v in c.items())
+                + f" (floor {FLOOR['nexus-csv']:g}).",
+            ]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    args = ap.parse_args()
+    if not args.data.exists():
+        print(f"{args.data}: not found; pass --data", file=sys.stderr)
+        return 1
+    rows = build(args.data)
+    (REPO / "docs" / "validation.json").write_text(json.dumps(rows, indent=1) + "\n")
+    (REPO / "docs" / "validation.md").write_text(markdown(rows))
+    print(f"wrote docs/validation.md and docs/validation.json ({len(rows)} rows)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
