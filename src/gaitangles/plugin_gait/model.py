@@ -49,9 +49,10 @@ __all__ = [
     "apply_model",
 ]
 
-#: Davis's theta and beta as Nexus uses them: 0.5 rad and 0.314 rad rounded to float32.
-THETA: float = float(np.float32(0.5))
-BETA: float = float(np.float32(0.314))
+#: Davis's theta and beta as Nexus uses them (0.5 rad and 0.314 rad as Nexus's float32
+#: arithmetic leaves them; ``../shared/PLUGIN-GAIT.md``).
+THETA: float = 0.500000178813934
+BETA: float = 0.314000427722931
 
 #: The physical markers of the lower-body model (SACR may replace LPSI and RPSI).
 PHYSICAL_MARKERS: tuple[str, ...] = (
@@ -384,7 +385,9 @@ def virtual_markers(
         vm.update(_bones(f"{side}FE", kjc, f[f"{side}femur"], np.linalg.norm(hjc - kjc, axis=1)))
         tib_scale = np.linalg.norm(kjc - ajc, axis=1) - float(subject[f"{side}KneeWidth"]) / 5.0
         vm.update(_bones(f"{side}TI", ajc, f[f"{side}tibia"], tib_scale))
-        vm.update(_bones(f"{side}FO", toe, f[f"{side}foot"], np.linalg.norm(ajc - toe, axis=1)))
+        foot = f[f"{side}foot"]
+        origin = np.where(_frame_ok(foot)[:, None], toe, np.nan)
+        vm.update(_bones(f"{side}FO", origin, foot, np.linalg.norm(ajc - toe, axis=1)))
     for k in ("LHJC", "RHJC", "LKJC", "RKJC", "LAJC", "RAJC"):
         vm[k] = f[k]
     return vm
