@@ -15,7 +15,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from conftest import shared_file  # noqa: E402
 from test_events import ezc3d_events, read  # noqa: E402
 
-import gaitangles as ga  # noqa: E402
 from gaitangles.cli import main  # noqa: E402
 from gaitangles.cycles import (  # noqa: E402
     JOINT_VARIABLES,
@@ -145,7 +144,7 @@ def _oracle_curves(path: Path, angles: dict[str, np.ndarray], side: str) -> np.n
     ts = (first + np.arange(n)) / rate
     strikes = [e[3] for e in ezc3d_events(path) if e[0] == side and e[1] == "Foot Strike"]
     curves = []
-    for t0, t1 in zip(strikes[:-1], strikes[1:]):
+    for t0, t1 in zip(strikes[:-1], strikes[1:], strict=False):
         tq = t0 + (t1 - t0) * np.arange(101) / 100.0
         cols = []
         for label, k, _ in JOINT_VARIABLES:
@@ -178,7 +177,8 @@ def test_real_cycles_equal_an_independent_interpolation(rel: str) -> None:
         ok = np.isfinite(want)
         assert np.isfinite(ours[ok]).all()
         np.testing.assert_allclose(ours[ok], want[ok], rtol=0, atol=1e-6)
-        np.testing.assert_array_equal(tab["percent"][sel], np.tile(np.arange(101), sel.sum() // 101))
+        np.testing.assert_array_equal(tab["percent"][sel],
+                                      np.tile(np.arange(101), sel.sum() // 101))
 
 
 @pytest.mark.reference
@@ -215,7 +215,7 @@ def test_foot_off_percent_from_event_times(example_c3d: Path) -> None:
         fs = [e.time for e in evs if e.side == side and e.label == "Foot Strike"]
         fo = [e.time for e in evs if e.side == side and e.label == "Foot Off"]
         want = [100 * (next(x for x in fo if a < x < b) - a) / (b - a)
-                for a, b in zip(fs[:-1], fs[1:])]
+                for a, b in zip(fs[:-1], fs[1:], strict=False)]
         got = tab["foot_off"][(tab["side"] == side) & (tab["percent"] == 0)]
         np.testing.assert_allclose(got, want, atol=1e-9)
 
@@ -258,7 +258,9 @@ def test_cli_cycles_detected_and_from_csv(tmp_path: Path, example_c3d: Path) -> 
     assert a.read_text() == b.read_text()
 
 
-def test_cli_cycles_errors(tmp_path: Path, example_c3d: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_cycles_errors(
+    tmp_path: Path, example_c3d: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "cycles.txt"
     assert main(["cycles", str(example_c3d), "-o", str(out)]) == 1
     assert "unsupported output type '.txt'" in capsys.readouterr().err and not out.exists()

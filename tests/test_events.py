@@ -71,7 +71,7 @@ def ezc3d_events(path: Path) -> list[tuple[str, str, int, float]]:
     first = c["header"]["points"]["first_frame"] + 1
     last = c["header"]["points"]["last_frame"] + 1
     out = []
-    for lab, ctx, t in zip(labels, contexts, secs):
+    for lab, ctx, t in zip(labels, contexts, secs, strict=False):
         if lab not in ("foot strike", "foot off") or ctx[:1] not in ("l", "r"):
             continue
         frame = int(np.floor(t * rate + 0.5)) + 1
@@ -203,7 +203,9 @@ def test_detection_needs_the_markers(example_c3d: Path) -> None:
         detect_events(t)
 
 
-def detection_errors(paths: list[Path], method: str = "zeni-velocity") -> dict[str, dict[str, float]]:
+def detection_errors(
+    paths: list[Path], method: str = "zeni-velocity"
+) -> dict[str, dict[str, float]]:
     """Median / max |detected - Vicon| frames, misses and extras, per event type."""
     diffs: dict[tuple[str, str], list[int]] = {}
     n_ref: dict[tuple[str, str], int] = {}

@@ -119,7 +119,8 @@ def test_normative_from_a_summary_file(tmp_path: Path, example_c3d: Path) -> Non
     norm = read_normative(p)
     m, sd = norm["KneeFlexion"]
     want_m = 0.5 * (summ["KneeFlexion_mean"][:101] + summ["KneeFlexion_mean"][101:])
-    want_sd = np.sqrt(0.5 * (summ["KneeFlexion_sd"][:101] ** 2 + summ["KneeFlexion_sd"][101:] ** 2))
+    sd_l, sd_r = summ["KneeFlexion_sd"][:101], summ["KneeFlexion_sd"][101:]
+    want_sd = np.sqrt(0.5 * (sd_l**2 + sd_r**2))
     np.testing.assert_allclose(m, want_m, atol=1e-7)
     np.testing.assert_allclose(sd, want_sd, atol=1e-7)
 

@@ -113,7 +113,7 @@ def split_cycles(events: Iterable[Event], side: str | None = None) -> tuple[Cycl
         strikes = [e for e in evs if e.side == s and e.label == EVENT_LABELS[0]]
         offs = np.array([e.time for e in evs if e.side == s and e.label == EVENT_LABELS[1]])
         k = 0
-        for a, b in zip(strikes[:-1], strikes[1:]):
+        for a, b in zip(strikes[:-1], strikes[1:], strict=False):
             if not b.time > a.time:
                 continue
             inside = offs[(offs > a.time) & (offs < b.time)]
@@ -298,7 +298,9 @@ def cycle_table(
     return table
 
 
-def concat_tables(tables: Sequence[Mapping[str, NDArray[np.generic]]]) -> dict[str, NDArray[np.generic]]:
+def concat_tables(
+    tables: Sequence[Mapping[str, NDArray[np.generic]]],
+) -> dict[str, NDArray[np.generic]]:
     """Stack cycle tables of several trials (columns missing in one are NaN there)."""
     names: list[str] = []
     for t in tables:

@@ -249,9 +249,10 @@ def plot_kinematics(
                 break
 
     if own:
+        side_name = {"L": "Left (red)", "R": "Right (green)"}
         handles = [Line2D([], [], color=SIDE_COLOURS[s], lw=2,
-                          label=f"{'Left' if s == 'L' else 'Right'} ({'red' if s == 'L' else 'green'}), "
-                          f"{n_cycles[s]} cycle{'s' if n_cycles[s] != 1 else ''}")
+                          label=f"{side_name[s]}, {n_cycles[s]} "
+                          f"cycle{'s' if n_cycles[s] != 1 else ''}")
                    for s in sides]
         labels = [h.get_label() for h in handles]
         handles.append(tuple(Patch(color=SIDE_COLOURS[s], alpha=0.25, lw=0) for s in sides))

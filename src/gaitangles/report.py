@@ -49,7 +49,8 @@ class TrialCycles:
 
     def gappy(self) -> list[str]:
         t = self.table
-        return sorted({f"{s}{c}" for s, c, g in zip(t["side"], t["cycle"], t["gaps"]) if g})
+        flags = zip(t["side"], t["cycle"], t["gaps"], strict=True)
+        return sorted({f"{s}{c}" for s, c, g in flags if g})
 
 
 def kinematics_data(
@@ -113,7 +114,8 @@ def write_report(
     data: Sequence[TrialCycles] | Sequence[Trial | str | os.PathLike[str]],
     output: str | os.PathLike[str],
     *,
-    normative: str | os.PathLike[str] | Mapping[str, tuple[NDArray[np.float64], ...]] | None = None,
+    normative: str | os.PathLike[str] | Mapping[str, tuple[NDArray[np.float64], ...]]
+    | None = None,
     definition: Definition = "seed",
     detect_events: bool = False,
     events_files: Sequence[str | os.PathLike[str] | None] | None = None,

@@ -71,8 +71,8 @@ def run(args: argparse.Namespace) -> int:
     angles = compute_angles(trial, args.definition)
     cycles = split_cycles(events)
     table = cycle_table(trial, angles, cycles)
-    gappy = sorted({f"{s}{c}" for s, c, g in zip(table["side"], table["cycle"], table["gaps"])
-                    if g})
+    flags = zip(table["side"], table["cycle"], table["gaps"], strict=True)
+    gappy = sorted({f"{s}{c}" for s, c, g in flags if g})
     if gappy:
         warnings.warn(GapWarning(
             f"{path}: cycles with missing angle samples (kept, flagged in column 'gaps'): "

@@ -34,6 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
                    "(e.g. a 'cycles --summary' file); see docs/cycles.md")
     p.add_argument("--title", default="Lower-limb kinematics (Plug-in Gait)",
                    help="page title")
+    p.add_argument("--dpi", type=int, default=150, help="resolution of a .png (default 150)")
     add_event_options(p)
     add_definition(p)
     add_model_options(p)
@@ -65,5 +66,5 @@ def run(args: argparse.Namespace) -> int:
                 f"{d.name}: cycles with missing angle samples (kept; the mean uses the "
                 f"cycles that have a value): {', '.join(d.gappy())}"), stacklevel=1)
     write_report(data, args.output, normative=args.normative, definition=args.definition,
-                 title=args.title)
+                 title=args.title, dpi=args.dpi)
     return 0
