@@ -153,7 +153,13 @@ def calibrate_with_sources(
                                dynamic=dynamic)
     inputs = resolve_subject(cli=cli_map, vsk=vsk, mp=mp, subject_file=subject_file,
                              static=static, required=())
-    later = resolve_subject(static=dynamic, required=()) if dynamic is not None else {}
+    later = {}
+    if dynamic is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DefaultParameterWarning)
+            later = resolve_subject(static=dynamic, required=())
+        if not any(k in dynamic.subject for k in ("MarkerDiameter", "Marker Diameter")):
+            later.pop("MarkerDiameter", None)
     for k in REQUIRED_PARAMETERS:
         if not inputs.get(k, 0.0) > 0.0 and later.get(k, 0.0) > 0.0:
             inputs[k] = later[k]
