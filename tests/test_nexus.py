@@ -1,0 +1,184 @@
+"""The nexus definition against Vicon's stored outputs and against synthetic truths."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import data_file, shared_file
+from walker import random_angles, random_rotation, walker
+
+import gaitangles as ga
+from gaitangles.compare import compare_trial, difference_stats
+from gaitangles.geometry import frame_from_bones, rotate_about_z
+from gaitangles.pipeline import compute_angles
+from gaitangles.plugin_gait.nexus import (
+    NEXUS_OUTPUTS,
+    nexus_angles,
+    progression_axis,
+    tibial_torsion_from_markers,
+    vicon_outputs,
+)
+
+
+def _max(a, b):
+    return float(np.nanmax(np.abs(a - b)))
+
+
+def test_example_trial_all_30_outputs_within_2e4(example_c3d):
+    t = ga.read_trial(example_c3d)
+    ours = nexus_angles(t)
+    ref = vicon_outputs(t)
+    assert set(ours) == set(NEXUS_OUTPUTS) == set(ref)
+    for k in NEXUS_OUTPUTS:
+        assert _max(ours[k], ref[k]) <= 2e-4, k
+
+
+def test_torsion_from_processing_and_from_geometry_agree():
+    t = ga.read_trial(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"))
+    for side in "LR":
+        rec = tibial_torsion_from_markers(t.markers, side)
+        np.testing.assert_allclose(rec, t.subject[f"{side}TibialTorsion"], atol=1e-4)
+    ref = vicon_outputs(t)
+    a = nexus_angles(t)
+    assert max(_max(a[k], ref[k]) for k in ref) <= 2e-4
+    # the same trial without PROCESSING: the torsion comes from the bones and ANK
+    bare = t.with_changes(subject={})
+    b = nexus_angles(bare)
+    assert max(_max(b[k], ref[k]) for k in ref) <= 2e-4
+    # and ignoring torsion altogether gives the known ankle error of |TT|
+    c = nexus_angles(t, tibial_torsion={"L": 0.0, "R": 0.0})
+    err = _max(c["LAnkleAngles"][:, 2], ref["LAnkleAngles"][:, 2])
+    assert err > np.degrees(abs(t.subject["LTibialTorsion"])) * 0.9
+
+
+def test_reduced_set_within_1e3():
+    t = ga.read_trial(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"))
+    drop = [f"{s}{p}" for s in ("PEL", "LFE", "RFE", "LTI", "RTI", "LFO", "RFO") for p in "OALP"]
+    keep = {"PELO", "PELL", "PELP", "LFEO", "LFEP", "RFEO", "RFEP", "LTIO", "RTIO",
+            "LFOO", "LFOP", "LFOL", "RFOO", "RFOP", "RFOL"}
+    reduced = t.without([d for d in drop if d not in keep])
+    ref = vicon_outputs(t)
+    a = nexus_angles(reduced)
+    for k in NEXUS_OUTPUTS:
+        assert _max(a[k], ref[k]) <= 1e-3, k
+
+
+def test_suffix_v_outputs_are_preferred():
+    t = ga.read_trial(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"))
+    assert "LHipAnglesV" in t.outputs
+    ref = vicon_outputs(t)
+    np.testing.assert_array_equal(ref["LHipAngles"], t.outputs["LHipAnglesV"])
+    res = compare_trial(t, "nexus")
+    assert max(c["max_abs"] for v in res.values() for c in v.values()) <= 2e-4
+
+
+def test_vicon_infix_outputs_win_over_foreign_plain_labels():
+    t = ga.read_trial(shared_file("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d"))
+    ref = vicon_outputs(t)
+    np.testing.assert_array_equal(ref["LAnkleAngles"], t.outputs["LViconAnkleAngles"])
+    a = nexus_angles(t)
+    assert _max(a["LAnkleAngles"], ref["LAnkleAngles"]) <= 2e-4
+    assert _max(a["LAnkleAngles"], t.outputs["LAnkleAngles"]) > 1.0  # the foreign one
+
+
+def test_nexus_from_csv_model_outputs_within_2e3():
+    """Bones exported as RX..SZ rebuild the frames: Vicon's angles in the same CSV agree."""
+    t = ga.read_trial(data_file("pyCGM/Test_Files/Movement_trial.csv"))
+    a = compute_angles(t, "nexus")
+    for k in NEXUS_OUTPUTS:
+        assert _max(a[k], t.outputs[k]) <= 2e-3, k
+
+
+def test_progression_axis_rules():
+    n = 100
+    walk = {"LASI": np.c_[np.zeros(n), np.linspace(0, -2000, n), np.full(n, 900.0)]}
+    np.testing.assert_array_equal(progression_axis(walk), [0, -1, 0])
+    walk = {"LASI": np.c_[np.linspace(0, 1500, n), np.linspace(0, 300, n), np.full(n, 900.0)]}
+    np.testing.assert_array_equal(progression_axis(walk), [1, 0, 0])
+    # treadmill: 30 mm travel, pelvis facing -Y (x axis of the pelvis frame) -> -Y
+    still = {"LASI": np.c_[np.zeros(n), np.linspace(0, 30, n), np.zeros(n)]}
+    pelvis = np.broadcast_to(np.array([[0.1, 1, 0], [-1, 0.1, 0], [0, 0, 1]]).T, (n, 3, 3))
+    pelvis = np.array(pelvis)
+    pelvis[:, :, 0] = [0.05, -1.0, 0.0]
+    np.testing.assert_array_equal(progression_axis(still, pelvis), [0, -1, 0])
+    # fewer than 10 frames: +X
+    np.testing.assert_array_equal(progression_axis({}, pelvis[:5]), [1, 0, 0])
+
+
+def test_pelvis_angles_continuous_across_180(rng):
+    """Walking along -X: pelvis rotation near 180 deg must not jump by 360."""
+    n = 200
+    truth = random_angles(rng, n, limit=20.0)
+    yaw = np.radians(180.0 + 15.0 * np.sin(np.linspace(0, 6, n)))
+    c, s = np.cos(yaw), np.sin(yaw)
+    pel = np.zeros((n, 3, 3))
+    pel[:, 0, 0], pel[:, 1, 0] = c, s
+    pel[:, 0, 1], pel[:, 1, 1] = -s, c
+    pel[:, 2, 2] = 1.0
+    m = walker(truth, pel, np.c_[np.linspace(0, -3000, n), np.zeros(n), np.full(n, 900.0)])
+    m["LASI"] = m["PELO"]
+    a = nexus_angles(ga.Trial(markers=m, rate=100.0, first_frame=1, n_frames=n))
+    # the progression frame is -X, so pelvis rotation is the yaw wobble around 0
+    rot = a["LPelvisAngles"][:, 2]
+    assert np.abs(np.diff(rot)).max() < 5.0
+    np.testing.assert_allclose(np.abs(rot).max(), 15.0, atol=0.5)
+
+
+def test_synthetic_torsion_round_trip(rng):
+    """Known torsion: bones = untorsioned tibia; the ankle against the torsioned one."""
+    n = 50
+    truth = random_angles(rng, n, limit=40.0)
+    m = walker(truth, random_rotation(rng, n), np.zeros((n, 3)))
+    tt = {"L": np.radians(-12.0), "R": np.radians(17.0)}
+    trial_markers = dict(m)
+    for side, sign in (("L", -1.0), ("R", 1.0)):
+        # the walker's tibia (from ANK) is the torsioned one; its bones are the untorsioned
+        o = m[side + "TIO"]
+        from gaitangles.geometry import frame_from_zy
+
+        ysgn = 1.0 if side == "L" else -1.0
+        tors = frame_from_zy(m[side + "FEO"] - o, ysgn * (m[side + "ANK"] - o))
+        untors = rotate_about_z(tors, -sign * tt[side])
+        for p, k in (("A", 0), ("L", 1), ("P", 2)):
+            trial_markers[side + "TI" + p] = o + 200.0 * untors[:, :, k]
+        np.testing.assert_allclose(
+            frame_from_bones(o, trial_markers[side + "TIL"], trial_markers[side + "TIP"]),
+            untors, atol=1e-12)
+    t = ga.Trial(markers=trial_markers, rate=100.0, first_frame=1, n_frames=n,
+                 subject={"LTibialTorsion": tt["L"], "RTibialTorsion": tt["R"]})
+    a = nexus_angles(t, progression="+X")
+    for side in "LR":
+        # ankle: against the torsioned tibia -> the walker's known ankle angles
+        np.testing.assert_allclose(a[side + "AnkleAngles"], truth[side + "Ankle"], atol=1e-9)
+        np.testing.assert_allclose(tibial_torsion_from_markers(trial_markers, side), tt[side],
+                                   atol=1e-12)
+
+
+def test_compare_equals_independent_recomputation(example_c3d):
+    t = ga.read_trial(example_c3d)
+    res = compare_trial(t, "nexus")
+    ours = nexus_angles(t)
+    for label, comps in res.items():
+        for k, comp in enumerate("XYZ"):
+            d = ours[label][:, k] - t.outputs[label][:, k]
+            ok = ~np.isnan(d)
+            d = (d[ok] + 180.0) % 360.0 - 180.0
+            assert comps[comp]["n"] == ok.sum()
+            np.testing.assert_allclose(comps[comp]["max_abs"], np.max(np.abs(d)), rtol=1e-12)
+            np.testing.assert_allclose(comps[comp]["rms"], np.sqrt(np.mean(d * d)), rtol=1e-12)
+
+
+def test_difference_stats_wraps_and_counts():
+    a = np.array([[179.0, 0, 0], [np.nan, 1, 1]])
+    b = np.array([[-179.0, 0, 0], [0.0, 1, np.nan]])
+    s = difference_stats(a, b)
+    assert s["X"] == {"max_abs": pytest.approx(2.0), "rms": pytest.approx(2.0), "n": 1}
+    assert s["Z"]["n"] == 1
+
+
+def test_seed_and_nexus_agree_when_torsion_zero(example_c3d):
+    t = ga.read_trial(example_c3d)
+    seed = compute_angles(t, "seed")
+    nex = compute_angles(t, "nexus")
+    for k in ("LHipAngles", "RKneeAngles", "LAnkleAngles"):
+        assert _max(seed[k], nex[k]) < 4e-3
