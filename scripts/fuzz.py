@@ -382,6 +382,8 @@ class WorkerPool:
 
     def run(self, path: Path, timeout: float = TIMEOUT_S) -> dict[str, object]:
         if self.proc is None or self.proc.poll() is not None:
+            if self.proc is not None:
+                self._close_pipes()
             self.proc = self._start()
             self._warm()
         assert self.proc.stdin is not None and self.proc.stdout is not None
@@ -395,6 +397,7 @@ class WorkerPool:
         if not ready:
             self.proc.kill()
             self.proc.wait()
+            self._close_pipes()
             self.proc = None
             return {"outcome": "hang", "message": f"no answer in {timeout:g} s",
                     "seconds": time.perf_counter() - t0}
@@ -411,19 +414,34 @@ class WorkerPool:
     def _dead(self, t0: float) -> dict[str, object]:
         assert self.proc is not None
         rc = self.proc.wait()
+        self._close_pipes()
         self.proc = None
         return {"outcome": "crash", "message": f"worker died (return code {rc})",
                 "seconds": time.perf_counter() - t0}
 
+    def _close_pipes(self) -> None:
+        assert self.proc is not None
+        for pipe in (self.proc.stdin, self.proc.stdout):
+            if pipe is not None:
+                try:
+                    pipe.close()
+                except OSError:
+                    pass
+
     def close(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            assert self.proc.stdin is not None
-            self.proc.stdin.close()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        if self.proc is not None:
+            if self.proc.poll() is None:
+                assert self.proc.stdin is not None
+                try:
+                    self.proc.stdin.close()
+                except OSError:
+                    pass
+                try:
+                    self.proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+                    self.proc.wait()
+            self._close_pipes()
         self.proc = None
 
 
@@ -444,6 +462,8 @@ def run_fuzz(
                     path.unlink()
                     continue
                 res = pool.run(path)
+                if target == "ezc3d" and kind.startswith("truncate") and res["outcome"] == "ok":
+                    res["outcome"] = "silent_truncation"  # read as if complete, no error
                 res.update(case=case, kind=kind, source=source, mutation=desc)
                 results.append(res)
                 if keep is not None and res["outcome"] not in GOOD_OUTCOMES:
