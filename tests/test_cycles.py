@@ -279,3 +279,12 @@ def test_cli_events_columns(example_c3d: Path, capsys: pytest.CaptureFixture[str
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "side,event,frame,time" and len(lines) == 14
     assert lines[2].startswith("R,Foot Strike,290,2.89")
+
+
+@pytest.mark.reference
+def test_cli_events_all_lists_outside_events(capsys: pytest.CaptureFixture[str]) -> None:
+    path = shared_file("biomechZoo/HC040A/Straight/HC040A14.c3d")
+    assert main(["events", str(path)]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 1 + 10
+    assert main(["events", str(path), "--all"]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 1 + 24

@@ -191,6 +191,11 @@ def test_cli_report_errors_leave_outputs(tmp_path: Path, example_c3d: Path,
     assert "unsupported output type" in capsys.readouterr().err
     assert main(["report", "-o", str(out)]) == 1
     assert "no input file" in capsys.readouterr().err and out.read_text() == "old"
+    ev = tmp_path / "ev.csv"
+    ev.write_text("side,event,frame\nL,FS,300\nL,FS,400\n")
+    assert main(["report", str(example_c3d), str(example_c3d), "-o", str(out),
+                 "--events", str(ev)]) == 1
+    assert "2 inputs were given" in capsys.readouterr().err and out.read_text() == "old"
 
 
 def test_png_output(tmp_path: Path, example_c3d: Path) -> None:

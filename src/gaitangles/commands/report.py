@@ -51,6 +51,12 @@ def run(args: argparse.Namespace) -> int:
             "or use --example"
         )
     check_output_suffix(args.output, REPORT_SUFFIXES)
+    if args.events is not None and len(inputs) > 1:
+        raise UnsupportedFormatError(
+            f"gaitangles report: --events {args.events} gives the events of one trial but "
+            f"{len(inputs)} inputs were given; report one trial with --events, or use the "
+            "stored events / --detect-events"
+        )
     if args.normative is not None and not args.normative.is_file():
         raise FileNotFoundError(2, "normative file not found", str(args.normative))
     data = kinematics_data(
