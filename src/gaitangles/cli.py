@@ -56,6 +56,10 @@ def _warning_line(message, category, filename, lineno, file=None, line=None):  #
     return f"gaitangles: warning: {message}\n"
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
+    print(f"gaitangles: warning: {' '.join(str(message).split())}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 1 data error, 2 usage error)."""
     parser = build_parser()
@@ -64,7 +68,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     old_format = warnings.formatwarning
     warnings.formatwarning = _warning_line
     try:
-        return int(args._run(args) or 0)
+        with warnings.catch_warnings():
+            # the CLI reports every warning as one line on stderr, whatever the caller's
+            # warning filters and hooks say (a test run with -W error, an embedding app)
+            warnings.simplefilter("always")
+            warnings.showwarning = _show_warning
+            return int(args._run(args) or 0)
     except KeyboardInterrupt:
         print("gaitangles: interrupted; outputs already written are complete", file=sys.stderr)
         return 130
