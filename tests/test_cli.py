@@ -90,7 +90,8 @@ def test_missing_values_are_empty_cells(walker_csv, tmp_path, capsys):
     out = tmp_path / "gap_angles.csv"
     code, _, err = run(["angles", str(p2), "-o", str(out)], capsys)
     assert code == 0 and "LKneeAngles 1/40" in err
-    rows = list(csv.reader(open(out)))
+    with open(out) as fh:
+        rows = list(csv.reader(fh))
     header = rows[0]
     r = dict(zip(header, rows[6]))
     assert r["LKneeFlexion"] == "" and r["LAnkleRotation"] == "" and r["LHipFlexion"] != ""
