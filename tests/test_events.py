@@ -181,6 +181,21 @@ def test_detection_does_not_depend_on_the_walking_direction(example_c3d: Path, d
     assert got == ref and len(ref) >= 10
 
 
+def test_detection_on_a_simulated_treadmill(example_c3d: Path) -> None:
+    # remove the walking progression (a horizontal translation common to all markers, as a
+    # belt would): the pelvis-relative signals and the vertical are unchanged
+    t = read(example_c3d)
+    ref = [(e.side, e.label, e.frame) for e in detect_events(t)]
+    sacr = t.markers["SACR"]
+    ok = np.isfinite(sacr).all(axis=1)
+    i = np.arange(t.n_frames)
+    drift = np.stack([np.interp(i, i[ok], sacr[ok, k]) for k in (0, 1)], axis=1)
+    shift = np.column_stack([drift, np.zeros(t.n_frames)])
+    belt = t.with_changes(markers={k: v - shift for k, v in t.markers.items()})
+    assert np.ptp(belt.markers["LASI"][:, 0]) < 100.0  # the pelvis stays in place
+    assert [(e.side, e.label, e.frame) for e in detect_events(belt)] == ref
+
+
 def test_detection_survives_gaps(example_c3d: Path) -> None:
     t = read(example_c3d)
     ref = detect_events(t)

@@ -250,11 +250,9 @@ def plot_kinematics(
 
     if own:
         side_name = {"L": "Left (red)", "R": "Right (green)"}
-        handles = [Line2D([], [], color=SIDE_COLOURS[s], lw=2,
-                          label=f"{side_name[s]}, {n_cycles[s]} "
-                          f"cycle{'s' if n_cycles[s] != 1 else ''}")
-                   for s in sides]
-        labels = [h.get_label() for h in handles]
+        handles: list[Any] = [Line2D([], [], color=SIDE_COLOURS[s], lw=2) for s in sides]
+        labels = [f"{side_name[s]}, {n_cycles[s]} cycle{'s' if n_cycles[s] != 1 else ''}"
+                  for s in sides]
         handles.append(tuple(Patch(color=SIDE_COLOURS[s], alpha=0.25, lw=0) for s in sides))
         labels.append("mean \u00b1 1 SD")
         handles.append(Line2D([], [], color="#444444", lw=1))
