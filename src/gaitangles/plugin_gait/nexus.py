@@ -26,7 +26,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..angles import joint_angles, unwrap_deg
+from ..angles import _SEED_SPEC, joint_angles, unwrap_deg
 from ..errors import GapWarning, MissingMarkerError
 from ..geometry import frame_from_bones, frame_from_zy, rotate_about_z, unit
 from ..trial import Trial
@@ -65,16 +65,8 @@ PROGRESSION_TRAVEL_MM = 800.0
 _BONES = {"pelvis": "PEL", "Lfemur": "LFE", "Rfemur": "RFE", "Ltibia": "LTI",
           "Rtibia": "RTI", "Lfoot": "LFO", "Rfoot": "RFO"}
 
-# reduced construction: (origin, z target, y target, y sign) as in the seed
-_REDUCED = {
-    "pelvis": ("PELO", "PELP", "PELL", +1),
-    "Lfemur": ("LFEO", "LFEP", "LKNE", +1),
-    "Rfemur": ("RFEO", "RFEP", "RKNE", -1),
-    "Ltibia": ("LTIO", "LFEO", "LANK", +1),  # torsioned tibia
-    "Rtibia": ("RTIO", "RFEO", "RANK", -1),
-    "Lfoot": ("LFOO", "LFOP", "LFOL", +1),
-    "Rfoot": ("RFOO", "RFOP", "RFOL", +1),
-}
+# reduced construction: (origin, z target, y target, y sign), the seed's (19)-(39)
+_REDUCED = _SEED_SPEC
 
 Source = Literal["bones", "reduced"]
 
