@@ -112,6 +112,7 @@ def _parse_block(
                     out[i, j] = float(cell)
                 except ValueError:
                     pass
+    out[~np.isfinite(out)] = np.nan  # 'inf' cells are missing samples too
     return out
 
 
