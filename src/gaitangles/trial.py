@@ -50,13 +50,12 @@ class Event:
 
 
 def _freeze(d: Mapping[str, NDArray[np.float64]]) -> Mapping[str, NDArray[np.float64]]:
+    """Read-only views of the arrays (the caller's own arrays are not touched or copied)."""
     out = {}
     for k, v in d.items():
-        a = np.asarray(v, dtype=np.float64)
-        if a.flags.writeable:
-            a = a.copy() if a.base is not None and not a.flags.owndata else a
-            a.flags.writeable = False
-        out[k] = a
+        view = np.asarray(v, dtype=np.float64).view()
+        view.flags.writeable = False
+        out[k] = view
     return MappingProxyType(out)
 
 
