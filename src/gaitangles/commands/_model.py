@@ -15,7 +15,8 @@ from pathlib import Path
 
 from ..trial import Trial
 
-__all__ = ["add_model_options", "prepare_trial", "model_subject", "needs_model"]
+__all__ = ["add_model_options", "prepare_trial", "model_subject", "needs_model",
+           "has_physical_markers"]
 
 
 def add_model_options(p: argparse.ArgumentParser, *, static: bool = True) -> None:
@@ -53,7 +54,23 @@ def needs_model(trial: Trial, args: argparse.Namespace) -> bool:
         return False
     if mode == "plugingait":
         return True
-    return bool(missing_seed_markers(trial.markers))
+    if not missing_seed_markers(trial.markers):
+        return False
+    # bones missing: run the model when asked for (--static, subject values) or when the
+    # trial has every physical marker it needs; otherwise let the definition report the
+    # missing markers (its message suggests --static)
+    asked = any(getattr(args, k, None) for k in ("static", "vsk", "mp", "subject_file", "subject"))
+    return asked or has_physical_markers(trial)
+
+
+def has_physical_markers(trial: Trial) -> bool:
+    """Whether the trial holds every physical marker of the lower-body model."""
+    from ..plugin_gait.model import PHYSICAL_MARKERS
+
+    m = trial.markers
+    pelvis_back = ("LPSI" in m and "RPSI" in m) or "SACR" in m
+    rest = [k for k in PHYSICAL_MARKERS if k not in ("LPSI", "RPSI", "SACR")]
+    return pelvis_back and all(k in m for k in rest)
 
 
 def model_subject(
