@@ -178,3 +178,37 @@ def test_no_warning_on_clean_data() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         virtual_markers(_walker(), SUBJECT)
+
+
+def test_rigid_motion_of_the_lab_moves_the_bones_rigidly(rng: np.random.Generator) -> None:
+    """Property: the model commutes with any rotation + translation of all markers."""
+    from scipy.spatial.transform import Rotation
+
+    m = _walker()
+    subj = dict(SUBJECT, LThighRotation=0.1, RShankRotation=-0.05)
+    ref = virtual_markers(m, subj)
+    for _ in range(5):
+        rot = Rotation.random(random_state=rng).as_matrix()
+        shift = rng.normal(0.0, 1000.0, 3)
+        moved = {k: v @ rot.T + shift for k, v in m.items()}
+        got = virtual_markers(moved, subj)
+        for k, v in ref.items():
+            np.testing.assert_allclose(got[k], v @ rot.T + shift, atol=1e-8, err_msg=k)
+
+
+def test_mirroring_left_to_right_gives_the_right_side(rng: np.random.Generator) -> None:
+    """Property: a walker mirrored in the sagittal plane swaps L and R bones (y flipped)."""
+    m = _walker()
+    subj = dict(SUBJECT, LTibialTorsion=0.2, RTibialTorsion=0.2, LThighRotation=0.1,
+                RThighRotation=0.1, LStaticPlantFlex=0.1, RStaticPlantFlex=0.1,
+                LStaticRotOff=0.03, RStaticRotOff=0.03)
+    flip = np.array([1.0, -1.0, 1.0])
+    swap = {("L" + k[1:] if k[0] == "R" else "R" + k[1:] if k[0] == "L" else k): v * flip
+            for k, v in m.items()}
+    a, b = virtual_markers(m, subj), virtual_markers(swap, subj)
+    for side, other in (("L", "R"), ("R", "L")):
+        for bone in ("FEO", "TIO", "FEA", "TIA"):
+            np.testing.assert_allclose(b[other + bone], a[side + bone] * flip, atol=1e-9)
+        # the lateral bone point is mirrored across the segment: y of L is O + s*y
+        np.testing.assert_allclose(b[other + "FOA"] - b[other + "FOO"],
+                                   (a[side + "FOA"] - a[side + "FOO"]) * flip, atol=1e-9)
