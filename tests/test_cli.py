@@ -231,3 +231,14 @@ def test_reader_of_nexus2_trajectories_with_gaps(tmp_path, rng):
     assert t.first_frame == 7 and t.n_frames == 12 and t.subject_name == "Pat01"
     assert np.isnan(t.markers[first][[0, 4, 8]]).all()
     np.testing.assert_allclose(t.markers[first][1], m[first][1], atol=1e-6)
+
+
+def test_outputs_get_ordinary_permissions(example_c3d, tmp_path):
+    import os
+    import stat
+
+    out = tmp_path / "a.csv"
+    assert main(["angles", str(example_c3d), "-o", str(out)]) == 0
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
