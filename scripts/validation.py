@@ -164,6 +164,49 @@ def build(data: Path) -> list[dict]:
     return rows
 
 
+def event_rows(data: Path) -> dict:
+    """Event detection against every file that stores Vicon's foot events."""
+    import warnings
+
+    from gaitangles.events import detection_accuracy, trial_events
+
+    trials, names = [], []
+    for path in sorted(data.rglob("*.c3d")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t = ga.read_trial(path)
+        if any(e.label in ("Foot Strike", "Foot Off") for e in trial_events(t)):
+            trials.append(t)
+            names.append(str(path.relative_to(data)))
+    return {
+        "files": names,
+        "zeni-velocity": detection_accuracy(trials, "zeni-velocity"),
+        "zeni": detection_accuracy(trials, "zeni"),
+    }
+
+
+def events_markdown(ev: dict) -> str:
+    lines = [
+        "",
+        "## Gait event detection against Vicon's events",
+        "",
+        f"`--detect` / `--detect-events` on the {len(ev['files'])} files that store Vicon's foot "
+        "events (events outside the exported frames dropped); |detected − Vicon| in frames at "
+        "each file's rate, events matched within 0.2 s. Default method `zeni-velocity` (Zeni "
+        "et al. 2008, foot strike moved to where the heel's downward velocity stops, "
+        "Ghoussayni et al. 2004); plain `zeni` for comparison. Method: docs/cycles.md.",
+        "",
+        "| method | event | Vicon events | matched | median abs | max abs | median signed | missed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for method in ("zeni-velocity", "zeni"):
+        for k, r in sorted(ev[method].items()):
+            lines.append(f"| {method} | {k} | {r['n']} | {r['matched']} | {r['median']:g} | "
+                         f"{r['max']:g} | {r['bias']:+g} | {r['missed']} |")
+    lines += ["", "Files: " + ", ".join(f"`{f}`" for f in ev["files"]) + "."]
+    return "\n".join(lines) + "\n"
+
+
 def fmt(v: float | None) -> str:
     return "–" if v is None else f"{v:.1e}"
 
@@ -220,8 +263,10 @@ def main() -> int:
         print(f"{args.data}: not found; pass --data", file=sys.stderr)
         return 1
     rows = build(args.data)
+    ev = event_rows(args.data)
     (REPO / "docs" / "validation.json").write_text(json.dumps(rows, indent=1) + "\n")
-    (REPO / "docs" / "validation.md").write_text(markdown(rows))
+    (REPO / "docs" / "validation-events.json").write_text(json.dumps(ev, indent=1) + "\n")
+    (REPO / "docs" / "validation.md").write_text(markdown(rows) + events_markdown(ev))
     print(f"wrote docs/validation.md and docs/validation.json ({len(rows)} rows)")
     return 0
 

@@ -19,6 +19,7 @@ from conftest import SHARED_DATA, shared_file  # noqa: E402
 import gaitangles as ga  # noqa: E402
 from gaitangles.errors import EventError, MissingMarkerError  # noqa: E402
 from gaitangles.events import (  # noqa: E402
+    detection_accuracy,
     detect_events,
     events_table,
     match_events,
@@ -222,34 +223,7 @@ def detection_errors(
     paths: list[Path], method: str = "zeni-velocity"
 ) -> dict[str, dict[str, float]]:
     """Median / max |detected - Vicon| frames, misses and extras, per event type."""
-    diffs: dict[tuple[str, str], list[int]] = {}
-    n_ref: dict[tuple[str, str], int] = {}
-    extra: dict[tuple[str, str], int] = {}
-    for p in paths:
-        t = read(p)
-        ref = trial_events(t)
-        det = detect_events(t, method=method)
-        lim = int(round(0.2 * t.rate))
-        for k, v in match_events(ref, det, max_frames=lim).items():
-            diffs.setdefault(k, []).extend(v.tolist())
-            n_ref[k] = n_ref.get(k, 0) + sum(1 for e in ref if (e.side, e.label) == k)
-            # false detections: between the first and last Vicon event of the same kind
-            # (Vicon's users often leave the first or last event of a trial unlabelled,
-            # so detections outside that span are not counted)
-            rf = np.array([e.frame for e in ref if (e.side, e.label) == k])
-            df = np.array([e.frame for e in det if (e.side, e.label) == k])
-            if rf.size:
-                df = df[(df > rf.min()) & (df < rf.max())]
-            unmatched = [f for f in df if rf.size == 0 or np.abs(rf - f).min() > lim]
-            extra[k] = extra.get(k, 0) + len(unmatched)
-    out = {}
-    for k, v in diffs.items():
-        a = np.abs(np.array(v))
-        name = f"{k[0]} {'FS' if k[1] == 'Foot Strike' else 'FO'}"
-        out[name] = {"n": n_ref[k], "matched": a.size, "median": float(np.median(a)),
-                     "max": float(a.max()), "bias": float(np.median(v)),
-                     "missed": n_ref[k] - a.size, "extra": extra[k]}
-    return out
+    return detection_accuracy([read(p) for p in paths], method=method)
 
 
 #: Achieved on the 18 files (docs/cycles.md); frames at each file's rate.

@@ -81,3 +81,14 @@ def test_csv_row():
     for joint, pinned in rows[0]["nexus-csv"].items():
         np.testing.assert_allclose(now["nexus-csv"][joint], pinned, rtol=1e-6)
         assert pinned <= 2e-3
+
+
+def test_event_detection_table_reproduces():
+    pinned = json.loads((REPO / "docs" / "validation-events.json").read_text())
+    _needs(pinned["files"][0])
+    now = validation.event_rows(SHARED_DATA)
+    assert now["files"] == pinned["files"]
+    for method in ("zeni-velocity", "zeni"):
+        assert now[method] == pinned[method]
+        if method == "zeni-velocity":
+            assert all(r["median"] <= 2.0 for r in now[method].values())  # the target

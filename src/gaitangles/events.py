@@ -29,6 +29,7 @@ from .errors import EventError, MissingMarkerError
 from .trial import Event, Trial
 
 __all__ = [
+    "detection_accuracy",
     "EVENT_LABELS",
     "sample_times",
     "event_sample",
@@ -476,3 +477,47 @@ def gait_events(
     if detect:
         return detect_events(trial), "detected (Zeni et al. 2008 + heel stop)"
     return trial_events(trial), "stored in the file"
+
+
+def detection_accuracy(
+    trials: Sequence[Trial], method: str = "zeni-velocity"
+) -> dict[str, dict[str, float]]:
+    """How well :func:`detect_events` finds the events stored in ``trials``.
+
+    Detected and stored events are matched within 0.2 s (:func:`match_events`).
+
+    Returns
+    -------
+    dict
+        Per event type (``"L FS"``, ``"L FO"``, ``"R FS"``, ``"R FO"``): ``n`` stored events,
+        ``matched``, ``median`` and ``max`` of |detected - stored| in frames, ``bias`` (median
+        signed difference), ``missed``, and ``extra`` (detections between the first and
+        last stored event of the same kind that match none; users often leave the first or
+        last event of a trial unlabelled, so detections outside that span are not counted).
+    """
+    diffs: dict[tuple[str, str], list[int]] = {}
+    n_ref: dict[tuple[str, str], int] = {}
+    extra: dict[tuple[str, str], int] = {}
+    for t in trials:
+        ref = trial_events(t)
+        det = detect_events(t, method=method)
+        lim = int(round(0.2 * t.rate))
+        for k, v in match_events(ref, det, max_frames=lim).items():
+            diffs.setdefault(k, []).extend(v.tolist())
+            n_ref[k] = n_ref.get(k, 0) + sum(1 for e in ref if (e.side, e.label) == k)
+            rf = np.array([e.frame for e in ref if (e.side, e.label) == k])
+            df = np.array([e.frame for e in det if (e.side, e.label) == k])
+            if rf.size:
+                df = df[(df > rf.min()) & (df < rf.max())]
+            unmatched = [f for f in df if rf.size == 0 or np.abs(rf - f).min() > lim]
+            extra[k] = extra.get(k, 0) + len(unmatched)
+    out: dict[str, dict[str, float]] = {}
+    for k, v in diffs.items():
+        a = np.abs(np.array(v))
+        name = f"{k[0]} {'FS' if k[1] == 'Foot Strike' else 'FO'}"
+        out[name] = {"n": n_ref[k], "matched": int(a.size),
+                     "median": float(np.median(a)) if a.size else float("nan"),
+                     "max": float(a.max()) if a.size else float("nan"),
+                     "bias": float(np.median(v)) if a.size else float("nan"),
+                     "missed": n_ref[k] - int(a.size), "extra": extra[k]}
+    return out
