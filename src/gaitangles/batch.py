@@ -281,7 +281,9 @@ def _write_part(table: Any, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        pq.write_table(table, tmp, compression="snappy")
+        # dictionary-encode only the trial name (trying it on the float columns costs
+        # more than the whole write) and LZ4: fastest of snappy / zstd / none here
+        pq.write_table(table, tmp, compression="lz4", use_dictionary=["trial"])
         os.replace(tmp, path)
     finally:
         if tmp.exists():
@@ -443,7 +445,13 @@ def _run_pool(
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+    if "forkserver" in mp.get_all_start_methods():
+        # workers fork from a server that has imported numpy, pyarrow and gaitangles once
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["gaitangles.batch", "gaitangles.io.c3d_fast",
+                                    "gaitangles.pipeline", "pyarrow.parquet"])
+    else:
+        ctx = mp.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as ex:
         futures = [ex.submit(process_chunk, c, **kwargs) for c in chunks]
         try:

@@ -23,9 +23,10 @@ synthetic files of every storage format and processor type (``tests/test_c3d_fas
 
 from __future__ import annotations
 
+import math
 import os
 import struct
-from collections.abc import Collection
+from collections.abc import Collection, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -82,9 +83,9 @@ def _param_value(
         if len(dims) == 0:
             return [text.rstrip(" \x00")]
         width = dims[0]
-        count = int(np.prod(dims[1:])) if len(dims) > 1 else 1
+        count = math.prod(dims[1:])
         return [text[i * width : (i + 1) * width].rstrip(" \x00") for i in range(count)]
-    n = int(np.prod(dims)) if dims else 1
+    n = math.prod(dims)
     big = processor == PROCESSOR_SGI
     if kind == 1:
         arr: NDArray[Any] = np.frombuffer(data, dtype=np.int8, count=n).astype(np.int64)
@@ -102,7 +103,36 @@ def _param_value(
     return arr
 
 
-def read_parameters(block: bytes, processor: int) -> dict[str, dict[str, Any]]:
+class _LazyGroup(Mapping[str, Any]):
+    """One parameter group; each value is decoded on first access (batch jobs read a
+    handful of the hundreds of parameters a Nexus file holds)."""
+
+    __slots__ = ("_raw", "_done", "_processor")
+
+    def __init__(self, processor: int) -> None:
+        self._raw: dict[str, tuple[int, tuple[int, ...], bytes]] = {}
+        self._done: dict[str, Any] = {}
+        self._processor = processor
+
+    def __getitem__(self, name: str) -> Any:
+        try:
+            return self._done[name]
+        except KeyError:
+            kind, dims, data = self._raw[name]
+            value = self._done[name] = _param_value(kind, dims, data, self._processor)
+            return value
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._raw)
+
+    def __len__(self) -> int:
+        return len(self._raw)
+
+    def __repr__(self) -> str:
+        return f"<C3D parameter group: {', '.join(self._raw)}>"
+
+
+def read_parameters(block: bytes, processor: int) -> dict[str, Mapping[str, Any]]:
     """Parse a C3D parameter section into ``{group: {name: value}}``.
 
     Parameters
@@ -116,46 +146,48 @@ def read_parameters(block: bytes, processor: int) -> dict[str, dict[str, Any]]:
     Returns
     -------
     dict
-        Group name to parameter name to value (see :func:`_param_value`), in file order.
+        Group name to a read-only mapping of parameter name to value (see
+        :func:`_param_value`; decoded when first read), groups in group-id order. A
+        parameter name repeated in a group keeps its last value, as in ezc3d.
     """
     i16 = struct.Struct(">h" if processor == PROCESSOR_SGI else "<h")
+    head = struct.Struct("bb")
     groups: dict[int, str] = {}
-    params: list[tuple[int, str, Any]] = []
+    params: list[tuple[int, str, int, tuple[int, ...], bytes]] = []
     pos = 4
     end = len(block)
     while pos + 2 <= end:
-        nchar = struct.unpack_from("b", block, pos)[0]
-        gid = struct.unpack_from("b", block, pos + 1)[0]
+        nchar, gid = head.unpack_from(block, pos)
         if nchar == 0:
             break
         nlen = abs(nchar)
-        name = block[pos + 2 : pos + 2 + nlen].decode("latin-1")
         off_pos = pos + 2 + nlen
         if off_pos + 2 > end:
             break
+        name = block[pos + 2 : off_pos].decode("latin-1")
         offset = i16.unpack_from(block, off_pos)[0]
         body = off_pos + 2
         if gid < 0:
             groups.setdefault(-gid, name)
         elif gid > 0 and body + 2 <= end:
-            kind = struct.unpack_from("b", block, body)[0]
+            kind = head.unpack_from(block, body)[0]
             ndim = block[body + 1]
             dims = tuple(block[body + 2 : body + 2 + ndim])
             start = body + 2 + ndim
-            count = int(np.prod(dims)) if dims else 1
-            size = count * abs(kind)
+            size = math.prod(dims) * abs(kind)
             if kind in (-1, 1, 2, 4) and start + size <= end:
-                value = _param_value(kind, dims, block[start : start + size], processor)
-                params.append((gid, name, value))
+                params.append((gid, name, kind, dims, block[start : start + size]))
         if offset <= 0:
             break
         pos = off_pos + offset
-    out: dict[str, dict[str, Any]] = {name: {} for _, name in sorted(groups.items())}
-    for gid, name, value in params:
-        group = groups.get(gid)
-        if group is not None:
-            out[group][name] = value  # a repeated name: the last one wins, as in ezc3d
-    return out
+    out: dict[str, _LazyGroup] = {}
+    for _, gname in sorted(groups.items()):
+        out.setdefault(gname, _LazyGroup(processor))
+    for gid, name, kind, dims, data in params:
+        gname = groups.get(gid)
+        if gname is not None:
+            out[gname]._raw[name] = (kind, dims, data)
+    return dict(out)
 
 
 def _uint_pair(value: Any) -> int | None:
@@ -303,9 +335,10 @@ def read_c3d_fast(
     outputs: dict[str, NDArray[np.float64]] = {}
     output_types: dict[str, str] = {}
     if index and n_frames > 0 and n_points > 0:
-        points = _map_points(path, data_start, n_frames, stride, n_points, is_float, processor)
-        for lab, i in index.items():
-            xyz = _decode_point(points[:, i, :], is_float, processor, abs(scale))
+        words = _gather_points(path, data_start, n_frames, stride * word, n_points, is_float,
+                               processor, list(index.values()))
+        for j, lab in enumerate(index):
+            xyz = _decode_point(words[j], is_float, processor, abs(scale))
             kind = typed.get(lab)
             if kind is None and not typed:
                 kind = guess_output_type(lab)
@@ -314,7 +347,7 @@ def read_c3d_fast(
                 output_types[lab] = kind
             else:
                 markers[lab] = xyz * factor if factor != 1.0 else xyz
-        del points
+        del words
 
     subject: dict[str, float] = {}
     for name, value in params.get("PROCESSING", {}).items():
@@ -347,47 +380,58 @@ def read_c3d_fast(
     )
 
 
-def _map_points(
+def _gather_points(
     path: Path,
     offset: int,
     n_frames: int,
-    stride: int,
+    frame_bytes: int,
     n_points: int,
     is_float: bool,
     processor: int,
+    columns: list[int],
 ) -> NDArray[Any]:
-    """A read-only view of the point words, shape (n_frames, n_points, 4 or 8).
+    """Copy the stored words of some points out of the memory-mapped data section.
 
-    Float storage on a DEC file is viewed as uint16 words (8 per point) for
-    :func:`_dec_to_ieee`; otherwise as float32 / int16 in the file's byte order.
+    Each point of a frame is one 16-byte (float) or 8-byte (integer) unit; viewing the
+    map as such units and copying one point column at a time moves whole units, in the
+    point-first order the trial wants (a fancy index over float32 words is ~3x slower).
+
+    Returns
+    -------
+    ndarray, shape (len(columns), n_frames, 4), or (..., 8) uint16 words for DEC floats
+        In the file's byte order.
     """
+    unit = 16 if is_float else 8
+    raw = np.memmap(path, dtype=np.uint8, mode="r", offset=offset,
+                    shape=(n_frames, frame_bytes))
+    units = raw[:, : n_points * unit].view(np.complex128 if is_float else np.int64)
+    out = np.empty((len(columns), n_frames), dtype=units.dtype)
+    for j, c in enumerate(columns):
+        out[j] = units[:, c]
+    del units, raw
     big = processor == PROCESSOR_SGI
     if is_float and processor == PROCESSOR_DEC:
-        dtype, per = np.dtype("<u2"), 2
-    elif is_float:
-        dtype, per = np.dtype(">f4" if big else "<f4"), 1
-    else:
-        dtype, per = np.dtype(">i2" if big else "<i2"), 1
-    mm = np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=(n_frames, stride * per))
-    return mm[:, : 4 * n_points * per].reshape(n_frames, n_points, 4 * per)
+        return out.view("<u2").reshape(len(columns), n_frames, 8)
+    if is_float:
+        return out.view(">f4" if big else "<f4").reshape(len(columns), n_frames, 4)
+    return out.view(">i2" if big else "<i2").reshape(len(columns), n_frames, 4)
 
 
 def _decode_point(
     words: NDArray[Any], is_float: bool, processor: int, scale: float
 ) -> NDArray[np.float64]:
-    """One point's (n_frames, 4) stored words to (n_frames, 3) float64 with NaN gaps.
+    """One point's stored words (n_frames, 4 or 8) to (n_frames, 3) float64, NaN gaps.
 
     A sample is a gap when its fourth word (residual) is negative or when x, y, z are
-    exactly 0 (Vicon, Motion Lab Systems), as in the ezc3d path.
+    exactly 0 (Vicon, Motion Lab Systems), as in the ezc3d path. The result owns its
+    memory (the trial keeps it without a copy).
     """
-    if is_float and processor == PROCESSOR_DEC:
-        vals = _dec_to_ieee(np.asarray(words))
-    else:
-        vals = np.asarray(words)
+    vals = _dec_to_ieee(words) if is_float and processor == PROCESSOR_DEC else words
     xyz = vals[:, :3].astype(np.float64)
     if not is_float:
         xyz *= np.float64(np.float32(scale))
-    bad = (vals[:, 3] < 0) | ~np.any(xyz != 0.0, axis=1)
+    bad = vals[:, 3] < 0
+    bad |= (vals[:, 0] == 0) & (vals[:, 1] == 0) & (vals[:, 2] == 0)
     if bad.any():
         xyz[bad] = np.nan
     return xyz
