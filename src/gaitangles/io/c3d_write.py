@@ -160,6 +160,7 @@ def _extend_chain(
     base: str,
     additions: list[bytes],
     after: ParamRecord,
+    expected: int | None = None,
 ) -> None:
     """Append entries to a LABELS/LABELS2... chain in ``records`` (in place)."""
     if not additions:
@@ -173,6 +174,13 @@ def _extend_chain(
     entries = last.strings() if last.dims and len(last.dims) > 1 else last.strings()[:1]
     if last.dims and len(last.dims) == 1 and not last.data.strip():
         entries = []
+    if expected is not None:
+        # keep the new entries aligned with their points: a chain holding more or fewer
+        # entries than the file's points is trimmed or padded (blank) in its last record
+        before = sum(len(r.strings()) for r in chain[:-1])
+        want = expected - before
+        if 0 <= want <= _MAX_ENTRIES:
+            entries = (entries + [b""] * want)[:want]
     pending = list(additions)
     room = _MAX_ENTRIES - len(entries)
     take, pending = pending[:room], pending[room:]
@@ -323,6 +331,7 @@ def write_c3d_with_outputs(
     _extend_chain(
         records, gid, label_chain, "LABELS", [s.encode("latin-1") for s in new_labels],
         after=label_chain[-1] if label_chain else point["USED"],
+        expected=layout.n_points,
     )
     point = parameter_lookup(records)["POINT"]
     desc_chain = _chain(point, "DESCRIPTIONS")
@@ -331,6 +340,7 @@ def write_c3d_with_outputs(
             records, gid, desc_chain, "DESCRIPTIONS",
             [description.encode("latin-1")[:_MAX_ENTRIES]] * len(new_labels),
             after=desc_chain[-1],
+            expected=layout.n_points,
         )
     point = parameter_lookup(records)["POINT"]
     angles_rec = point.get("ANGLES")
