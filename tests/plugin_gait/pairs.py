@@ -114,8 +114,12 @@ def evaluate(pair: Pair, data: Path, *, nexus_params: bool = False) -> dict[str,
     from gaitangles.plugin_gait.nexus import vicon_outputs
     from gaitangles.subject import resolve_subject
 
-    ts = ga.read_trial(data / pair.static)
+    ts_full = ga.read_trial(data / pair.static)
     td = ga.read_trial(data / pair.dynamic)
+    # the static as a lab without Nexus has it: no bones, no outputs, and with a KAD no
+    # knee marker (Nexus computes LKNE/RKNE from the KAD)
+    kad = [f"{s}KNE" for s in "LR" if f"{s}KAX" in ts_full.markers]
+    ts = ts_full.without(list(VIRTUAL) + kad, outputs=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if nexus_params:
@@ -133,7 +137,14 @@ def evaluate(pair: Pair, data: Path, *, nexus_params: bool = False) -> dict[str,
     off = {}
     ref = {k: v for k, v in ts.subject.items()}
     ref.update(pair.expected)
-    for k in ("LStaticPlantFlex", "RStaticPlantFlex", "LStaticRotOff", "RStaticRotOff"):
+    measured = ["LStaticPlantFlex", "RStaticPlantFlex", "LStaticRotOff", "RStaticRotOff"]
+    if kad:
+        measured += ["LThighRotation", "RThighRotation"]
+        if not any(f"{s}MED" in ts.markers for s in "LR"):
+            measured += ["LShankRotation", "RShankRotation"]
+        else:
+            measured += ["LTibialTorsion", "RTibialTorsion"]
+    for k in measured:
         if ref.get(k):
             off[k] = abs(subj[k] - ref[k])
     return {

@@ -123,3 +123,29 @@ def test_static_with_gaps_calibrates_on_the_other_frames() -> None:
     assert 0 < gaps.sum() < ts.n_frames, "the file has frames with gaps"
     r = _result(p)
     assert r["offsets"] and r["offset_max"] <= OFFSET_TOL_RAD
+
+
+def test_kad_knee_marker_is_nexus_lkne() -> None:
+    from gaitangles.plugin_gait.calibration import kad_knee_marker
+
+    t = ga.read_trial(shared_file("openma-data/plugingait/PiGKad_Calibration.c3d"))
+    m = t.markers
+    for s in "LR":
+        kne = kad_knee_marker(m[s + "KAX"], m[s + "KD1"], m[s + "KD2"], m[s + "FEP"])
+        np.testing.assert_allclose(kne, m[s + "KNE"], atol=VM_TOL_MM)
+
+
+def test_kad_static_needs_no_knee_marker() -> None:
+    """Thigh and shank rotation measured from the KAD alone match PROCESSING."""
+    from gaitangles.plugin_gait import calibrate
+    from gaitangles.subject import resolve_subject
+
+    t = ga.read_trial(shared_file("openma-data/plugingait/PiGKad_Calibration.c3d"))
+    bare = t.without(list(VIRTUAL) + ["LKNE", "RKNE"], outputs=True)
+    unset = {f"{s}{k}": 0.0 for s in "LR" for k in ("ThighRotation", "ShankRotation")}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = calibrate(bare, resolve_subject(cli=unset, static=t))
+    for k in unset:
+        assert t.subject[k] != 0.0
+        assert abs(out[k] - t.subject[k]) < OFFSET_TOL_RAD, k

@@ -13,8 +13,16 @@ What a Nexus static trial computes, checked against the PROCESSING values Nexus 
   untorsioned tibia); ``StaticPlantFlex = -E1``, ``StaticRotOff = -E2`` (left) / ``+E2``
   (right); the mean over the frames where both feet frames exist (frames with a gap are
   skipped, so a static with holes calibrates on the rest);
-* ``L/RTibialTorsion``, ``L/RThighRotation``, ``L/RShankRotation``: passed through (the
-  KAD / KAD-Med calibration that measures them is not implemented, see the docs).
+* KAD (markers ``xKAX``, ``xKD1``, ``xKD2`` in the static): the virtual knee marker is
+  the triangle's centroid moved by (mean side) / sqrt(6) along its normal, towards the hip
+  (4e-4 mm from Nexus's ``LKNE``); KJC = chord(HJC, KNE, KAX), AJC = chord(KJC, ANK, KAX)
+  (1.7e-5 mm); ``ThighRotation`` / ``ShankRotation`` are the mean angles of THI / TIB about
+  the femur / tibia axis from the lateral direction (+ left, - right; match PROCESSING
+  to 1e-5 rad). KAD-Med (``xMED``): AJC = ANK + (AnkleWidth + MarkerDiameter)/2 towards
+  MED, and ``TibialTorsion`` = the angle, about the tibia axis, from the knee axis
+  (KNE - KJC) to the bimalleolar axis (ANK - AJC), minus on the left (matches PROCESSING to
+  1e-5 rad); its ShankRotation is not reproduced (kept from the inputs). Otherwise
+  ``TibialTorsion``, ``ThighRotation``, ``ShankRotation`` are passed through.
 """
 
 from __future__ import annotations
@@ -26,9 +34,9 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 from ..errors import DefaultParameterWarning, MissingMarkerError
-from ..geometry import frame_from_zy
+from ..geometry import cross, dot, frame_from_zy, unit
 from ..trial import Trial
-from .model import default_asis_trocanter, segment_frames
+from .model import chord, default_asis_trocanter, segment_frames
 
 __all__ = ["calibrate", "calibrate_with_sources", "CALIBRATED"]
 
@@ -37,6 +45,76 @@ CALIBRATED: tuple[str, ...] = (
     "InterAsisDistance", "LAsisTrocanterDistance", "RAsisTrocanterDistance", "PelvisLength",
     "LStaticPlantFlex", "RStaticPlantFlex", "LStaticRotOff", "RStaticRotOff",
 )
+
+
+def kad_knee_marker(
+    kax: np.ndarray, kd1: np.ndarray, kd2: np.ndarray, toward: np.ndarray
+) -> np.ndarray:
+    """Nexus's virtual knee marker from a knee alignment device, shape (n, 3), mm.
+
+    The centroid of the three KAD markers moved by (mean side length) / sqrt(6) along the
+    triangle's normal, on the side of ``toward`` (the hip joint centre).
+    """
+    cen = (kax + kd1 + kd2) / 3.0
+    n = unit(cross(kd1 - kax, kd2 - kax))
+    n = n * np.sign(dot(n, toward - cen))[:, None]
+    side = (np.linalg.norm(kax - kd1, axis=1) + np.linalg.norm(kax - kd2, axis=1)
+            + np.linalg.norm(kd1 - kd2, axis=1)) / 3.0
+    return cen + (side / np.sqrt(6.0))[:, None] * n
+
+
+def _angle_about(axis: np.ndarray, lateral: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Angle of ``v`` about unit ``axis`` from unit ``lateral`` (right-handed), (n,)."""
+    return np.arctan2(dot(v, cross(axis, lateral)), dot(v, lateral))
+
+
+def _nanmean(a: np.ndarray, what: str, static: Trial) -> float:
+    ok = np.isfinite(a)
+    if not ok.any():
+        raise MissingMarkerError(f"{static.name}: no frame has the markers needed for {what}")
+    return float(np.mean(a[ok]))
+
+
+def _kad(static: Trial, subj: dict[str, float], m: dict[str, np.ndarray]) -> None:
+    """Measure thigh/shank rotation (and torsion with KAD-Med); put the KAD's KNE in ``m``."""
+    sides = [s for s in "LR" if all(f"{s}{k}" in m for k in ("KAX", "KD1", "KD2"))]
+    if not sides:
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        base = dict(subj)
+        for s in sides:
+            base[f"{s}ThighRotation"] = base[f"{s}ShankRotation"] = 0.0
+        f = segment_frames({**m, **{f"{s}KNE": m[f"{s}KAX"] for s in sides
+                                    if f"{s}KNE" not in m}}, base)
+    md = subj["MarkerDiameter"]
+    for side in sides:
+        sign = 1.0 if side == "L" else -1.0
+        hjc = f[f"{side}HJC"]
+        kax = np.asarray(m[f"{side}KAX"], dtype=np.float64)
+        kne = kad_knee_marker(kax, np.asarray(m[f"{side}KD1"]), np.asarray(m[f"{side}KD2"]), hjc)
+        m[f"{side}KNE"] = kne
+        kjc = chord(hjc, kne, kax, (subj[f"{side}KneeWidth"] + md) / 2.0)
+        thi = np.asarray(m[f"{side}THI"], dtype=np.float64)
+        thr = _angle_about(unit(hjc - kjc), unit(kne - kjc), thi - kjc)
+        subj[f"{side}ThighRotation"] = sign * _nanmean(thr, f"the {side} thigh rotation", static)
+        ank = np.asarray(m[f"{side}ANK"], dtype=np.float64)
+        aw = (subj[f"{side}AnkleWidth"] + md) / 2.0
+        med = m.get(f"{side}MED")
+        if med is not None:  # KAD-Med: the malleoli give the ankle centre and the torsion
+            ajc = ank + aw * unit(np.asarray(med, dtype=np.float64) - ank)
+            z = unit(kjc - ajc)
+            knee_axis = kne - kjc
+            lat_k = unit(knee_axis - dot(knee_axis, z)[:, None] * z)
+            tt = _angle_about(z, lat_k, ank - ajc)
+            subj[f"{side}TibialTorsion"] = -sign * _nanmean(tt, f"the {side} tibial torsion",
+                                                            static)
+        else:
+            ajc = chord(kjc, ank, kax, aw)
+            tib = np.asarray(m[f"{side}TIB"], dtype=np.float64)
+            shr = _angle_about(unit(kjc - ajc), unit(ank - ajc), tib - ajc)
+            subj[f"{side}ShankRotation"] = sign * _nanmean(shr, f"the {side} shank rotation",
+                                                           static)
 
 
 def _flag(subject: Mapping[str, float], side: str, name: str) -> bool:
@@ -67,7 +145,7 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
     MissingMarkerError
         A needed marker is absent, or no frame has all the markers a value needs.
     """
-    m = static.markers
+    m = dict(static.markers)
     out = {k: float(v) for k, v in subject.items()}
     for k in ("LASI", "RASI"):
         if k not in m:
@@ -91,6 +169,7 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
         key = f"{side}AsisTrocanterDistance"
         if not out.get(key, 0.0) > 0.0 and out.get(leg, 0.0) > 0.0:
             out[key] = default_asis_trocanter(out[leg])
+    _kad(static, out, m)
     calib = dict(out)
     for side in "LR":  # the foot offsets are what the static measures
         calib[f"{side}StaticPlantFlex"] = 0.0
