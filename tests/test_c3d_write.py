@@ -349,3 +349,29 @@ def test_dec_float_encoding_round_trip() -> None:
     np.testing.assert_allclose(dec[:3], vals[0, 0].astype(np.float32), rtol=0)
     assert dec[3] == 0.0
     assert struct.unpack("<f", enc[0:4])[0] != 1.5  # really not IEEE
+
+
+def _shared_c3ds() -> list[str]:
+    from conftest import SHARED_DATA
+
+    return sorted(str(p.relative_to(SHARED_DATA)) for p in SHARED_DATA.rglob("*.c3d"))
+
+
+@pytest.mark.parametrize("relative", _shared_c3ds() or ["(no ../shared/data)"])
+def test_write_back_on_every_real_file(relative: str, tmp_path: Path) -> None:
+    """Every real C3D of ../shared/data (Nexus 1.4-2.10, Workstation, VCM, MLS rewrites):
+    original points and analogs equal after write-back, new samples as written."""
+    src = shared_file(relative)
+    n = check_c3d_layout(src).n_frames
+    scale = check_c3d_layout(src).scale
+    out = tmp_path / "out.c3d"
+    write_c3d_with_outputs(src, out, {"LHipAngles": np.full((n, 3), 1.25),
+                                      "RKneeAngles": np.full((n, 3), np.nan)}, prefix="ga")
+    a, b = ezc3d.c3d(str(src)), ezc3d.c3d(str(out))
+    k = a["data"]["points"].shape[1]
+    np.testing.assert_array_equal(b["data"]["points"][:, :k], a["data"]["points"])
+    np.testing.assert_array_equal(b["data"]["analogs"], a["data"]["analogs"])
+    atol = 0.0 if scale < 0 else scale / 2
+    np.testing.assert_allclose(b["data"]["points"][:3, k], 1.25, atol=atol, rtol=0)
+    assert np.isnan(b["data"]["points"][:3, k + 1]).all()
+    assert list(b["parameters"]) == list(a["parameters"])
