@@ -118,7 +118,8 @@ def evaluate(pair: Pair, data: Path, *, nexus_params: bool = False) -> dict[str,
     td = ga.read_trial(data / pair.dynamic)
     # the static as a lab without Nexus has it: no bones, no outputs, and with a KAD no
     # knee marker (Nexus computes LKNE/RKNE from the KAD)
-    kad = [f"{s}KNE" for s in "LR" if f"{s}KAX" in ts_full.markers]
+    kad = [f"{s}KNE" for s in "LR"
+           if all(f"{s}{k}" in ts_full.markers for k in ("KAX", "KD1", "KD2"))]
     ts = ts_full.without(list(VIRTUAL) + kad, outputs=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
