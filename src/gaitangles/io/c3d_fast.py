@@ -24,6 +24,7 @@ synthetic files of every storage format and processor type (``tests/test_c3d_fas
 from __future__ import annotations
 
 import math
+import mmap
 import os
 import struct
 from collections.abc import Collection, Iterator, Mapping
@@ -335,10 +336,9 @@ def read_c3d_fast(
     outputs: dict[str, NDArray[np.float64]] = {}
     output_types: dict[str, str] = {}
     if index and n_frames > 0 and n_points > 0:
-        words = _gather_points(path, data_start, n_frames, stride * word, n_points, is_float,
-                               processor, list(index.values()))
-        for j, lab in enumerate(index):
-            xyz = _decode_point(words[j], is_float, processor, abs(scale))
+        decoded = _read_points(path, data_start, n_frames, stride * word, n_points, is_float,
+                               processor, abs(scale), list(index.values()))
+        for lab, xyz in zip(index, decoded):
             kind = typed.get(lab)
             if kind is None and not typed:
                 kind = guess_output_type(lab)
@@ -347,7 +347,6 @@ def read_c3d_fast(
                 output_types[lab] = kind
             else:
                 markers[lab] = xyz * factor if factor != 1.0 else xyz
-        del words
 
     subject: dict[str, float] = {}
     for name, value in params.get("PROCESSING", {}).items():
@@ -380,7 +379,7 @@ def read_c3d_fast(
     )
 
 
-def _gather_points(
+def _read_points(
     path: Path,
     offset: int,
     n_frames: int,
@@ -388,33 +387,41 @@ def _gather_points(
     n_points: int,
     is_float: bool,
     processor: int,
+    scale: float,
     columns: list[int],
-) -> NDArray[Any]:
-    """Copy the stored words of some points out of the memory-mapped data section.
+) -> list[NDArray[np.float64]]:
+    """Decode some points out of the memory-mapped data section.
 
     Each point of a frame is one 16-byte (float) or 8-byte (integer) unit; viewing the
-    map as such units and copying one point column at a time moves whole units, in the
-    point-first order the trial wants (a fancy index over float32 words is ~3x slower).
+    map as such units and copying one point column at a time moves whole units (a fancy
+    index over the float32 words is ~3x slower), and decoding each column as soon as it
+    is copied keeps the extra memory to one column.
 
     Returns
     -------
-    ndarray, shape (len(columns), n_frames, 4), or (..., 8) uint16 words for DEC floats
-        In the file's byte order.
+    list of ndarray, each shape (n_frames, 3), float64
+        One per column, in order (see :func:`_decode_point`).
     """
     unit = 16 if is_float else 8
-    raw = np.memmap(path, dtype=np.uint8, mode="r", offset=offset,
-                    shape=(n_frames, frame_bytes))
-    units = raw[:, : n_points * unit].view(np.complex128 if is_float else np.int64)
-    out = np.empty((len(columns), n_frames), dtype=units.dtype)
-    for j, c in enumerate(columns):
-        out[j] = units[:, c]
-    del units, raw
     big = processor == PROCESSOR_SGI
     if is_float and processor == PROCESSOR_DEC:
-        return out.view("<u2").reshape(len(columns), n_frames, 8)
-    if is_float:
-        return out.view(">f4" if big else "<f4").reshape(len(columns), n_frames, 4)
-    return out.view(">i2" if big else "<i2").reshape(len(columns), n_frames, 4)
+        word, per = np.dtype("<u2"), 8
+    elif is_float:
+        word, per = np.dtype(">f4" if big else "<f4"), 4
+    else:
+        word, per = np.dtype(">i2" if big else "<i2"), 4
+    out = []
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        raw = np.frombuffer(mm, dtype=np.uint8, count=n_frames * frame_bytes, offset=offset)
+        units = raw.reshape(n_frames, frame_bytes)[:, : n_points * unit].view(
+            np.complex128 if is_float else np.int64)
+        buf = np.empty(n_frames, dtype=units.dtype)
+        for c in columns:
+            np.copyto(buf, units[:, c])
+            out.append(_decode_point(buf.view(word).reshape(n_frames, per), is_float,
+                                     processor, scale))
+        del units, raw  # release the buffer before the map closes
+    return out
 
 
 def _decode_point(
