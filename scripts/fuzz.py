@@ -263,8 +263,9 @@ def csv_mutations() -> dict[str, Callable[[bytearray, np.random.Generator], str]
 def make_cases(n: int, seed: int, workdir: Path, csv_share: float = 0.15):
     """Yield ``(case_id, kind, source, description, path)`` for ``n`` seeded cases.
 
-    Truncation at every block boundary of each C3D is covered first (as many cases as the
-    budget allows), then random kinds.
+    Truncations at the 512-byte block boundaries of the C3D files come first, in a seeded
+    order, up to half the budget (10 000 cases cover every boundary of the three files),
+    then random kinds.
     """
     rng = np.random.default_rng(seed)
     originals = {name: (DATA / name).read_bytes() for name in C3D_FILES + CSV_FILES}
@@ -278,7 +279,7 @@ def make_cases(n: int, seed: int, workdir: Path, csv_share: float = 0.15):
         for k in range(len(originals[name]) // 512):
             boundaries.append((name, k))
     order = rng.permutation(len(boundaries))
-    share = min(len(boundaries), n // 4)
+    share = min(len(boundaries), n // 2)
     for idx in order[:share]:
         name, k = boundaries[int(idx)]
         raw = originals[name][: k * 512]
@@ -488,9 +489,11 @@ def summarise(results: list[dict[str, object]]) -> str:
              "|---|---|" + "---|" * len(outcomes)]
     for kind in sorted(per):
         c = per[kind]
-        lines.append(f"| {kind} | {sum(c.values())} | " + " | ".join(str(c[o]) for o in outcomes) + " |")
+        cells = " | ".join(str(c[o]) for o in outcomes)
+        lines.append(f"| {kind} | {sum(c.values())} | {cells} |")
     tot = Counter(str(r["outcome"]) for r in results)
-    lines.append(f"| **all** | {len(results)} | " + " | ".join(str(tot[o]) for o in outcomes) + " |")
+    cells = " | ".join(str(tot[o]) for o in outcomes)
+    lines.append(f"| **all** | {len(results)} | {cells} |")
     slow = max(results, key=lambda r: float(r["seconds"]))  # type: ignore[arg-type]
     secs = np.array([float(r["seconds"]) for r in results])  # type: ignore[arg-type]
     lines.append("")

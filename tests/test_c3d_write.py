@@ -99,7 +99,8 @@ def test_parameters_unchanged_apart_from_the_additions(written) -> None:
     assert list(pb) == list(pa)  # same groups, same order (ezc3d #162, #296, #366)
     for group in pa:
         added = set(pb[group]) - set(pa[group])
-        assert added <= ({"LABELS2", "DESCRIPTIONS2", "ANGLE_UNITS"} if group == "POINT" else set())
+        allowed = {"LABELS2", "DESCRIPTIONS2", "ANGLE_UNITS"} if group == "POINT" else set()
+        assert added <= allowed
         assert set(pa[group]) <= set(pb[group])
         for param in pa[group]:
             if param == "__METADATA__" or (group == "POINT" and param in EDITED):

@@ -82,7 +82,8 @@ def test_ezc3d_reads_a_truncated_file_silently(tmp_path: Path) -> None:
     src = TESTS_DATA / "PiG_Motion3_FF.c3d"
     layout = check_c3d_layout(src)
     cut = tmp_path / "cut.c3d"
-    cut.write_bytes(src.read_bytes()[: (layout.data_start_block - 1) * 512 + 50 * layout.frame_bytes])
+    keep = (layout.data_start_block - 1) * 512 + 50 * layout.frame_bytes
+    cut.write_bytes(src.read_bytes()[:keep])
     cut.write_bytes(cut.read_bytes() + b"\x00" * 7)  # and a partial 51st frame
     ez = ezc3d.c3d(str(cut), extract_forceplat_data=False)  # no error, no warning
     # ezc3d rewrites its own header and POINT:FRAMES to the frames it found, so the object

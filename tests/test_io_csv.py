@@ -90,6 +90,9 @@ def test_nexus1_trajectories_match_the_c3d() -> None:
         np.testing.assert_allclose(t.outputs[k], c.outputs[k], atol=1e-6, rtol=0, err_msg=k)
 
 
+HEAD = "Trajectories\n100\n,,S:LKNE,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n"
+
+
 def _write(tmp_path: Path, text: str) -> Path:
     p = tmp_path / "x.csv"
     p.write_text(text)
@@ -120,13 +123,13 @@ def test_no_data_rows(tmp_path: Path) -> None:
 )
 def test_absurd_frame_numbers(tmp_path: Path, frames: tuple[str, ...], match: str) -> None:
     rows = "".join(f"{f},0,1,2,3\n" for f in frames)
-    p = _write(tmp_path, "Trajectories\n100\n,,S:LKNE,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n" + rows)
+    p = _write(tmp_path, HEAD + rows)
     with pytest.raises(InvalidFileError, match=match):
         read_trial(p)
 
 
 def test_bad_rate(tmp_path: Path) -> None:
-    p = _write(tmp_path, "Trajectories\n0\n,,S:LKNE,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n1,0,1,2,3\n")
+    p = _write(tmp_path, HEAD.replace("\n100\n", "\n0\n") + "1,0,1,2,3\n")
     with pytest.raises(InvalidFileError, match="frame rate of 0 Hz"):
         read_trial(p)
 

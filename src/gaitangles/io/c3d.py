@@ -406,7 +406,8 @@ def parse_parameter_section(
                 )
             dims = tuple(section[pos : pos + ndim])
             pos += ndim
-            size = _TYPE_SIZE[dtype] * int(np.prod(dims, dtype=np.int64)) if dims else _TYPE_SIZE[dtype]
+            count = int(np.prod(dims, dtype=np.int64)) if dims else 1
+            size = _TYPE_SIZE[dtype] * count
             if pos + size + 1 > n:
                 raise InvalidFileError(
                     _param_damage(path, f"parameter {name!r} runs past the section")
@@ -657,7 +658,9 @@ def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = 
 
     manu = params.get("MANUFACTURER", {})
     software = " ".join(
-        s for s in (_strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]) if s
+        s
+        for s in (_strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1])
+        if s
     ).strip()
     if not software and "VERSION" in manu:
         software = " ".join(str(v) for v in np.ravel(manu["VERSION"]))

@@ -162,7 +162,9 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
     except csv.Error as exc:
         raise InvalidFileError(f"{path}: not a readable CSV file ({exc})") from exc
 
-    sections: list[tuple[str, float, list[str], list[str], list[str], NDArray[np.float64], int]] = []
+    sections: list[
+        tuple[str, float, list[str], list[str], list[str], NDArray[np.float64], int]
+    ] = []
     i = 0
     n = len(rows)
     while i < n:
@@ -228,7 +230,7 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
         starts = [c for c in range(n_index, len(labels_row)) if labels_row[c]]
         names, prefix = split_prefix([labels_row[c] for c in starts])
         prefix_seen = prefix_seen or prefix
-        for k, (c0, name) in enumerate(zip(starts, names)):
+        for k, (c0, name) in enumerate(zip(starts, names, strict=True)):
             c1 = starts[k + 1] if k + 1 < len(starts) else len(comps)
             group = [x.upper() for x in comps[c0:c1]]
             unit = units[c0] if c0 < len(units) else ""
