@@ -524,8 +524,8 @@ def _events(params: dict[str, dict[str, Any]], rate: float) -> tuple[Event, ...]
         secs = times[:, 0] * 60.0 + times[:, 1]
     else:  # flat, interleaved [min, sec, min, sec, ...]
         flat = times.ravel()
-        flat = flat[: (flat.size // 2) * 2].reshape(-1, 2)
-        secs = flat[:, 0] * 60.0 + flat[:, 1]
+        pairs = flat[: (flat.size // 2) * 2].reshape(-1, 2)
+        secs = pairs[:, 0] * 60.0 + pairs[:, 1]
     n = min(n, secs.size)
     return make_events(labels[:n], contexts[:n], secs[:n], rate)
 
@@ -641,7 +641,7 @@ def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = 
         arr = zeros_to_nan(xyz[i])
         if lab in markers or lab in outputs:
             continue
-        kind = typed.get(lab)
+        kind: str | None = typed.get(lab)
         if kind is None and not typed:
             kind = guess_output_type(lab)
         if kind is not None:
