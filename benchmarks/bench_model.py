@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     from gaitangles.plugin_gait import apply_model, calibrate_with_sources, virtual_markers
 
     base = args.shared / "pyCGM" / "Test_Files"
-    static_p, dyn_p, vsk_p = base / "Static_trial.c3d", base / "Movement_trial.c3d", base / "Test.vsk"
+    static_p, dyn_p = base / "Static_trial.c3d", base / "Movement_trial.c3d"
+    vsk_p = base / "Test.vsk"
     if not dyn_p.exists():
         print(f"{dyn_p} not found; pass --shared", file=sys.stderr)
         return 1
@@ -92,8 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     ours: dict[int, float] = {}
     for n in (dynamic.n_frames, 1_000, 100_000):
         t = _tile(bare, n)
-        tm = _best(lambda: virtual_markers(t.markers, subject), args.repeat)
-        ta = _best(lambda: compute_angles(apply_model(t, subject), "nexus"), args.repeat)
+        tm = _best(lambda t=t: virtual_markers(t.markers, subject), args.repeat)
+        ta = _best(lambda t=t: compute_angles(apply_model(t, subject), "nexus"), args.repeat)
         ours[n] = n / ta
         print(f"  {n:>7} frames: virtual_markers {n / tm:12,.0f} frames/s; "
               f"model + 30 angles {n / ta:12,.0f} frames/s")

@@ -309,7 +309,7 @@ def resolve_subject(
         )
         out["MarkerDiameter"] = DEFAULT_MARKER_DIAMETER
     for name in required:
-        v = out.get(name)
-        if v is None or not (v > 0.0):
-            raise missing_parameter_error(name, v)
+        got = out.get(name)
+        if got is None or not (got > 0.0):
+            raise missing_parameter_error(name, got)
     return out

@@ -41,7 +41,7 @@ def _ff(md: float, leg: float, kw: tuple[float, float], aw: tuple[float, float],
 
 
 P = "BTKData/PiG/"
-O = "openma-data/plugingait/"
+OM = "openma-data/plugingait/"
 PAIRS: tuple[Pair, ...] = (
     Pair("PiG3_noFF", P + "PiG_Calibration3_noFF.c3d", P + "PiG_Motion3_noFF.c3d",
          _ff(14, 920, (102, 102), (70, 70), False)),
@@ -59,7 +59,7 @@ PAIRS: tuple[Pair, ...] = (
                    "LStaticRotOff": 0.0178294, "RStaticRotOff": -0.0183813}),
     Pair("FlatFoot-One", P + "PiG_Calibration-FlatFoot-One.c3d",
          P + "PiG_Motion-FlatFoot-One.c3d", _ff(16, 940, (110, 120), (70, 70), True)),
-    Pair("PiG4", O + "PiG_Calibration4.c3d", O + "PiG_Motion4_noFF_noHO.c3d",
+    Pair("PiG4", OM + "PiG_Calibration4.c3d", OM + "PiG_Motion4_noFF_noHO.c3d",
          _ff(14, 780, (90, 95), (70, 70), False)),
     *(
         Pair(f"biomechZoo {d}", f"biomechZoo/{s}/Static/{st}.c3d",
@@ -72,11 +72,11 @@ PAIRS: tuple[Pair, ...] = (
     ),
     Pair("Test_Files", "pyCGM/Test_Files/Static_trial.c3d",
          "pyCGM/Test_Files/Movement_trial.c3d", {"MarkerDiameter": 14.0}),
-    Pair("PiGKad", O + "PiGKad_Calibration.c3d", O + "PiGKad_Motion.c3d", {}),
-    Pair("PiGKad_FootFlat", O + "PiGKad_Calibration_FootFlat.c3d",
-         O + "PiGKad_Motion_FootFlat.c3d", {"LeftFootFlat": 1.0, "RightFootFlat": 1.0}),
-    Pair("PiGKadMed", O + "PiGKadMed_Calibration.c3d", O + "PiGKadMed_Motion.c3d", {}),
-    Pair("PiGKadMed2", O + "PiGKadMed_Calibration2.c3d", O + "PiGKadMed_Motion2.c3d", {}),
+    Pair("PiGKad", OM + "PiGKad_Calibration.c3d", OM + "PiGKad_Motion.c3d", {}),
+    Pair("PiGKad_FootFlat", OM + "PiGKad_Calibration_FootFlat.c3d",
+         OM + "PiGKad_Motion_FootFlat.c3d", {"LeftFootFlat": 1.0, "RightFootFlat": 1.0}),
+    Pair("PiGKadMed", OM + "PiGKadMed_Calibration.c3d", OM + "PiGKadMed_Motion.c3d", {}),
+    Pair("PiGKadMed2", OM + "PiGKadMed_Calibration2.c3d", OM + "PiGKadMed_Motion2.c3d", {}),
 )
 
 
@@ -159,7 +159,8 @@ def evaluate(pair: Pair, data: Path, *, nexus_params: bool = False) -> dict[str,
 if __name__ == "__main__":  # pragma: no cover - prints the docs table
     here = Path(__file__).resolve().parents[2]
     data = Path(sys.argv[1]) if len(sys.argv) > 1 else here.parent / "shared" / "data"
-    print("| pair | VM max mm | foot axes deg | 30 angles max deg | worst output | offsets max rad |")
+    print("| pair | VM max mm | foot axes deg | 30 angles max deg | worst output "
+          "| offsets max rad |")
     print("|---|---|---|---|---|---|")
     for pr in PAIRS:
         try:

@@ -28,7 +28,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
     p.add_argument("-o", "--output", type=Path, required=True,
                    help="virtual.c3d or virtual.csv")
     p.add_argument("--only-virtual", action="store_true",
-                   help="write only the computed markers and LKNE/RKNE/LANK/RANK (default: all markers)")
+                   help="write only the computed markers and LKNE/RKNE/LANK/RANK "
+                   "(default: all markers)")
     add_model_options(p)
     return p
 

@@ -10,4 +10,11 @@ from __future__ import annotations
 from .calibration import calibrate, calibrate_with_sources
 from .model import apply_model, chord, segment_frames, virtual_markers
 
-__all__ = ["calibrate", "calibrate_with_sources", "apply_model", "virtual_markers", "segment_frames", "chord"]
+__all__ = [
+    "calibrate",
+    "calibrate_with_sources",
+    "apply_model",
+    "virtual_markers",
+    "segment_frames",
+    "chord",
+]

@@ -76,7 +76,7 @@ def _warn_degenerate(what: str, bad: NDArray[np.bool_], n: int) -> None:
 
 
 def _frame_ok(R: Array) -> NDArray[np.bool_]:
-    return np.isfinite(R).all(axis=(1, 2))
+    return np.asarray(np.isfinite(R).all(axis=(1, 2)))
 
 
 def default_asis_trocanter(leg_length: float) -> float:
@@ -253,7 +253,7 @@ def _sacrum(markers: Mapping[str, Array]) -> Array:
         psi = (np.asarray(markers["LPSI"]) + np.asarray(markers["RPSI"])) / 2.0
         if "SACR" in markers:  # use SACR where the PSIS pair is missing
             sacr = np.asarray(markers["SACR"], dtype=np.float64)
-            gap = ~np.isfinite(psi).all(axis=1)
+            gap = np.asarray(~np.isfinite(psi).all(axis=1))
             psi = np.where(gap[:, None], sacr, psi)
         return psi
     return _get(markers, "SACR", "the pelvis (or LPSI and RPSI)")
