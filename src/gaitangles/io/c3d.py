@@ -625,9 +625,9 @@ def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = 
     factor = UNIT_TO_MM.get(units.lower(), 1.0)
 
     typed: dict[str, str] = {}
-    for group, kind in _OUTPUT_GROUPS.items():
+    for group, group_kind in _OUTPUT_GROUPS.items():
         for lab in split_prefix(_strings(point.get(group)))[0]:
-            typed[lab] = kind
+            typed[lab] = group_kind
 
     storage = "integer" if (_scalar(point.get("SCALE")) or -1.0) > 0 else "float"
     markers: dict[str, np.ndarray] = {}
@@ -641,7 +641,7 @@ def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = 
         arr = zeros_to_nan(xyz[i])
         if lab in markers or lab in outputs:
             continue
-        kind: str | None = typed.get(lab)
+        kind = typed.get(lab)
         if kind is None and not typed:
             kind = guess_output_type(lab)
         if kind is not None:
