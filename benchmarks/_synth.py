@@ -21,7 +21,7 @@ from gaitangles.angles import SEED_MARKERS
 #: The real files (../shared/data next to the repository, or $GAITANGLES_SHARED/data).
 REAL_DATA = Path(os.environ.get("GAITANGLES_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "data"
 
-#: The 21 virtual markers the seed's angles use.
+#: The 19 distinct markers the seed's angles use (PiG virtual markers and KNE, ANK).
 SEED = sorted({m for labels in SEED_MARKERS.values() for m in labels})
 
 
@@ -35,7 +35,7 @@ def cache_dir() -> Path:
 def example_points(n_points: int | None = None) -> tuple[list[str], np.ndarray]:
     """Labels and (4, n_points, 337) points of the example trial, as ezc3d reads them.
 
-    ``n_points``: keep the 21 seed markers and the first other labels up to this many
+    ``n_points``: keep the 19 seed markers and the first other labels up to this many
     (e.g. 39, the marker count of the issue's 62 MB file); ``None`` keeps all 191.
     """
     import ezc3d

@@ -3,7 +3,7 @@
     python benchmarks/bench_pipeline.py [--frames 100000] [--points 39] [--profile]
 
 Baseline (1.00x): the read bound (the POINT block copied out of a memory map). Rows:
-the bare ezc3d read, the fast read of the 21 seed markers, the seed angles, the frame
+the bare ezc3d read, the fast read of the 19 seed markers, the seed angles, the frame
 table, the Parquet write, and the whole pipeline as ``gaitangles batch`` runs it per
 trial (``gaitangles.batch.process_chunk`` of one trial). ``--profile`` prints the top of
 a cProfile of the pipeline.
@@ -46,7 +46,7 @@ def main() -> None:
     t = best_of(lambda: read_c3d(path), repeat=2)
     print(row(f"bare ezc3d read ({ez_n} frames)", t, ez_n, base * ez_n / n))
     t_read = best_of(lambda: read_c3d_fast(path, labels=_synth.SEED))
-    print(row("fast read (21 seed markers)", t_read, n, base))
+    print(row("fast read (19 seed markers)", t_read, n, base))
     t_ang = best_of(lambda: compute_angles(trial))
     print(row("18 seed angles (compute_angles)", t_ang, n, base))
     angles = compute_angles(trial)

@@ -53,7 +53,7 @@ def main() -> None:
     t = best_of(lambda: _synth.mmap_bound(path))
     print(row("bound + x,y,z to float64 (all points)", t, n, base))
     t = best_of(lambda: read_c3d_fast(path, labels=_synth.SEED))
-    print(row("fast reader, the 21 seed markers", t, n, base))
+    print(row("fast reader, the 19 seed markers", t, n, base))
     t = best_of(lambda: read_c3d_fast(path))
     print(row(f"fast reader, all {args.points} points", t, n, base))
     ez_n = read_c3d(path).n_frames
@@ -68,7 +68,7 @@ def main() -> None:
         te = best_of(lambda: [read_c3d(f) for f in files], repeat=1)
         print(f"\n{len(files)} real C3D files of ../shared/data, {frames} frames")
         print(row("bound: copy POINT block", tb, frames, tb))
-        print(row("fast reader, the 21 seed markers", tf, frames, tb))
+        print(row("fast reader, the 19 seed markers", tf, frames, tb))
         print(row("fast reader, all points", ta, frames, tb))
         print(row("ezc3d read_c3d", te, frames, tb))
 
