@@ -20,6 +20,6 @@ def best_of(fn: Callable[[], Any], repeat: int = 5, warmup: int = 1) -> float:
 
 
 def row(name: str, seconds: float, frames: int, baseline: float) -> str:
-    """One line: name, ms, frames/s, ratio to the baseline's time."""
-    return (f"{name:<44} {seconds * 1e3:10.1f} ms {frames / seconds / 1e6:8.3f} Mframes/s "
-            f"{seconds / baseline:8.2f}x")
+    """One line: name, ms, frames/s, time as a multiple of the baseline's time."""
+    return (f"{name:<44} {seconds * 1e3:10.2f} ms {frames / seconds / 1e6:9.4f} Mframes/s "
+            f"{seconds / baseline:9.3g}x")
