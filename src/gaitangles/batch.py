@@ -72,15 +72,17 @@ class MissingDependencyError(GaitAnglesError, ImportError):
 class TrialOutcome:
     """What happened to one trial.
 
-    ``status`` is ``"ok"`` or ``"failed"``; ``n_frames`` the rows written; for a failure
+    ``status`` is ``"ok"`` or ``"failed"``; ``n_frames`` the rows written, ``n_gap_frames``
+    those where some of the 18 angles is NaN (missing markers); for a failure
     ``error_type`` and a one-line ``message``; ``warnings`` the warning messages raised
-    while computing it (gaps...).
+    while computing it.
     """
 
     trial: str
     path: str
     status: str
     n_frames: int = 0
+    n_gap_frames: int = 0
     n_cycles: int = 0
     error_type: str = ""
     message: str = ""
@@ -333,8 +335,11 @@ def process_chunk(
         frame_tables.append(frames)
         if cyc is not None:
             cycle_tables.append(cyc)
+        gap = np.zeros(len(frames["frame"]), dtype=bool)
+        for col in ANGLE_COLUMNS:
+            gap |= np.isnan(frames[col])
         outcomes.append(TrialOutcome(
-            name, path, "ok", n_frames=len(frames["frame"]),
+            name, path, "ok", n_frames=len(frames["frame"]), n_gap_frames=int(gap.sum()),
             n_cycles=len(set(zip(cyc["side"], cyc["cycle"]))) if cyc is not None else 0,
             warnings=tuple(dict.fromkeys(str(w.message) for w in caught))))
     done = [t["trial"] for t in frame_tables]

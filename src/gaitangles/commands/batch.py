@@ -66,9 +66,12 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
     )
     failed = result.failed
+    gappy = sum(1 for o in result.outcomes if o.n_gap_frames)
     print(
         f"gaitangles batch: {result.n_done} trials written ({result.n_frames} frames), "
-        f"{result.skipped} already done, {len(failed)} failed -> {result.out_dir}",
+        f"{result.skipped} already done, {len(failed)} failed"
+        + (f", {gappy} with frames where an angle is missing (NaN)" if gappy else "")
+        + f" -> {result.out_dir}",
         file=sys.stderr,
     )
     if failed:
