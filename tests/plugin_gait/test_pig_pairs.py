@@ -40,7 +40,7 @@ KNOWN = {
                            "Nexus's offsets 1.6e-5 deg)",
     "PiGKadMed": "KAD-Med dynamic ankle centre is not the chord solution (LANK 9 mm off the "
                  "tibia's transverse plane): not implemented (1.6 deg)",
-    "PiGKadMed2": "KAD-Med, as PiGKadMed (4.2 deg)",
+    "PiGKadMed2": "KAD-Med, as PiGKadMed (4.1 deg)",
 }
 
 
