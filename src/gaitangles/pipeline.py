@@ -40,8 +40,11 @@ def missing_seed_markers(markers: Mapping[str, object]) -> dict[str, str]:
 
 def _missing_error(trial: Trial, missing: dict[str, str]) -> MissingMarkerError:
     parts = []
+    # a marker the seed uses for something else (RTIO for a missing LTIO) is no typo
+    needed = {m for labels in SEED_MARKERS.values() for m in labels}
+    candidates = [m for m in trial.markers if m not in needed]
     for lab, use in missing.items():
-        close = difflib.get_close_matches(lab, list(trial.markers), n=1, cutoff=0.7)
+        close = difflib.get_close_matches(lab, candidates, n=1, cutoff=0.7)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         parts.append(f"{lab}{hint}")
     return MissingMarkerError(
