@@ -185,6 +185,64 @@ def event_rows(data: Path) -> dict:
     }
 
 
+#: Why a pair misses the acceptance of the physical-marker model (docs/plugin_gait.md).
+PAIR_CAUSES = {
+    "PiG3_noFF": "angles pass; bones 8.3e-3 mm: Nexus ran this motion with the inter-ASIS "
+    "distance of the _FF calibration (245.244, not 245.236); with it the femur agrees to 4e-4 mm",
+    "FlatFoot-Full": "bones 1.0e-3 mm, at the float32 floor (see FlatFoot-Hole)",
+    "FlatFoot-Hole": "bones 1.4e-3 mm: the float32 floor (points stored as float32 up to 2.6 m "
+    "from the origin), spread over every bone with no systematic part",
+    "biomechZoo HC002D06": "bones 1.4e-3 mm: the float32 floor, as FlatFoot-Hole",
+    "biomechZoo HC030A05": "bones 1.2e-3 mm: the float32 floor, as FlatFoot-Hole",
+    "biomechZoo HC040A14": "our static offsets differ from PROCESSING by 0.042 rad and no "
+    "variant tried reproduces them; with Nexus's offsets the dynamic model gives 1.6e-5 deg",
+    "PiGKadMed": "KAD-Med dynamic ankle centre is not the chord solution (LANK 9 mm off the "
+    "tibia's transverse plane): not implemented",
+    "PiGKadMed2": "KAD-Med, as PiGKadMed",
+}
+PAIR_LIMITS = {"vm_mm": 1e-3, "angle_max": 1e-3, "offset_max": 1e-4}
+
+
+def pair_rows(data: Path) -> list[dict]:
+    """The physical-marker model on every static/dynamic pair (tests/plugin_gait/pairs.py)."""
+    sys.path.insert(0, str(REPO / "tests" / "plugin_gait"))
+    import pairs
+
+    rows = []
+    for pair in pairs.PAIRS:
+        if not (data / pair.static).exists() or not (data / pair.dynamic).exists():
+            continue
+        r = pairs.evaluate(pair, data)
+        rows.append({"pair": pair.name, "static": pair.static, "dynamic": pair.dynamic,
+                     **{k: r[k] for k in ("vm_mm", "foot_deg", "angle_max", "offset_max")}})
+    return rows
+
+
+def pairs_markdown(rows: list[dict]) -> str:
+    lines = [
+        "",
+        "## Plug-in Gait from the physical markers (no Nexus)",
+        "",
+        "Each static is calibrated and the dynamic model applied after deleting every virtual "
+        "marker and Vicon output from both files (settings of SOURCES.md); then the nexus "
+        "definition is compared with Vicon's stored outputs. VM: largest bone-point error of "
+        "pelvis, femora and tibiae (mm); foot: foot axes (deg; Nexus's foot origin is not "
+        "reproduced, see PLUGIN-GAIT.md); offsets: static offsets / KAD rotations against "
+        "PROCESSING (rad). Acceptance: VM 1e-3 mm, angles 1e-3 deg, offsets 1e-4 rad. "
+        "Anchors: pyCGM2 1.5e-2 deg on knee/ankle, OpenMA 1e-4 deg. Details: "
+        "docs/plugin_gait.md.",
+        "",
+        "| pair | VM mm | foot axes deg | 30 angles deg | offsets rad | cause where the acceptance is missed |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        miss = [k for k, lim in PAIR_LIMITS.items() if r[k] == r[k] and r[k] > lim]
+        cause = PAIR_CAUSES.get(r["pair"], "") if miss else "meets the acceptance"
+        lines.append(f"| {r['pair']} | {r['vm_mm']:.1e} | {r['foot_deg']:.1e} | "
+                     f"{r['angle_max']:.1e} | {fmt(r['offset_max'] if r['offset_max'] == r['offset_max'] else None)} | {cause} |")
+    return "\n".join(lines) + "\n"
+
+
 def events_markdown(ev: dict) -> str:
     lines = [
         "",
@@ -264,9 +322,12 @@ def main() -> int:
         return 1
     rows = build(args.data)
     ev = event_rows(args.data)
+    pr = pair_rows(args.data)
     (REPO / "docs" / "validation.json").write_text(json.dumps(rows, indent=1) + "\n")
     (REPO / "docs" / "validation-events.json").write_text(json.dumps(ev, indent=1) + "\n")
-    (REPO / "docs" / "validation.md").write_text(markdown(rows) + events_markdown(ev))
+    (REPO / "docs" / "validation.md").write_text(
+        markdown(rows) + pairs_markdown(pr) + events_markdown(ev)
+    )
     print(f"wrote docs/validation.md and docs/validation.json ({len(rows)} rows)")
     return 0
 

@@ -92,3 +92,13 @@ def test_event_detection_table_reproduces():
         assert now[method] == pinned[method]
         if method == "zeni-velocity":
             assert all(r["median"] <= 2.0 for r in now[method].values())  # the target
+
+
+def test_every_pair_missing_the_acceptance_has_a_cause():
+    _needs("BTKData/PiG/PiG_Calibration3_FF.c3d")
+    rows = validation.pair_rows(SHARED_DATA)
+    assert len(rows) >= 13
+    for r in rows:
+        miss = [k for k, lim in validation.PAIR_LIMITS.items() if r[k] == r[k] and r[k] > lim]
+        if miss:
+            assert r["pair"] in validation.PAIR_CAUSES, (r["pair"], miss)
