@@ -234,10 +234,19 @@ def trial_tables(
     path: Path, name: str, definition: str, cycles: bool, engine: str
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Frame table (and cycle table) of one trial, columns as :func:`frame_columns`."""
-    from .pipeline import angle_table, compute_angles
+    from .pipeline import compute_angles
 
     trial = _read(path, definition, engine)
     angles = compute_angles(trial, definition)  # type: ignore[arg-type]
+    return tables_from_angles(trial, angles, name, definition, cycles)
+
+
+def tables_from_angles(
+    trial: Any, angles: Any, name: str, definition: str, cycles: bool
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The frame table (and cycle table) of a trial whose angles are computed."""
+    from .pipeline import angle_table
+
     table = angle_table(trial, angles)
     n = trial.n_frames
     frames: dict[str, Any] = {"trial": name}
@@ -254,6 +263,33 @@ def trial_tables(
         for col in cycle_columns(definition)[1:]:
             cyc[col] = ct[col] if col in ct else np.full(rows, np.nan)
     return frames, cyc
+
+
+def _seed_angles_together(trials: Sequence[Any]) -> list[dict[str, Any]] | None:
+    """The seed angles of several trials from one call on their concatenated markers.
+
+    The seed's angles are a function of each frame alone (no filtering, no unwrapping:
+    :func:`gaitangles.angles.seed_angles`), so one vectorised call over all frames of a
+    chunk gives each trial's angles while paying numpy's per-call overhead once instead of
+    per trial (it dominates for typical 300-frame trials). Returns None when the call
+    warns or fails, so that the caller computes trial by trial and attributes the
+    warning or error to its trial.
+    """
+    from .angles import seed_angles
+
+    needed = sorted(_markers_needed("seed") or ())
+    if any(not all(m in t.markers for m in needed) for t in trials):
+        return None
+    lengths = [t.n_frames for t in trials]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            joined = {m: np.concatenate([t.markers[m] for t in trials]) for m in needed}
+            angles = seed_angles(joined)
+        except Exception:
+            return None
+    bounds = np.cumsum([0, *lengths])
+    return [{k: v[a:b] for k, v in angles.items()} for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
@@ -319,18 +355,36 @@ def process_chunk(
         One per trial, in chunk order. Exceptions of a trial never escape: they become a
         ``"failed"`` outcome (the part holds the other trials).
     """
+    from .pipeline import compute_angles, missing_seed_markers
+
     frame_tables: list[dict[str, Any]] = []
     cycle_tables: list[dict[str, Any]] = []
-    outcomes: list[TrialOutcome] = []
+    outcomes: dict[str, TrialOutcome] = {}
+    # 1. read every trial (and, for the seed, check its markers)
+    read: list[tuple[str, str, Any, tuple[str, ...]]] = []
     for path, name in chunk:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                frames, cyc = trial_tables(Path(path), name, definition, cycles, engine)
+                trial = _read(Path(path), definition, engine)
+                if definition == "seed" and missing_seed_markers(trial.markers):
+                    compute_angles(trial, "seed")  # raises the one-line MissingMarkerError
             except Exception as exc:  # one bad file never stops the others
-                outcomes.append(TrialOutcome(name, path, "failed",
-                                             error_type=type(exc).__name__,
-                                             message=_one_line(exc)))
+                outcomes[name] = _failed(name, path, exc)
+                continue
+        read.append((path, name, trial, tuple(str(w.message) for w in caught)))
+    # 2. angles: for the seed, one call over the whole chunk
+    together = (_seed_angles_together([t for _, _, t, _ in read])
+                if definition == "seed" and len(read) > 1 else None)
+    for i, (path, name, trial, notes) in enumerate(read):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                angles = (together[i] if together is not None
+                          else compute_angles(trial, definition))  # type: ignore[arg-type]
+                frames, cyc = tables_from_angles(trial, angles, name, definition, cycles)
+            except Exception as exc:
+                outcomes[name] = _failed(name, path, exc)
                 continue
         frame_tables.append(frames)
         if cyc is not None:
@@ -338,10 +392,10 @@ def process_chunk(
         gap = np.zeros(len(frames["frame"]), dtype=bool)
         for col in ANGLE_COLUMNS:
             gap |= np.isnan(frames[col])
-        outcomes.append(TrialOutcome(
+        outcomes[name] = TrialOutcome(
             name, path, "ok", n_frames=len(frames["frame"]), n_gap_frames=int(gap.sum()),
             n_cycles=len(set(zip(cyc["side"], cyc["cycle"]))) if cyc is not None else 0,
-            warnings=tuple(dict.fromkeys(str(w.message) for w in caught))))
+            warnings=tuple(dict.fromkeys(notes + tuple(str(w.message) for w in caught))))
     done = [t["trial"] for t in frame_tables]
     if done:
         key = hashlib.sha1("\n".join(done).encode()).hexdigest()[:16]
@@ -353,7 +407,12 @@ def process_chunk(
         _write_part(_to_arrow(frame_tables, frame_columns(definition), definition, done,
                               cycles),
                     out / "frames" / f"part-{key}.parquet")
-    return outcomes
+    return [outcomes[name] for _, name in chunk]
+
+
+def _failed(name: str, path: str, exc: BaseException) -> TrialOutcome:
+    return TrialOutcome(name, path, "failed", error_type=type(exc).__name__,
+                        message=_one_line(exc))
 
 
 # --------------------------------------------------------------------------- resume
