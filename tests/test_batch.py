@@ -94,7 +94,7 @@ def test_good_rows_and_errors_csv(archive: Path, tmp_path: Path) -> None:
         np.testing.assert_array_equal(got["frame"], ref["frame"])
         np.testing.assert_allclose(got["time"], ref["time"], rtol=0, atol=0)
         for col in ANGLE_COLUMNS:
-            np.testing.assert_allclose(got[col], ref[col], rtol=0, atol=1e-12, err_msg=col)
+            np.testing.assert_array_equal(got[col], ref[col], err_msg=col)  # bit for bit
     errors = _errors(out)
     assert {Path(p).relative_to(archive).as_posix(): t for p, t in errors.items()} == BAD
     assert not list((out / "frames").glob(".*"))  # no temporary file left
@@ -255,3 +255,29 @@ def test_dask_missing_message(archive: Path, tmp_path: Path,
     monkeypatch.setitem(sys.modules, "dask.distributed", None)
     with pytest.raises(ImportError, match=r"pip install 'gaitangles\[dask\]'"):
         run_batch([archive / GOOD[0]], tmp_path / "ds", scheduler="local")
+
+
+@pytest.mark.reference
+def test_different_real_trials_in_one_chunk_bit_for_bit(tmp_path: Path) -> None:
+    """Trials of different lengths, gaps (NaN) and a 1-frame trial, batched together."""
+    from conftest import shared_file
+
+    names = ["BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d", "BTKData/PiG/PiG_Calibration-FlatFoot-One.c3d",
+             "biomechZoo/HC040A/Straight/HC040A14.c3d", "c3d.org/sample23/Vicon_analysis.c3d"]
+    src = tmp_path / "in"
+    for n in names:
+        dst = src / n
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(shared_file(n), dst)
+    out = tmp_path / "ds"
+    result = run_batch([src], out, workers=1)
+    assert not result.failed and result.n_done == len(names)
+    df = _read_frames(out)
+    for n in names:
+        trial = read_trial(src / n)
+        ref = angle_table(trial, compute_angles(trial))
+        got = df[df["trial"] == n]
+        assert len(got) == trial.n_frames
+        for col in ANGLE_COLUMNS:
+            np.testing.assert_array_equal(got[col], ref[col], err_msg=f"{n} {col}")
+    assert df["LKneeFlexion"].isna().any()  # the gaps came through as NaN
