@@ -256,11 +256,18 @@ VARIANTS = [(p, s) for p in (84, 85, 86) for s in (None, 0.001)]
 
 @pytest.mark.parametrize(("processor", "iscale"), VARIANTS,
                          ids=[f"{p}-{'int' if s else 'float'}" for p, s in VARIANTS])
-def test_synthetic_formats_match_ezc3d_and_the_written_values(synthetic, processor, iscale):  # type: ignore[no-untyped-def]
+def test_synthetic_formats_match_ezc3d_and_the_written_values(synthetic, processor, iscale,  # type: ignore[no-untyped-def]
+                                                              monkeypatch):
     folder, intel, pts = synthetic
     path = folder / f"p{processor}_{'int' if iscale else 'float'}.c3d"
     path.write_bytes(transcode(intel.read_bytes(), processor, iscale))
     fast = read_c3d_fast(path)
+    # the column-by-column decoding of long trials gives the same trial
+    import gaitangles.io.c3d_fast as c3d_fast
+
+    monkeypatch.setattr(c3d_fast, "_SMALL", 0)
+    assert_same_trial(fast, read_c3d_fast(path))
+    monkeypatch.undo()
     if processor == 86:
         # ezc3d 1.7 refuses MIPS files ("not supported yet"): the reference is the same
         # content as an Intel file, read by ezc3d

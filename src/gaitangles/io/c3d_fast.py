@@ -395,7 +395,7 @@ def _read_points(
     Each point of a frame is one 16-byte (float) or 8-byte (integer) unit; viewing the
     map as such units and copying one point column at a time moves whole units (a fancy
     index over the float32 words is ~3x slower), and decoding each column as soon as it
-    is copied keeps the extra memory to one column.
+    is copied keeps the extra memory to one column (short trials: one block, one decode).
 
     Returns
     -------
@@ -415,13 +415,26 @@ def _read_points(
         raw = np.frombuffer(mm, dtype=np.uint8, count=n_frames * frame_bytes, offset=offset)
         units = raw.reshape(n_frames, frame_bytes)[:, : n_points * unit].view(
             np.complex128 if is_float else np.int64)
-        buf = np.empty(n_frames, dtype=units.dtype)
-        for c in columns:
-            np.copyto(buf, units[:, c])
-            out.append(_decode_point(buf.view(word).reshape(n_frames, per), is_float,
-                                     processor, scale))
+        if n_frames * len(columns) <= _SMALL:  # short trial: one decode for all points
+            block = np.empty((len(columns), n_frames), dtype=units.dtype)
+            for j, c in enumerate(columns):
+                block[j] = units[:, c]
+            xyz = _decode_point(block.view(word).reshape(len(columns) * n_frames, per),
+                                is_float, processor, scale)
+            out = list(xyz.reshape(len(columns), n_frames, 3))
+        else:
+            buf = np.empty(n_frames, dtype=units.dtype)
+            for c in columns:
+                np.copyto(buf, units[:, c])
+                out.append(_decode_point(buf.view(word).reshape(n_frames, per), is_float,
+                                         processor, scale))
         del units, raw  # release the buffer before the map closes
     return out
+
+
+#: Up to this many point samples, the points are decoded in one block (per-call
+#: overhead dominates); beyond, one column at a time (memory).
+_SMALL = 1 << 16
 
 
 def _decode_point(
