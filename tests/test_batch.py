@@ -248,6 +248,15 @@ def test_dask_local_cluster_equals_process_pool(archive: Path, tmp_path: Path) -
     pd.testing.assert_frame_equal(_read_frames(tmp_path / "pool"),
                                   _read_frames(tmp_path / "dask"))
     assert _errors(tmp_path / "pool") == _errors(tmp_path / "dask")
+    # --scheduler ADDRESS: an existing cluster
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        remote = run_batch([archive], tmp_path / "remote", scheduler=cluster.scheduler_address)
+    assert remote.n_done == 3
+    pd.testing.assert_frame_equal(_read_frames(tmp_path / "pool"),
+                                  _read_frames(tmp_path / "remote"))
 
 
 def test_dask_missing_message(archive: Path, tmp_path: Path,
