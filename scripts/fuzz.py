@@ -7,8 +7,10 @@ labels with odd bytes; for CSV: cut lines, flipped bytes, dropped or duplicated 
 garbage cells). Each case runs in a worker subprocess, so a crash (segfault, abort) or a
 hang of the C++ reader is seen and counted instead of killing the run:
 
-* ``--target gaitangles`` (default) runs ``gaitangles angles CASE -o OUT.csv``; the
-  outcome must be ``ok`` (exit 0) or ``error`` (exit 1 with one clean message).
+* ``--target gaitangles`` (default) runs ``gaitangles angles CASE -o OUT.csv`` for a C3D
+  case and ``gaitangles info CASE`` for a CSV case (the Model Outputs export holds no
+  physical markers, so its angles would need subject values); the outcome must be ``ok``
+  (exit 0) or ``error`` (exit 1 with one clean message).
 * ``--target ezc3d`` calls ``ezc3d.c3d(CASE)`` directly, to show what the C++ reader does
   with the same inputs when gaitangles does not validate them first.
 
@@ -341,9 +343,18 @@ def _worker(target: str) -> None:  # pragma: no cover - runs in the subprocess
                     outcome, message = "exception", f"{type(exc).__name__}: {exc}"[:200]
             else:
                 out = out_dir / "out.csv"
-                with contextlib.redirect_stderr(err), warnings.catch_warnings():
+                # the CSV export is Model Outputs only (no LKNE/LANK...): the seed's angles
+                # need the model and subject values it does not hold, so the CSV cases run
+                # `info`, which reads the whole trial; C3D cases run `angles -o OUT.csv`
+                if path.endswith(".csv"):
+                    argv = ["info", path]
+                else:
+                    argv = ["angles", path, "-o", str(out)]
+                quiet = io.StringIO()
+                with contextlib.redirect_stderr(err), contextlib.redirect_stdout(quiet), \
+                        warnings.catch_warnings():
                     warnings.simplefilter("always")
-                    rc = main(["angles", path, "-o", str(out)])
+                    rc = main(argv)
                 text = err.getvalue().strip().splitlines()
                 errors = [t for t in text if t.startswith("gaitangles: error:")]
                 if rc == 0:

@@ -59,6 +59,9 @@ def rows_for(path: Path, data: Path) -> list[dict]:
     nexus = per_joint(compare_trial(trial, "nexus"))
     reduced = per_joint(compare_trial(trial.without(BONE_POINTS_DROPPED), "nexus"))
     tt = (trial.subject.get("LTibialTorsion"), trial.subject.get("RTibialTorsion"))
+    from gaitangles.plugin_gait.nexus import tibial_torsion_from_markers
+
+    tt_bones = [tibial_torsion_from_markers(trial.markers, s) for s in "LR"]
     ref = trial.outputs
     knee = [v[:, 0] for k, v in ref.items() if k[1:].startswith(("KneeAngles", "ViconKneeAngles"))]
     max_flex = float(np.nanmax(np.concatenate(knee))) if knee else float("nan")
@@ -69,6 +72,8 @@ def rows_for(path: Path, data: Path) -> list[dict]:
             "storage": trial.storage,
             "frames": trial.n_frames,
             "tibial_torsion_rad": [None if t is None else round(float(t), 6) for t in tt],
+            "tibial_torsion_from_bones_rad": [None if t is None else round(float(t), 6)
+                                              for t in tt_bones],
             "max_knee_flexion_deg": round(max_flex, 2),
             "seed": seed,
             "nexus": nexus,
@@ -123,10 +128,13 @@ def causes(row: dict) -> list[str]:
                    "pelvis agree")
         explained = True
     tt = row.get("tibial_torsion_rad") or [None, None]
-    if any(t not in (None, 0.0) for t in tt) and seed.get("Knee", 0) > FLOOR["seed"]:
+    if all(t in (None, 0.0) for t in tt):
+        tt = row.get("tibial_torsion_from_bones_rad") or [None, None]
+    if any(t not in (None, 0.0) and abs(t) > 1e-3 for t in tt) and seed.get("Knee", 0) > FLOOR["seed"]:
         out.append("tibial torsion != 0: the seed's knee uses the torsioned tibia (from "
                    "ANK), Nexus the untorsioned one, so the seed's knee rotation is off by the "
-                   f"torsion ({abs(np.degrees(tt[0] or 0)):.1f} / {abs(np.degrees(tt[1] or 0)):.1f} deg)")
+                   f"torsion ({abs(np.degrees(tt[0] or 0)):.1f} / {abs(np.degrees(tt[1] or 0)):.1f} deg"
+                   + (", measured from the bones: no PROCESSING)" if row.get("tibial_torsion_rad", [None])[0] is None else ")"))
     if "KadMed_Calibration" in f and nexus.get("Ankle", 0) > FLOOR["nexus"]:
         out.append("KAD-Med static: Nexus's ankle uses another shank axis (pyCGM2 #1, OpenMA "
                    "PR #40): 1.5e-2 deg remains with the stored (already torsioned) tibia; from "
@@ -135,9 +143,11 @@ def causes(row: dict) -> list[str]:
                    "off by the torsion (seed: the knee agrees, the seed has no torsion)")
         explained = True
     if "FlatFoot-One" in f and nexus.get("FootProgress", 0) > 1:
-        out.append("1-frame static, right foot turned 104 deg from the progression axis: Nexus "
-                   "returns the other Cardan branch of the same rotation for the right foot "
-                   "progression (same rotation, so not an error of the frames)")
+        out.append("open discrepancy, right foot progression of this 1-frame static (the foot "
+                   "turned 104 deg from the progression axis): ours (-90.0, -1.9, -104.1), "
+                   "Vicon's (-90.0, +1.9, +104.1); Vicon's values are no Y-X-Z decomposition "
+                   "of the stored frames under the right-side rule (they equal the left-side "
+                   "rule's); everything else in the file agrees to 5e-5 deg")
         explained = True
     if "test_small" in f and reduced.get("Ankle", 0) > FLOOR["nexus-reduced"]:
         out.append("reduced set: the stored KNE-KJC / ANK-AJC directions differ from the "
@@ -266,7 +276,7 @@ def events_markdown(ev: dict) -> str:
 
 
 def fmt(v: float | None) -> str:
-    return "–" if v is None else f"{v:.1e}"
+    return "–" if v is None else f"{v:.2e}"
 
 
 def markdown(rows: list[dict]) -> str:

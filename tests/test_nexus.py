@@ -105,23 +105,44 @@ def test_progression_axis_rules():
     np.testing.assert_array_equal(progression_axis({}, pelvis[:5]), [1, 0, 0])
 
 
-def test_pelvis_angles_continuous_across_180(rng):
-    """Walking along -X: pelvis rotation near 180 deg must not jump by 360."""
-    n = 200
-    truth = random_angles(rng, n, limit=20.0)
-    yaw = np.radians(180.0 + 15.0 * np.sin(np.linspace(0, 6, n)))
+def _turning_trial(rng, n=271, turn=270.0):
+    """A walker turning on the spot from facing +X through 270 deg (progression fixed +X)."""
+    phase = np.linspace(0.0, 6.0 * np.pi, n)[:, None] + rng.uniform(0, 2 * np.pi, (1, 3))
+    truth = {side + joint: 10.0 * np.sin(phase) for side in "LR"
+             for joint in ("Hip", "Knee", "Ankle")}  # smooth joint motion while turning
+    yaw = np.radians(np.linspace(0.0, turn, n))
     c, s = np.cos(yaw), np.sin(yaw)
     pel = np.zeros((n, 3, 3))
     pel[:, 0, 0], pel[:, 1, 0] = c, s
     pel[:, 0, 1], pel[:, 1, 1] = -s, c
     pel[:, 2, 2] = 1.0
-    m = walker(truth, pel, np.c_[np.linspace(0, -3000, n), np.zeros(n), np.full(n, 900.0)])
-    m["LASI"] = m["PELO"]
-    a = nexus_angles(ga.Trial(markers=m, rate=100.0, first_frame=1, n_frames=n))
-    # the progression frame is -X, so pelvis rotation is the yaw wobble around 0
-    rot = a["LPelvisAngles"][:, 2]
-    assert np.abs(np.diff(rot)).max() < 5.0
-    np.testing.assert_allclose(np.abs(rot).max(), 15.0, atol=0.5)
+    m = walker(truth, pel, np.tile([0.0, 0.0, 900.0], (n, 1)))
+    return ga.Trial(markers=m, rate=100.0, first_frame=1, n_frames=n), np.degrees(yaw)
+
+
+def test_pelvis_rotation_continuous_when_turning(rng):
+    t, yaw = _turning_trial(rng)
+    a = nexus_angles(t, progression="+X")
+    for side, sign in (("L", -1.0), ("R", 1.0)):
+        rot = a[side + "PelvisAngles"][:, 2]
+        assert np.abs(np.diff(rot)).max() < 2.0  # no +-360 jump at +-180
+        # turning left (yaw +) brings the right side forward: right +yaw, left -yaw
+        np.testing.assert_allclose(rot - rot[0], sign * (yaw - yaw[0]), atol=1e-6)
+
+
+def test_foot_progression_continuous_when_turning(rng):
+    """The foot's rotation about the vertical is the middle Cardan angle: it must pass
+    +-90 deg without folding when the foot turns back (E1 kept in (-180, 0])."""
+    t, yaw = _turning_trial(rng)
+    a = nexus_angles(t, progression="+X")
+    for side in "LR":
+        fp = a[side + "FootProgressAngles"][:, 2]
+        # it goes all the way round (a fold at +-90 would keep it within 180 deg) ...
+        assert np.ptp(fp) > 250.0, side
+        # ... without wrapping jumps; near +-90 (the gimbal point of this sequence, where
+        # the foot's tilt leaks into the middle angle) steps reach ~13 deg here
+        assert np.abs(np.diff(fp)).max() < 20.0, side
+        assert np.all(a[side + "FootProgressAngles"][:, 0] <= 0.0)
 
 
 def test_synthetic_torsion_round_trip(rng):

@@ -44,7 +44,7 @@ FLOAT_NEXUS = [r for r in C3D_ROWS if r["storage"] == "float" and "nexus" in r["
 @pytest.mark.parametrize("row", FLOAT_NEXUS, ids=[r["file"] for r in FLOAT_NEXUS])
 def test_nexus_from_bones_within_2e4_or_explained(row):
     worst = max(row["nexus"].values())
-    if worst > 2e-4:
+    if worst > 2e-4:  # KAD-Med statics (explained) and FlatFoot-One (an open discrepancy)
         assert row["causes"], f"{row['file']}: {worst:.1e} deg above the floor without a cause"
         assert "KadMed_Calibration" in row["file"] or "FlatFoot-One" in row["file"]
     else:
@@ -57,6 +57,12 @@ def test_nexus_reduced_within_1e3_or_explained(row):
     assert worst <= 1e-3 or row["causes"], row["file"]
 
 
+#: Files where the seed exceeds 1e-3 deg with torsion 0 (causes in docs/validation.md):
+#: test_small (stored KNE off the chord plane, 3.4e-3), FlatFoot-Hole (float32 floor,
+#: 1.05e-3), the KAD-Med statics (Nexus's ankle uses another shank axis, 1.5e-2).
+EXPLAINED_SEED_EXCEPTIONS = ("test_small", "FlatFoot-Hole", "KadMed_Calibration")
+
+
 def test_seed_within_1e3_where_torsion_zero():
     """The issue's bound for the seed: tibial torsion 0, flexion < 90 deg, float Nexus files."""
     checked = 0
@@ -64,10 +70,9 @@ def test_seed_within_1e3_where_torsion_zero():
         tt = r["tibial_torsion_rad"]
         if tt[0] in (0.0, None) and tt[1] in (0.0, None) and r["max_knee_flexion_deg"] < 90:
             worst = max(r["seed"][j] for j in ("Hip", "Knee", "Ankle"))
-            if "test_small" in r["file"]:
-                assert worst < 3.5e-3  # the documented property of that file
-            elif "KadMed_Calibration" not in r["file"]:
-                assert worst <= 1.05e-3, (r["file"], worst)
+            if worst > 1e-3:  # the exceptions, each with its cause in the table
+                assert r["causes"], (r["file"], worst)
+                assert any(k in r["file"] for k in EXPLAINED_SEED_EXCEPTIONS), r["file"]
             checked += 1
     assert checked >= 15
 

@@ -150,6 +150,8 @@ def joint_angles(
     child2lab: NDArray[np.float64],
     joint: str,
     side: str,
+    *,
+    e1_nonpositive: bool = False,
 ) -> NDArray[np.float64]:
     """Clinical angles of one joint, in degrees, shape (n, 3).
 
@@ -160,6 +162,12 @@ def joint_angles(
         parent is the progression frame).
     joint : {"Hip", "Knee", "Ankle", "Pelvis", "FootProgress"}
     side : {"L", "R"}
+    e1_nonpositive : bool
+        Take the other solution of the decomposition, ``(E1 - 180, 180 - E2, E3 + 180)``,
+        wherever E1 > 0, so E1 stays in (-180, 0]. For a foot in the progression frame E1 is
+        near -90 deg (the foot lies flat), and its rotation about the vertical is the middle
+        angle E2: this branch lets that angle pass +-90 deg continuously (a foot turned
+        back in a turning trial) instead of folding.
 
     Returns
     -------
@@ -168,6 +176,13 @@ def joint_angles(
         :data:`SIGN_RULES`; the ankle's first column is dorsiflexion (E1 offset by 90 deg).
     """
     e = cardan_yxz(parent2lab, child2lab)
+    if e1_nonpositive:
+        flip = e[0] > 0
+        e = (
+            np.where(flip, e[0] - 180.0, e[0]),
+            np.where(flip, _wrap180(180.0 - e[1]), e[1]),
+            np.where(flip, _wrap180(e[2] + 180.0), e[2]),
+        )
     out = np.empty((parent2lab.shape[0], 3))
     _apply_rule(e, joint, side, out.T)
     return out

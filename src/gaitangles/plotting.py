@@ -49,7 +49,7 @@ PANELS: dict[str, tuple[tuple[str, str, tuple[str, str], tuple[float, float]] | 
     ),
     "ankle": (
         ("AnkleFlexion", "Ankle Dorsiflexion", ("Dors", "Plan"), (-30.0, 30.0)),
-        ("AnkleAdduction", "Ankle Inversion", ("Inv", "Ev"), (-30.0, 30.0)),
+        ("AnkleAdduction", "Ankle Eversion", ("Ev", "Inv"), (-30.0, 30.0)),
         ("AnkleRotation", "Ankle Rotation", ("Int", "Ext"), (-30.0, 30.0)),
     ),
     "footprogress": (

@@ -267,7 +267,7 @@ def nexus_angles_from_markers(
         foot = frames.get(side + "foot")
         if foot is not None:
             out[f"{side}FootProgressAngles"] = _continuous(
-                joint_angles(prog, foot, "FootProgress", side)
+                joint_angles(prog, foot, "FootProgress", side, e1_nonpositive=True)
             )
     return {k: out[k] for k in NEXUS_OUTPUTS if k in out}
 
