@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import TESTS_DATA, data_file, shared_file
 
-from gaitangles.errors import InvalidFileError, UnsupportedFormatError
+from gaitangles.errors import GaitAnglesWarning, InvalidFileError, UnsupportedFormatError
 from gaitangles.io import read_trial
 from gaitangles.io.nexus_csv import bone_points_from_pose, read_nexus_csv
 
@@ -147,3 +147,15 @@ def test_garbage_cells_are_missing_samples(tmp_path: Path) -> None:
     assert np.isnan(got[1]).all()
     assert np.isnan(got[2, 0]) and np.isfinite(got[2, 1:]).all()
     np.testing.assert_array_equal(got[3], [500, 500, 500])
+
+
+def test_cut_mid_line_warns_and_drops_the_partial_row(tmp_path: Path) -> None:
+    full = MOVEMENT_CSV.read_bytes()
+    cut = tmp_path / "cut.csv"
+    cut.write_bytes(full[: len(full) // 2])
+    with pytest.warns(GaitAnglesWarning, match="ends in the middle of a line"):
+        t = read_nexus_csv(cut)
+    ref = read_nexus_csv(MOVEMENT_CSV)
+    assert 0 < t.n_frames < ref.n_frames
+    for k, v in t.outputs.items():  # every kept row is a complete row of the original
+        np.testing.assert_array_equal(v, ref.outputs[k][: t.n_frames], err_msg=k)

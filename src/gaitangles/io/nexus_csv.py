@@ -14,13 +14,15 @@ in degrees, origin in mm, scale in mm -- are turned back into the four virtual p
 from __future__ import annotations
 
 import csv
+import io
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InvalidFileError, UnsupportedFormatError
+from ..errors import GaitAnglesWarning, InvalidFileError, UnsupportedFormatError
 from ..trial import Trial
 from ._common import UNIT_TO_MM, guess_output_type, split_prefix, zeros_to_nan
 
@@ -158,9 +160,20 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
     path = Path(path)
     try:
         with open(path, newline="", encoding="utf-8-sig", errors="replace") as fh:
-            rows = [[c.strip() for c in r] for r in csv.reader(fh)]
+            text = fh.read()
+        rows = [[c.strip() for c in r] for r in csv.reader(io.StringIO(text, newline=""))]
     except csv.Error as exc:
         raise InvalidFileError(f"{path}: not a readable CSV file ({exc})") from exc
+    if text and not text.endswith(("\n", "\r")) and rows:
+        # Nexus ends every line; a file ending mid-line was cut short (copy interrupted)
+        rows.pop()
+        warnings.warn(
+            GaitAnglesWarning(
+                f"{path}: the CSV ends in the middle of a line (cut short?); its last, "
+                "incomplete row is ignored"
+            ),
+            stacklevel=2,
+        )
 
     sections: list[
         tuple[str, float, list[str], list[str], list[str], NDArray[np.float64], int]
