@@ -290,3 +290,14 @@ def test_different_real_trials_in_one_chunk_bit_for_bit(tmp_path: Path) -> None:
         for col in ANGLE_COLUMNS:
             np.testing.assert_array_equal(got[col], ref[col], err_msg=f"{n} {col}")
     assert df["LKneeFlexion"].isna().any()  # the gaps came through as NaN
+
+
+def test_worker_of_a_killed_run_writes_nothing(archive: Path, tmp_path: Path) -> None:
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    out = tmp_path / "ds"
+    res = process_chunk([(str(archive / GOOD[0]), GOOD[0])], str(out), driver_pid=dead.pid)
+    assert res[0].status == "ok"
+    assert not list(out.glob("frames/*"))
+    process_chunk([(str(archive / GOOD[0]), GOOD[0])], str(out), driver_pid=os.getpid())
+    assert len(list(out.glob("frames/*.parquet"))) == 1

@@ -338,6 +338,7 @@ def process_chunk(
     definition: str = "seed",
     cycles: bool = False,
     engine: str = "fast",
+    driver_pid: int | None = None,
 ) -> list[TrialOutcome]:
     """Process one chunk of trials and write its Parquet part(s) (the unit of work).
 
@@ -348,6 +349,10 @@ def process_chunk(
         The dataset folder.
     definition, cycles, engine
         As :func:`run_batch`.
+    driver_pid : int, optional
+        The process that runs the batch: when it has died (killed) by the time the
+        chunk is computed, nothing is written, so that a worker left over from a killed
+        run cannot add a part while a new run redoes the same trials.
 
     Returns
     -------
@@ -397,6 +402,8 @@ def process_chunk(
             n_cycles=len(set(zip(cyc["side"], cyc["cycle"]))) if cyc is not None else 0,
             warnings=tuple(dict.fromkeys(notes + tuple(str(w.message) for w in caught))))
     done = [t["trial"] for t in frame_tables]
+    if done and driver_pid is not None and not _alive(driver_pid):
+        return [outcomes[name] for _, name in chunk]
     if done:
         key = hashlib.sha1("\n".join(done).encode()).hexdigest()[:16]
         out = Path(out_dir)
@@ -408,6 +415,16 @@ def process_chunk(
                               cycles),
                     out / "frames" / f"part-{key}.parquet")
     return [outcomes[name] for _, name in chunk]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _failed(name: str, path: str, exc: BaseException) -> TrialOutcome:
@@ -517,7 +534,8 @@ def _run_pool(
     else:
         ctx = mp.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as ex:
-        futures = [ex.submit(process_chunk, c, **kwargs) for c in chunks]
+        futures = [ex.submit(process_chunk, c, driver_pid=os.getpid(), **kwargs)
+                   for c in chunks]
         try:
             for f in cf.as_completed(futures):
                 yield f.result()
