@@ -19,7 +19,8 @@ import gaitangles
 from gaitangles.angles import SEED_MARKERS
 
 #: The real files (../shared/data next to the repository, or $GAITANGLES_SHARED/data).
-REAL_DATA = Path(os.environ.get("GAITANGLES_SHARED", Path(__file__).resolve().parents[2] / "shared")) / "data"
+REAL_DATA = Path(os.environ.get("GAITANGLES_SHARED",
+                                Path(__file__).resolve().parents[2] / "shared")) / "data"
 
 #: The 19 distinct markers the seed's angles use (PiG virtual markers and KNE, ANK).
 SEED = sorted({m for labels in SEED_MARKERS.values() for m in labels})
@@ -27,7 +28,8 @@ SEED = sorted({m for labels in SEED_MARKERS.values() for m in labels})
 
 def cache_dir() -> Path:
     """Where generated files are kept between runs (``$GAITANGLES_BENCH_DIR`` or tmp)."""
-    d = Path(os.environ.get("GAITANGLES_BENCH_DIR", Path(tempfile.gettempdir()) / "gaitangles-bench"))
+    default = Path(tempfile.gettempdir()) / "gaitangles-bench"
+    d = Path(os.environ.get("GAITANGLES_BENCH_DIR", default))
     d.mkdir(parents=True, exist_ok=True)
     return d
 

@@ -37,7 +37,8 @@ elif step == "pipeline":
 elif step == "ezc3d":
     from gaitangles.io.c3d import read_c3d
     t = read_c3d(path)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, tracemalloc.get_traced_memory()[1])
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+      tracemalloc.get_traced_memory()[1])
 """
 
 

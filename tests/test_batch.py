@@ -271,7 +271,8 @@ def test_different_real_trials_in_one_chunk_bit_for_bit(tmp_path: Path) -> None:
     """Trials of different lengths, gaps (NaN) and a 1-frame trial, batched together."""
     from conftest import shared_file
 
-    names = ["BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d", "BTKData/PiG/PiG_Calibration-FlatFoot-One.c3d",
+    names = ["BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d",
+             "BTKData/PiG/PiG_Calibration-FlatFoot-One.c3d",
              "biomechZoo/HC040A/Straight/HC040A14.c3d", "c3d.org/sample23/Vicon_analysis.c3d"]
     src = tmp_path / "in"
     for n in names:

@@ -31,7 +31,7 @@ def _same_value(a: object, b: object) -> bool:
         x, y = np.asarray(a), np.asarray(b)
         return x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype.kind == "f")
     if isinstance(a, list) and isinstance(b, list):
-        return len(a) == len(b) and all(_same_value(p, q) for p, q in zip(a, b))
+        return len(a) == len(b) and all(_same_value(p, q) for p, q in zip(a, b, strict=True))
     return a == b
 
 
@@ -113,7 +113,8 @@ def _write_intel(path: Path, pts: np.ndarray, start: int = 1001) -> None:
     n = pts.shape[2]
     c = ezc3d.c3d()
     c["parameters"]["POINT"]["RATE"]["value"] = [120.0]
-    c["parameters"]["POINT"]["LABELS"]["value"] = [f"Sub1:{_label(i)}" for i in range(pts.shape[1])]
+    labels = [f"Sub1:{_label(i)}" for i in range(pts.shape[1])]
+    c["parameters"]["POINT"]["LABELS"]["value"] = labels
     c["parameters"]["POINT"]["UNITS"]["value"] = ["m"]
     c["parameters"]["ANALOG"]["RATE"]["value"] = [240.0]
     c["parameters"]["ANALOG"]["LABELS"]["value"] = ["EMG1", "EMG2"]
@@ -284,7 +285,8 @@ def test_synthetic_formats_match_ezc3d_and_the_written_values(synthetic, process
     ez_old = ezc3d.c3d(str(intel))
     assert ez_new["parameters"]["POINT"]["LABELS2"]["value"] == ez_old["parameters"]["POINT"][
         "LABELS2"]["value"]
-    np.testing.assert_array_equal(np.isnan(ez_new["data"]["points"]), np.isnan(ez_old["data"]["points"]))
+    np.testing.assert_array_equal(np.isnan(ez_new["data"]["points"]),
+                                  np.isnan(ez_old["data"]["points"]))
     atol = 0.5 * iscale if iscale else 0.0
     np.testing.assert_allclose(ez_new["data"]["points"][:3], ez_old["data"]["points"][:3],
                                atol=atol * 1.0001, rtol=0 if iscale else 1e-7)
@@ -318,7 +320,8 @@ def test_more_than_65535_frames_from_the_trial_fields(tmp_path: Path) -> None:
     _write_intel(path, pts, start=1)  # header: frames 1-65535, TRIAL: 1-70000
     fast = read_c3d_fast(path)
     assert fast.n_frames == n and fast.first_frame == 1
-    np.testing.assert_allclose(fast.markers["M000"][:, 0], np.arange(n, dtype=np.float32) * np.float32(1e-3) * 1000, rtol=1e-6)
+    expected = np.arange(n, dtype=np.float32) * np.float32(1e-3) * 1000
+    np.testing.assert_allclose(fast.markers["M000"][:, 0], expected, rtol=1e-6)
     np.testing.assert_allclose(fast.markers["M001"][:, 2], -np.arange(n) * 1.0, rtol=1e-6)
     # ezc3d 1.7 stops at the 16-bit header's 65535 frames; those agree exactly
     ref = read_c3d(path)

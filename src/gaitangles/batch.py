@@ -289,7 +289,8 @@ def _seed_angles_together(trials: Sequence[Any]) -> list[dict[str, Any]] | None:
         except Exception:
             return None
     bounds = np.cumsum([0, *lengths])
-    return [{k: v[a:b] for k, v in angles.items()} for a, b in zip(bounds[:-1], bounds[1:])]
+    spans = zip(bounds[:-1], bounds[1:], strict=True)
+    return [{k: v[a:b] for k, v in angles.items()} for a, b in spans]
 
 
 def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
@@ -399,7 +400,7 @@ def process_chunk(
             gap |= np.isnan(frames[col])
         outcomes[name] = TrialOutcome(
             name, path, "ok", n_frames=len(frames["frame"]), n_gap_frames=int(gap.sum()),
-            n_cycles=len(set(zip(cyc["side"], cyc["cycle"]))) if cyc is not None else 0,
+            n_cycles=len(set(zip(cyc["side"], cyc["cycle"], strict=True))) if cyc else 0,
             warnings=tuple(dict.fromkeys(notes + tuple(str(w.message) for w in caught))))
     done = [t["trial"] for t in frame_tables]
     if done and driver_pid is not None and not _alive(driver_pid):
@@ -485,7 +486,7 @@ def plan_chunks(
     chunks: list[list[tuple[str, str]]] = []
     cur: list[tuple[str, str]] = []
     cur_bytes = 0
-    for (p, name), size in zip(files, sizes):
+    for (p, name), size in zip(files, sizes, strict=True):
         if cur and (cur_bytes + size > target or len(cur) >= max_trials):
             chunks.append(cur)
             cur, cur_bytes = [], 0

@@ -338,7 +338,7 @@ def read_c3d_fast(
     if index and n_frames > 0 and n_points > 0:
         decoded = _read_points(path, data_start, n_frames, stride * word, n_points, is_float,
                                processor, abs(scale), list(index.values()))
-        for lab, xyz in zip(index, decoded):
+        for lab, xyz in zip(index, decoded, strict=True):
             kind = typed.get(lab)
             if kind is None and not typed:
                 kind = guess_output_type(lab)
@@ -354,9 +354,8 @@ def read_c3d_fast(
         if v is not None and np.isfinite(v):
             subject[name] = v
     manu = params.get("MANUFACTURER", {})
-    software = " ".join(
-        s for s in (_strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]) if s
-    ).strip()
+    names = _strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]
+    software = " ".join(s for s in names if s).strip()
     if not software and "VERSION" in manu:
         software = " ".join(str(v) for v in np.ravel(manu["VERSION"]))
 
