@@ -233,3 +233,23 @@ def test_any_frame_count(rng, n):
     truth, markers = _make(rng, n)
     got = seed_angles(markers)
     np.testing.assert_allclose(got["LHipAngles"], truth["LHip"], atol=TOL_WALKER)
+
+
+def test_nearly_collinear_and_nearly_coincident_markers_give_nan(rng):
+    _, markers = _make(rng, 4)
+    m = {k: v.copy() for k, v in markers.items()}
+    axis = m["LFEP"][1] - m["LFEO"][1]
+    m["LKNE"][1] = m["LFEO"][1] + 0.1 * axis + 1e-7  # 1e-7 mm off the femur's long axis
+    m["RKNE"][2] = m["RFEO"][2] + 1e-4  # 0.1 micrometre from the knee centre
+    got = seed_angles(m)
+    assert np.isnan(got["LHipAngles"][1]).all() and np.isnan(got["LKneeAngles"][1]).all()
+    assert np.isnan(got["RHipAngles"][2]).all()
+    assert np.isfinite(got["LHipAngles"][[0, 2, 3]]).all()
+
+
+def test_infinite_input_gives_nan_without_warnings(rng):
+    _, markers = _make(rng, 3)
+    m = {k: v.copy() for k, v in markers.items()}
+    m["RANK"][1] = np.inf
+    got = seed_angles(m)  # warnings are errors in this suite
+    assert np.isnan(got["RKneeAngles"][1]).all() and np.isfinite(got["RKneeAngles"][0]).all()

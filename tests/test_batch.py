@@ -106,7 +106,7 @@ def test_cli_exit_codes_progress_and_duckdb(archive: Path, tmp_path: Path,
     assert main(["batch", str(archive), "-o", str(out), "--workers", "1"]) == 1
     err = capsys.readouterr().err
     assert "3 trials written" in err and "3 file(s) failed" in err and "errors.csv" in err
-    assert "trial/s" in err or "trial" in err.split("\n")[0]  # the tqdm bar
+    assert "6/6" in err and "100%" in err  # the tqdm bar reached all 6 files
     # only good files: exit 0, errors.csv with a header only
     good = tmp_path / "good"
     good.mkdir()

@@ -165,9 +165,11 @@ def test_existing_output_untouched_when_run_fails(tmp_path, capsys):
     assert list(tmp_path.glob("*.part")) == []
 
 
-def test_no_input(capsys):
+def test_no_input_is_a_usage_error(capsys, example_c3d):
     code, _, err = run(["angles"], capsys)
-    assert code == 1 and "no input file given" in err
+    assert code == 2 and "no input file given" in err
+    code, _, err = run(["angles", str(example_c3d), "--example"], capsys)
+    assert code == 2 and "not both" in err
 
 
 def test_usage_error_exit_2(capsys):

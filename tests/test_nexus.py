@@ -168,9 +168,25 @@ def test_synthetic_torsion_round_trip(rng):
     t = ga.Trial(markers=trial_markers, rate=100.0, first_frame=1, n_frames=n,
                  subject={"LTibialTorsion": tt["L"], "RTibialTorsion": tt["R"]})
     a = nexus_angles(t, progression="+X")
-    for side in "LR":
+    from walker import child_frame
+
+    for side, sign in (("L", -1.0), ("R", 1.0)):
         # ankle: against the torsioned tibia -> the walker's known ankle angles
         np.testing.assert_allclose(a[side + "AnkleAngles"], truth[side + "Ankle"], atol=1e-9)
+        # knee: against the untorsioned tibia = the walker's tibia turned by -sign*TT, whose
+        # knee angles the forward model gives independently (knee rotation shifts by TT)
+        ysgn = 1.0 if side == "L" else -1.0
+        o = m[side + "TIO"]
+        tors = frame_from_zy(m[side + "FEO"] - o, ysgn * (m[side + "ANK"] - o))
+        untors = rotate_about_z(tors, -sign * tt[side])
+        fem = frame_from_zy(m[side + "FEP"] - m[side + "FEO"],
+                            ysgn * (m[side + "KNE"] - m[side + "FEO"]))
+        from gaitangles.angles import joint_angles
+
+        np.testing.assert_allclose(a[side + "KneeAngles"],
+                                   joint_angles(fem, untors, "Knee", side), atol=1e-9)
+        rot_shift = a[side + "KneeAngles"][:, 2] - truth[side + "Knee"][:, 2]
+        assert np.abs(np.abs(rot_shift) - np.degrees(abs(tt[side]))).max() < 2.0
         np.testing.assert_allclose(tibial_torsion_from_markers(trial_markers, side), tt[side],
                                    atol=1e-12)
 

@@ -31,6 +31,8 @@ def test_seed_equals_vicon_within_1e3(rel):
     ours = ga.seed_angles(t.markers)
     for k in JOINT_OUTPUTS:
         assert np.nanmax(np.abs(ours[k] - ref[k])) <= 1e-3, k
+        # and no frame where one side has a value and the other has none
+        np.testing.assert_array_equal(np.isnan(ours[k]), np.isnan(ref[k]), err_msg=k)
 
 
 def test_example_trial_within_its_documented_floor(example_c3d):

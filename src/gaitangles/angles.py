@@ -294,6 +294,26 @@ def seed_angles(
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
         c = stop - start
+        _block(arrays, nan_block, start, stop, c, take, y_to, y_from, out)
+    return {label: out[:, 3 * i : 3 * i + 3] for i, label in enumerate(JOINT_OUTPUTS)}
+
+
+def _block(
+    arrays: list[NDArray[np.float64] | None],
+    nan_block: NDArray[np.float64],
+    start: int,
+    stop: int,
+    c: int,
+    take: list[list[list[int]]],
+    y_to: list[list[int]],
+    y_from: list[list[int]],
+    out: NDArray[np.float64],
+) -> None:
+    """Frames ``start:stop`` of :func:`seed_angles`, written into ``out`` (n, 18).
+
+    Non-finite inputs (NaN, inf) give NaN outputs without floating-point warnings.
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
         b = np.stack(
             [a[start:stop] if a is not None else nan_block[:c] for a in arrays]
         ).transpose(0, 2, 1)  # (labels, 3, frames): one gather, one transpose per block
@@ -310,7 +330,6 @@ def seed_angles(
             for ji, joint in enumerate(JOINT_SEGMENTS):
                 _apply_rule(tuple(x[si, ji] for x in e), joint, side, block[si, ji])
         out[start:stop] = block.reshape(18, c).T
-    return {label: out[:, 3 * i : 3 * i + 3] for i, label in enumerate(JOINT_OUTPUTS)}
 
 
 def angles_to_columns(angles: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:

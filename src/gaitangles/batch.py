@@ -259,7 +259,8 @@ def tables_from_angles(
 
         ct = cycle_table(trial, angles, split_cycles(trial_events(trial)))
         rows = len(ct["cycle"])
-        cyc = {"trial": name}
+        cyc: dict[str, Any] | None = {"trial": name}
+        assert cyc is not None
         for col in cycle_columns(definition)[1:]:
             cyc[col] = ct[col] if col in ct else np.full(rows, np.nan)
     return frames, cyc
@@ -527,6 +528,7 @@ def _run_pool(
     import concurrent.futures as cf
     import multiprocessing as mp
 
+    ctx: Any
     if "forkserver" in mp.get_all_start_methods():
         # workers fork from a server that has imported numpy, pyarrow and gaitangles once
         ctx = mp.get_context("forkserver")

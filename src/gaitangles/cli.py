@@ -84,7 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             raise
         print(f"gaitangles: error: {_one_line(exc)}", file=sys.stderr)
-        return 1
+        return int(getattr(exc, "exit_code", 1))
     except Exception as exc:  # never a traceback for bad input
         if debug:
             raise

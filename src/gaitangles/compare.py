@@ -78,7 +78,7 @@ def compare_trial(
     for label in NEXUS_OUTPUTS:
         if label in ref and label in ours:
             result[label] = difference_stats(ours[label], ref[label])
-    if not result:
+    if not any(c["n"] for comps in result.values() for c in comps.values()):
         raise NoViconOutputsError(
             f"{trial.source or trial.name}: Vicon stored {', '.join(ref)}, but the {definition} "
             "definition could compute none of them from the markers in the file"

@@ -27,6 +27,14 @@ __all__ = [
 #: coincident markers is NaN rather than an arbitrary direction.
 DEGENERATE_NORM = 1e-9
 
+#: Segment directions shorter than this (mm) come from coincident markers: float32 storage
+#: resolves ~2e-4 mm, real segment vectors are tens of mm; the frame is NaN.
+MIN_SEGMENT_MM = 1e-3
+
+#: Directions whose angle has a sine below this (0.2 millidegrees) are treated as parallel:
+#: a frame built from collinear markers is NaN, not a frame about an arbitrary axis.
+PARALLEL_SIN = 1e-6
+
 
 def as_points(x: ArrayLike) -> NDArray[np.float64]:
     """Return ``x`` as a float64 array of shape (n, 3)."""
@@ -65,11 +73,16 @@ def _dot_cf(
     return out
 
 
-def _unit_cf(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Normalise component-first vectors ``(..., 3, n)`` in place; degenerate -> NaN."""
+def _unit_cf(
+    v: NDArray[np.float64], min_norm: float | NDArray[np.float64] = DEGENERATE_NORM
+) -> NDArray[np.float64]:
+    """Normalise component-first vectors ``(..., 3, n)`` in place; degenerate -> NaN.
+
+    A vector not longer than ``min_norm`` (a scalar or one value per vector) is undefined.
+    """
     norm = _dot_cf(v, v)
     np.sqrt(norm, out=norm)
-    bad = norm <= DEGENERATE_NORM
+    bad = norm <= min_norm
     if bad.any():
         norm[bad] = np.nan
     np.divide(1.0, norm, out=norm)
@@ -105,15 +118,20 @@ def frames_cf(z_dir: NDArray[np.float64], y_dir: NDArray[np.float64]) -> NDArray
     Returns
     -------
     ndarray, shape (..., 3, 3, n)
-        ``[..., axis, component, frame]`` with axes x, y, z.
+        ``[..., axis, component, frame]`` with axes x, y, z; NaN where ``z_dir`` or
+        ``y_dir`` is shorter than :data:`MIN_SEGMENT_MM` or they are parallel within
+        :data:`PARALLEL_SIN`.
     """
     shape = np.broadcast_shapes(z_dir.shape, y_dir.shape)
     frames = np.empty(shape[:-2] + (3,) + shape[-2:])
     z = frames[..., 2, :, :]
     z[...] = z_dir
-    _unit_cf(z)
+    _unit_cf(z, min_norm=MIN_SEGMENT_MM)
     x = _cross_cf(y_dir, z, out=frames[..., 0, :, :])
-    _unit_cf(x)
+    # |y_dir x z| = |y_dir| sin(angle): y nearly parallel to z (collinear markers) is as
+    # undefined as coincident markers (y shorter than MIN_SEGMENT_MM), whatever the lengths
+    y_len = np.sqrt(_dot_cf(y_dir, y_dir))
+    _unit_cf(x, min_norm=np.where(y_len > MIN_SEGMENT_MM, PARALLEL_SIN * y_len, np.inf))
     # a frame is defined by all its markers or not at all: where x is undefined (y marker
     # missing, or y parallel to z) make z NaN too, so no angle comes from half a frame
     z += 0.0 * x[..., 0:1, :]

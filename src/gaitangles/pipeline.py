@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .angles import ANGLE_COLUMNS, SEED_MARKERS, angles_to_columns, seed_angles
+from .angles import ANGLE_COLUMNS, JOINT_OUTPUTS, SEED_MARKERS, angles_to_columns, seed_angles
 from .errors import MissingMarkerError
 from .trial import Trial
 
@@ -89,9 +89,9 @@ def compute_angles(
     missing = missing_seed_markers(trial.markers)
     if missing and strict:
         raise _missing_error(trial, missing)
-    if not trial.markers:
-        return {k: np.full((trial.n_frames, 3), np.nan) for k in ("LHipAngles",)}
-    return seed_angles(trial.markers)
+    return seed_angles(trial.markers) if trial.markers else {
+        k: np.full((trial.n_frames, 3), np.nan) for k in JOINT_OUTPUTS
+    }
 
 
 def angle_table(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import UnsupportedFormatError
+from ..errors import GaitAnglesError, UnsupportedFormatError
 
 __all__ = ["add_input", "add_definition", "check_output_suffix"]
 
@@ -24,13 +24,23 @@ def resolve_input(args: argparse.Namespace, parser_name: str) -> Path:
     from .. import example_path
 
     if getattr(args, "example", False):
+        if args.input is not None:
+            raise UsageError(
+                f"gaitangles {parser_name}: give an INPUT file or --example, not both"
+            )
         return example_path()
     if args.input is None:
-        raise UnsupportedFormatError(
+        raise UsageError(
             f"gaitangles {parser_name}: no input file given; name a .c3d or .csv trial "
             "or use --example"
         )
     return Path(args.input)
+
+
+class UsageError(GaitAnglesError, ValueError):
+    """The command line itself is wrong (exit code 2, like argparse's own errors)."""
+
+    exit_code = 2
 
 
 def add_definition(p: argparse.ArgumentParser) -> None:

@@ -185,9 +185,9 @@ def read_parameters(block: bytes, processor: int) -> dict[str, Mapping[str, Any]
     for _, gname in sorted(groups.items()):
         out.setdefault(gname, _LazyGroup(processor))
     for gid, name, kind, dims, data in params:
-        gname = groups.get(gid)
-        if gname is not None:
-            out[gname]._raw[name] = (kind, dims, data)
+        owner = groups.get(gid)
+        if owner is not None:
+            out[owner]._raw[name] = (kind, dims, data)
     return dict(out)
 
 
@@ -318,7 +318,7 @@ def read_c3d_fast(
             )
         n_frames = int(available)
 
-    all_labels, prefix = split_prefix(_point_labels(point, n_points))
+    all_labels, prefix = split_prefix(_point_labels(dict(point), n_points))
     units = (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
     factor = UNIT_TO_MM.get(units.lower(), 1.0)
     typed: dict[str, str] = {}
@@ -339,7 +339,7 @@ def read_c3d_fast(
         decoded = _read_points(path, data_start, n_frames, stride * word, n_points, is_float,
                                processor, abs(scale), list(index.values()))
         for lab, xyz in zip(index, decoded, strict=True):
-            kind = typed.get(lab)
+            kind: str | None = typed.get(lab)
             if kind is None and not typed:
                 kind = guess_output_type(lab)
             if kind is not None:
@@ -366,7 +366,7 @@ def read_c3d_fast(
         rate=rate,
         first_frame=first,
         n_frames=n_frames,
-        events=_events(params, rate),
+        events=_events({"EVENT": dict(params.get("EVENT", {}))}, rate),
         subject=subject,
         parameters=params,
         point_units=units,
@@ -403,6 +403,7 @@ def _read_points(
     """
     unit = 16 if is_float else 8
     big = processor == PROCESSOR_SGI
+    word: np.dtype[Any]
     if is_float and processor == PROCESSOR_DEC:
         word, per = np.dtype("<u2"), 8
     elif is_float:
