@@ -376,3 +376,22 @@ def test_write_back_on_every_real_file(relative: str, tmp_path: Path) -> None:
     np.testing.assert_allclose(b["data"]["points"][:3, k], 1.25, atol=atol, rtol=0)
     assert np.isnan(b["data"]["points"][:3, k + 1]).all()
     assert list(b["parameters"]) == list(a["parameters"])
+
+
+@pytest.mark.skipif(ezc3d.__version__ != "1.7.2", reason="behaviour seen with ezc3d 1.7.2")
+def test_why_not_ezc3d_writer(tmp_path: Path) -> None:
+    """ezc3d's own writer (read + write, no change) moves SUBJECTS after POINT/ANALOG and
+    turns SUBJECTS:NAMES from (32, 1) into (9,) -- the changes Nexus trips on (ezc3d
+    #162, #296, #366); the byte-level copy keeps both."""
+    src = FILES["test_small"]
+    ez_out, ours = tmp_path / "ezc3d.c3d", tmp_path / "ours.c3d"
+    ezc3d.c3d(str(src)).write(str(ez_out))
+    write_c3d_with_outputs(src, ours, {"LHipAngles": np.zeros((337, 3))}, prefix="ga")
+    groups = {p: [r.key for r in check_c3d_layout(p).records if r.is_group]
+              for p in (src, ez_out, ours)}
+    names = {p: parameter_lookup(check_c3d_layout(p).records)["SUBJECTS"]["NAMES"].dims
+             for p in (src, ez_out, ours)}
+    assert groups[src][:3] == ["TRIAL", "SUBJECTS", "POINT"]
+    assert groups[ez_out][:3] == ["POINT", "ANALOG", "FORCE_PLATFORM"]
+    assert groups[ours] == groups[src]
+    assert names[src] == (32, 1) and names[ours] == (32, 1) and names[ez_out] == (9,)
