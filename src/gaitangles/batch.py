@@ -252,15 +252,14 @@ def tables_from_angles(
     frames: dict[str, Any] = {"trial": name}
     for col in frame_columns(definition)[1:]:
         frames[col] = table[col] if col in table else np.full(n, np.nan)
-    cyc = None
+    cyc: dict[str, Any] | None = None
     if cycles:
         from .cycles import cycle_table, split_cycles
         from .events import trial_events
 
         ct = cycle_table(trial, angles, split_cycles(trial_events(trial)))
         rows = len(ct["cycle"])
-        cyc: dict[str, Any] | None = {"trial": name}
-        assert cyc is not None
+        cyc = {"trial": name}
         for col in cycle_columns(definition)[1:]:
             cyc[col] = ct[col] if col in ct else np.full(rows, np.nan)
     return frames, cyc

@@ -339,12 +339,12 @@ def read_c3d_fast(
         decoded = _read_points(path, data_start, n_frames, stride * word, n_points, is_float,
                                processor, abs(scale), list(index.values()))
         for lab, xyz in zip(index, decoded, strict=True):
-            kind: str | None = typed.get(lab)
-            if kind is None and not typed:
-                kind = guess_output_type(lab)
-            if kind is not None:
+            otype = typed.get(lab)
+            if otype is None and not typed:
+                otype = guess_output_type(lab)
+            if otype is not None:
                 outputs[lab] = xyz
-                output_types[lab] = kind
+                output_types[lab] = otype
             else:
                 markers[lab] = xyz * factor if factor != 1.0 else xyz
 
