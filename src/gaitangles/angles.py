@@ -87,16 +87,35 @@ JOINT_SEGMENTS: dict[str, tuple[str, str]] = {
 
 
 def wrap_deg(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Wrap degrees into [-180, 180)."""
-    return (a + 180.0) % 360.0 - 180.0
+    """Wrap angles into (-180, 180] deg, the range of every output.
+
+    Parameters
+    ----------
+    a : ndarray
+        Degrees, any shape.
+
+    Returns
+    -------
+    ndarray
+        Same shape; NaN stays NaN.
+    """
+    return _wrap180(a)
 
 
 def unwrap_deg(a: NDArray[np.float64]) -> NDArray[np.float64]:
     """Remove +-360 deg jumps between consecutive valid samples (NaN gaps are skipped).
 
-    The first valid sample is kept in [-180, 180); each later one is moved by a multiple of
-    360 deg to within 180 deg of the previous valid sample, so a curve crossing +-180 deg
-    stays continuous.
+    Parameters
+    ----------
+    a : ndarray, shape (n,)
+        Degrees over frames.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The first valid sample as it is; each later one moved by a multiple of 360 deg to
+        within 180 deg of the previous valid sample, so a curve crossing +-180 deg stays
+        continuous. NaN stays NaN.
     """
     out = np.array(a, dtype=np.float64, copy=True)
     ok = np.isfinite(out)
@@ -333,5 +352,16 @@ def _block(
 
 
 def angles_to_columns(angles: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:
-    """Stack ``LHipAngles`` ... ``RAnkleAngles`` into (n, 18) in :data:`ANGLE_COLUMNS` order."""
+    """Stack the six joint outputs into the 18 CSV columns.
+
+    Parameters
+    ----------
+    angles : mapping of str to ndarray, shape (n, 3)
+        ``LHipAngles`` ... ``RAnkleAngles`` (:data:`JOINT_OUTPUTS`).
+
+    Returns
+    -------
+    ndarray, shape (n, 18)
+        In :data:`ANGLE_COLUMNS` order.
+    """
     return np.concatenate([angles[k] for k in JOINT_OUTPUTS], axis=1)

@@ -33,6 +33,7 @@ COMMANDS: tuple[str, ...] = (
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``gaitangles`` argument parser, one subcommand per module in :data:`COMMANDS`."""
     parser = argparse.ArgumentParser(
         prog="gaitangles",
         description="Lower-limb joint angles (Plug-in Gait) from Vicon C3D and Nexus CSV files.",

@@ -28,8 +28,17 @@ def difference_stats(
 ) -> dict[str, dict[str, Any]]:
     """Per component: frames compared (both finite), max abs and RMS difference (deg).
 
-    Differences are wrapped into [-180, 180) first, so 179 vs -179 counts as 2 deg.
-    ``max_abs`` and ``rms`` are None when no frame has both values.
+    Parameters
+    ----------
+    ours, theirs : ndarray, shape (n, 3)
+        Degrees.
+
+    Returns
+    -------
+    dict
+        ``{"X": {"max_abs": float, "rms": float, "n": int}, "Y": ..., "Z": ...}``.
+        Differences are wrapped into (-180, 180] first, so 179 vs -179 counts as 2 deg;
+        ``max_abs`` and ``rms`` are None when no frame has both values.
     """
     out: dict[str, dict[str, Any]] = {}
     for k, comp in enumerate(COMPONENTS):
@@ -87,7 +96,18 @@ def compare_trial(
 
 
 def format_comparison(result: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
-    """A plain-text table of :func:`compare_trial`'s result."""
+    """A plain-text table of :func:`compare_trial`'s result.
+
+    Parameters
+    ----------
+    result : mapping
+        As returned by :func:`compare_trial`.
+
+    Returns
+    -------
+    str
+        One line per output and component: frames, max abs and RMS difference.
+    """
     lines = [f"{'output':<22}{'comp':<6}{'frames':>7}{'max abs (deg)':>15}{'rms (deg)':>13}"]
     for label, comps in result.items():
         for comp, s in comps.items():

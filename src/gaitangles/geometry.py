@@ -52,12 +52,30 @@ def as_points(x: ArrayLike) -> NDArray[np.float64]:
 
 
 def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise dot product of two (n, 3) arrays, shape (n,)."""
+    """Row-wise dot product.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (n, 3)
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
     return np.einsum("ij,ij->i", a, b)
 
 
 def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise cross product of two (n, 3) arrays."""
+    """Row-wise cross product.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (n, 3)
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+    """
     return np.ascontiguousarray(_cross_cf(np.asarray(a).T, np.asarray(b).T).T)
 
 
@@ -214,5 +232,15 @@ def rotate_about_z(R: NDArray[np.float64], angle: ArrayLike) -> NDArray[np.float
 def relative_rotation(
     parent2lab: NDArray[np.float64], child2lab: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """``child2parent = parent2lab^T @ child2lab``, shape (n, 3, 3)."""
+    """The child frame in the parent's axes: ``child2parent = parent2lab^T @ child2lab``.
+
+    Parameters
+    ----------
+    parent2lab, child2lab : ndarray, shape (n, 3, 3)
+        Columns are each frame's x, y, z axes in lab coordinates.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+    """
     return np.einsum("nki,nkj->nij", parent2lab, child2lab)

@@ -29,7 +29,17 @@ _SEGMENT_USE = {
 
 
 def missing_seed_markers(markers: Mapping[str, object]) -> dict[str, str]:
-    """Markers the seed needs that are absent, each with what it is needed for."""
+    """Markers the seed needs that are absent from ``markers``.
+
+    Parameters
+    ----------
+    markers : mapping of str to array
+
+    Returns
+    -------
+    dict of str to str
+        Each missing label with what it is needed for (``"the left knee and ankle"``).
+    """
     missing: dict[str, str] = {}
     for seg, labels in SEED_MARKERS.items():
         for lab in labels:
@@ -99,8 +109,19 @@ def angle_table(
 ) -> dict[str, NDArray[np.generic]]:
     """The output table: ``frame``, ``time`` then the 18 angle columns (and any extra).
 
-    Extra outputs (pelvis, foot progression of the nexus definition) follow the 18, named
-    ``LPelvisTilt`` ... as documented in ``docs/conventions.md``.
+    Parameters
+    ----------
+    trial : Trial
+    angles : mapping of str to ndarray, shape (n_frames, 3)
+        From :func:`compute_angles`.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_frames,)
+        ``frame`` (capture frame), ``time`` (s from the first exported frame), then
+        :data:`~gaitangles.angles.ANGLE_COLUMNS` in degrees; extra outputs (pelvis, foot
+        progression of the nexus definition) follow, named ``LPelvisTilt`` ... as
+        documented in ``docs/conventions.md``.
     """
     table: dict[str, NDArray[np.generic]] = {
         "frame": trial.frames,

@@ -176,7 +176,20 @@ def _snap(d: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def progression_frame(forward: NDArray[np.float64], n: int) -> NDArray[np.float64]:
-    """The progression frame (x forward, z lab up, y = z x x), broadcast to (n, 3, 3)."""
+    """The progression frame: x forward, z lab up, y = z x x.
+
+    Parameters
+    ----------
+    forward : ndarray, shape (3,)
+        A horizontal unit vector (from :func:`progression_axis`).
+    n : int
+        Frames.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+        The same frame for every frame (a read-only broadcast view).
+    """
     x = np.asarray(forward, dtype=np.float64)
     z = np.array([0.0, 0.0, 1.0])
     y = np.cross(z, x)
