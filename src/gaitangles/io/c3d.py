@@ -584,8 +584,10 @@ def read_c3d(path: str | os.PathLike[str], *, allow_truncated: bool = False) -> 
     try:
         ez = ezc3d.c3d(str(path), extract_forceplat_data=False)
     except Exception as exc:  # ezc3d raises RuntimeError / IOError for damaged files
+        detail = str(exc).split(". If you want to ignore")[0]  # ezc3d's own API hint
         raise InvalidFileError(
-            f"{path}: ezc3d could not read this C3D ({exc}); re-export the trial"
+            f"{path}: damaged C3D: the C3D library ezc3d could not read it ({detail}); "
+            "re-export the trial from Nexus or copy the file again"
         ) from exc
     return trial_from_ezc3d(ez, path, truncated_frames=truncated_frames)
 

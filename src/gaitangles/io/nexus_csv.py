@@ -163,7 +163,9 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
             text = fh.read()
         rows = [[c.strip() for c in r] for r in csv.reader(io.StringIO(text, newline=""))]
     except csv.Error as exc:
-        raise InvalidFileError(f"{path}: not a readable CSV file ({exc})") from exc
+        raise InvalidFileError(
+            f"{path}: not a readable CSV file ({exc}); export the trial again from Nexus"
+        ) from exc
     if text and not text.endswith(("\n", "\r")) and rows:
         # Nexus ends every line; a file ending mid-line was cut short (copy interrupted)
         rows.pop()
