@@ -291,6 +291,15 @@ def test_different_real_trials_in_one_chunk_bit_for_bit(tmp_path: Path) -> None:
         for col in ANGLE_COLUMNS:
             np.testing.assert_array_equal(got[col], ref[col], err_msg=f"{n} {col}")
     assert df["LKneeFlexion"].isna().any()  # the gaps came through as NaN
+    # ... stored as Parquet nulls, so that SQL aggregates skip them
+    duckdb = pytest.importorskip("duckdb")
+    hole = df.groupby("trial")["LKneeFlexion"].apply(lambda c: c.isna().sum()).idxmax()
+    peak, nulls = duckdb.sql(
+        f"SELECT max(LKneeFlexion), count(*) - count(LKneeFlexion) FROM '{out}/frames/*.parquet' "
+        f"WHERE trial = '{hole}'").fetchall()[0]
+    sel = df[df["trial"] == hole]["LKneeFlexion"]
+    assert nulls == sel.isna().sum() > 0
+    assert peak == sel.max()
 
 
 def test_worker_of_a_killed_run_writes_nothing(archive: Path, tmp_path: Path) -> None:

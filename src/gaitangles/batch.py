@@ -306,6 +306,8 @@ def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
         data = np.concatenate(parts) if parts else np.zeros(0)
         if data.dtype == object:
             arrays[col] = pa.array(data.tolist(), type=pa.string())
+        elif data.dtype.kind == "f":  # a missing angle (NaN) is a Parquet null
+            arrays[col] = pa.array(data, from_pandas=True)
         else:
             arrays[col] = pa.array(data)
     meta = {META_TRIALS: json.dumps(trials).encode(), META_DEFINITION: definition.encode(),
