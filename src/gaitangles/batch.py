@@ -303,7 +303,7 @@ def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
     arrays["trial"] = pa.array(np.repeat(names, lengths), type=pa.string())
     for col in columns[1:]:
         parts = [np.asarray(t[col]) for t in tables]
-        data = np.concatenate(parts) if parts else np.zeros(0)
+        data = parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros(0)
         if data.dtype == object:
             arrays[col] = pa.array(data.tolist(), type=pa.string())
         elif data.dtype.kind == "f":  # a missing angle (NaN) is a Parquet null
