@@ -395,3 +395,22 @@ def test_why_not_ezc3d_writer(tmp_path: Path) -> None:
     assert groups[ez_out][:3] == ["POINT", "ANALOG", "FORCE_PLATFORM"]
     assert groups[ours] == groups[src]
     assert names[src] == (32, 1) and names[ours] == (32, 1) and names[ez_out] == (9,)
+
+
+def test_nexus_definition_writes_its_ten_outputs(tmp_path: Path) -> None:
+    """``--definition nexus``: pelvis and foot progression too, equal to the CSV columns."""
+    src = FILES["test_small"]
+    out_c3d, out_csv = tmp_path / "n.c3d", tmp_path / "n.csv"
+    assert _run("angles", str(src), "--definition", "nexus", "-o", str(out_c3d),
+                "--prefix", "ga") == 0
+    assert _run("angles", str(src), "--definition", "nexus", "-o", str(out_csv)) == 0
+    t = gaitangles.read_trial(out_c3d)
+    new = [k for k in t.outputs if k.startswith("ga")]
+    assert len(new) == 10 and all(t.output_types[k] == "angle" for k in new)
+    table = _read_csv(out_csv)
+    want = np.stack([table[c] for c in ("LPelvisTilt", "LPelvisObliquity", "LPelvisRotation")],
+                    axis=1)
+    got = t.outputs["gaLPelvisAngles"]
+    ok = ~np.isnan(want)
+    np.testing.assert_array_max_ulp(got[ok].astype(np.float32), want[ok].astype(np.float32),
+                                    maxulp=1)
