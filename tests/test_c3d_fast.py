@@ -349,3 +349,35 @@ def test_errors(tmp_path: Path, example_c3d: Path) -> None:
     odd.write_bytes(bytes(proc))
     with pytest.raises(InvalidFileError, match="processor type 99"):
         read_c3d_fast(odd)
+
+
+def _first_parameter(raw: bytes) -> tuple[int, int]:
+    """(position of the first parameter record, its name length) of an Intel C3D."""
+    start = (raw[0] - 1) * 512
+    for e in _walk_parameters(bytearray(raw), start):
+        if e["gid"] > 0:
+            return e["off_pos"] - len(e["name"]) - 2, len(e["name"])
+    raise AssertionError("no parameter")
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ("type", "data type -22"), ("dims", "declares 9 dimensions"), ("overlap", "overlaps"),
+])
+def test_damaged_parameter_records_are_refused(tmp_path: Path, example_c3d: Path,
+                                               change: str, message: str) -> None:
+    """Records the reference reader also refuses; the fast reader must not read on."""
+    raw = bytearray(example_c3d.read_bytes())
+    pos, nlen = _first_parameter(raw)
+    body = pos + 2 + nlen + 2
+    if change == "type":
+        raw[body] = 256 - 22
+    elif change == "dims":
+        raw[body + 1] = 9
+    else:  # the data runs past the next record: a larger first dimension
+        raw[body + 2] = 255
+    bad = tmp_path / f"{change}.c3d"
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(InvalidFileError, match=message):
+        read_c3d_fast(bad)
+    with pytest.raises(InvalidFileError):
+        read_c3d(bad)

@@ -80,7 +80,7 @@ def _param_value(
     int8 / int16 as int, float32 as float64.
     """
     if kind == -1:
-        text = data.decode("latin-1")
+        text = data.decode("utf-8", "surrogateescape")  # as ezc3d (bytes >= 128 kept)
         if len(dims) == 0:
             return [text.rstrip(" \x00")]
         width = dims[0]
@@ -165,19 +165,28 @@ def read_parameters(block: bytes, processor: int) -> dict[str, Mapping[str, Any]
         off_pos = pos + 2 + nlen
         if off_pos + 2 > end:
             break
-        name = block[pos + 2 : off_pos].decode("latin-1")
+        name = block[pos + 2 : off_pos].decode("utf-8", "surrogateescape")
         offset = i16.unpack_from(block, off_pos)[0]
         body = off_pos + 2
+        nxt = off_pos + offset if offset > 0 else end
         if gid < 0:
+            if body < end and body + 1 + block[body] > nxt:
+                raise ValueError(f"group {name!r} overlaps the next record")
             groups.setdefault(-gid, name)
         elif gid > 0 and body + 2 <= end:
             kind = head.unpack_from(block, body)[0]
             ndim = block[body + 1]
+            if ndim > 7:  # the C3D format allows at most 7 dimensions
+                raise ValueError(f"parameter {name!r} declares {ndim} dimensions")
+            if kind not in (-1, 1, 2, 4):
+                raise ValueError(f"parameter {name!r} has data type {kind}")
             dims = tuple(block[body + 2 : body + 2 + ndim])
             start = body + 2 + ndim
             size = math.prod(dims) * abs(kind)
-            if kind in (-1, 1, 2, 4) and start + size <= end:
-                params.append((gid, name, kind, dims, block[start : start + size]))
+            desc_end = start + size + 1 + (block[start + size] if start + size < end else 0)
+            if start + size > end or desc_end > nxt:
+                raise ValueError(f"parameter {name!r} overlaps the next record")
+            params.append((gid, name, kind, dims, block[start : start + size]))
         if offset <= 0:
             break
         pos = off_pos + offset
