@@ -139,7 +139,8 @@ def read_parameters(block: bytes, processor: int) -> dict[str, Mapping[str, Any]
     Parameters
     ----------
     block : bytes
-        The parameter section from its first byte (the 4-byte section header included).
+        The parameter section from its first byte (the 4-byte section header included),
+        as many 512-byte blocks as its header declares.
     processor : {84, 85, 86}
         Intel, DEC or SGI/MIPS: the byte order of integers (SGI big-endian) and the float
         format (DEC VAX F-float).
@@ -159,7 +160,7 @@ def read_parameters(block: bytes, processor: int) -> dict[str, Mapping[str, Any]
     end = len(block)
     while pos + 2 <= end:
         nchar, gid = head.unpack_from(block, pos)
-        if nchar == 0:
+        if nchar == 0 or gid == 0:
             break
         nlen = abs(nchar)
         off_pos = pos + 2 + nlen
@@ -169,6 +170,8 @@ def read_parameters(block: bytes, processor: int) -> dict[str, Mapping[str, Any]
         offset = i16.unpack_from(block, off_pos)[0]
         body = off_pos + 2
         nxt = off_pos + offset if offset > 0 else end
+        if nxt > end:
+            raise ValueError(f"record {name!r} points past the section")
         if gid < 0:
             if body < end and body + 1 + block[body] > nxt:
                 raise ValueError(f"group {name!r} overlaps the next record")
@@ -283,8 +286,13 @@ def read_c3d_fast(
                 f"{path}: truncated or damaged C3D: the data section is declared at block "
                 f"{layout['data_block']} but the file has {size} bytes; copy it again"
             )
+        if phead[2] < 1:
+            raise InvalidFileError(
+                f"{path}: damaged C3D: the parameter section declares {phead[2]} blocks; "
+                "re-export the trial"
+            )
         fh.seek(param_start)
-        block = fh.read(max((layout["data_block"] - 1) * 512 - param_start, 0))
+        block = fh.read(phead[2] * 512)
     try:
         params = read_parameters(block, processor)
     except (ValueError, struct.error, UnicodeDecodeError) as exc:
