@@ -381,3 +381,18 @@ def test_damaged_parameter_records_are_refused(tmp_path: Path, example_c3d: Path
         read_c3d_fast(bad)
     with pytest.raises(InvalidFileError):
         read_c3d(bad)
+
+
+def test_analog_layout_contradiction_is_refused(tmp_path: Path, example_c3d: Path) -> None:
+    """A renamed ANALOG group: ezc3d lays the frames out without the analogs and returns
+    wrong points without a word; the fast reader refuses the file."""
+    raw = example_c3d.read_bytes()
+    start = (raw[0] - 1) * 512
+    at = raw.index(b"ANALOG", start)
+    bad = tmp_path / "renamed_analog.c3d"
+    bad.write_bytes(raw[:at] + b"ANA3OG" + raw[at + 6 :])
+    with pytest.raises(InvalidFileError, match="no ANALOG:USED"):
+        read_c3d_fast(bad)
+    good = read_c3d(example_c3d).markers["LFHD"]
+    wrong = read_c3d(bad).markers["LFHD"]
+    assert not np.array_equal(good, wrong, equal_nan=True)

@@ -213,6 +213,32 @@ def _uint_pair(value: Any) -> int | None:
     return int(words[0] & 0xFFFF) + (int(words[1] & 0xFFFF) * 65536 if words.size > 1 else 0)
 
 
+def _check_analog_layout(
+    path: Path, n_analog: int, analog: Mapping[str, Any], rate: float
+) -> None:
+    """The frame layout needs the header's analog count; refuse it if the ANALOG group
+    contradicts it (ezc3d lays the frames out from the group and silently misreads)."""
+    used = _scalar(analog.get("USED")) if "USED" in analog else None
+    arate = _scalar(analog.get("RATE")) if "RATE" in analog else None
+    if used is None:
+        if n_analog:
+            raise InvalidFileError(
+                f"{path}: damaged C3D: the header declares {n_analog} analog samples per "
+                "frame but there is no ANALOG:USED parameter; re-export the trial"
+            )
+        return
+    if used <= 0 or not arate or not np.isfinite(arate):
+        expected = 0 if used <= 0 else n_analog
+    else:
+        expected = int(used) * int(round(arate / rate))
+    if expected != n_analog:
+        raise InvalidFileError(
+            f"{path}: damaged C3D: the header declares {n_analog} analog samples per frame "
+            f"but ANALOG:USED ({int(used)}) and ANALOG:RATE ({arate:g} Hz) give {expected}; "
+            "re-export the trial"
+        )
+
+
 def _header(head: bytes, processor: int) -> dict[str, Any]:
     """The header words the point reader needs (16-bit words, SGI big-endian)."""
     end = ">" if processor == PROCESSOR_SGI else "<"
@@ -319,6 +345,7 @@ def read_c3d_fast(
         if long_capture and end_field is not None and end_field - start_field + 1 > n_frames:
             n_frames = end_field - start_field + 1
 
+    _check_analog_layout(path, layout["n_analog"], params.get("ANALOG", {}), rate)
     scale_param = _scalar(point.get("SCALE"))
     scale = scale_param if scale_param is not None else layout["scale"]
     is_float = scale < 0
