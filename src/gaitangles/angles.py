@@ -20,7 +20,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import _dot_cf, frame_from_zy, frames_cf
+from .geometry import _dot_cf, frame_from_zy, frames_cf_inplace
 
 __all__ = [
     "ANGLE_COLUMNS",
@@ -336,11 +336,10 @@ def _block(
         b = np.stack(
             [a[start:stop] if a is not None else nan_block[:c] for a in arrays]
         ).transpose(0, 2, 1)  # (labels, 3, frames): one gather, one transpose per block
-        z_dir = b[take[1]]  # (2 sides, 4 segments, 3, frames)
-        z_dir -= b[take[0]]
-        y_dir = b[y_to]
-        y_dir -= b[y_from]
-        frames = frames_cf(z_dir, y_dir)
+        frames = np.empty((2, 4, 3, 3, c))  # side, segment, axis, component, frame
+        np.subtract(b[take[1]], b[take[0]], out=frames[:, :, 2])  # z directions
+        np.subtract(b[y_to], b[y_from], out=frames[:, :, 1])  # y directions
+        frames_cf_inplace(frames)
         e = _cardan_cf(frames[:, :3], frames[:, 1:])  # (2 sides, 3 joints, frames), radians
         for x in e:
             np.degrees(x, out=x)

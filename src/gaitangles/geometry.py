@@ -142,18 +142,36 @@ def frames_cf(z_dir: NDArray[np.float64], y_dir: NDArray[np.float64]) -> NDArray
     """
     shape = np.broadcast_shapes(z_dir.shape, y_dir.shape)
     frames = np.empty(shape[:-2] + (3,) + shape[-2:])
-    z = frames[..., 2, :, :]
-    z[...] = z_dir
+    frames[..., 2, :, :] = z_dir
+    frames[..., 1, :, :] = y_dir
+    return frames_cf_inplace(frames)
+
+
+def frames_cf_inplace(frames: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`frames_cf` on a buffer that holds ``y_dir`` in axis 1 and ``z_dir`` in axis 2.
+
+    Parameters
+    ----------
+    frames : ndarray, shape (..., 3, 3, n)
+        On entry ``frames[..., 1, :, :]`` is the y direction and ``frames[..., 2, :, :]``
+        the z direction; on return the frame (axes x, y, z), written in place.
+
+    Returns
+    -------
+    ndarray
+        ``frames`` itself.
+    """
+    x, y_dir, z = frames[..., 0, :, :], frames[..., 1, :, :], frames[..., 2, :, :]
     _unit_cf(z, min_norm=MIN_SEGMENT_MM)
-    x = _cross_cf(y_dir, z, out=frames[..., 0, :, :])
     # |y_dir x z| = |y_dir| sin(angle): y nearly parallel to z (collinear markers) is as
     # undefined as coincident markers (y shorter than MIN_SEGMENT_MM), whatever the lengths
     y_len = np.sqrt(_dot_cf(y_dir, y_dir))
+    _cross_cf(y_dir, z, out=x)
     _unit_cf(x, min_norm=np.where(y_len > MIN_SEGMENT_MM, PARALLEL_SIN * y_len, np.inf))
     # a frame is defined by all its markers or not at all: where x is undefined (y marker
     # missing, or y parallel to z) make z NaN too, so no angle comes from half a frame
     z += 0.0 * x[..., 0:1, :]
-    _cross_cf(z, x, out=frames[..., 1, :, :])
+    _cross_cf(z, x, out=y_dir)
     return frames
 
 
