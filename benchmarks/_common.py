@@ -1,23 +1,15 @@
-"""Helpers shared by the benchmark scripts: best-of-N timing and real-trial tiling."""
+"""Helpers shared by the benchmark scripts: real-trial tiling and the machine line.
+
+Timing (best of N) is in ``_timing.py``.
+"""
 
 from __future__ import annotations
 
 import os
 import platform
-import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 
 import numpy as np
-
-
-def best_of(fn: Callable[[], object], repeat: int = 5) -> float:
-    """Smallest wall time of ``repeat`` calls, in seconds (least disturbed by noise)."""
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def tile_markers(

@@ -16,7 +16,8 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from _common import best_of, machine, tile_markers
+from _common import machine, tile_markers
+from _timing import best_of
 
 import gaitangles as ga
 from gaitangles.angles import SEED_MARKERS, seed_angles

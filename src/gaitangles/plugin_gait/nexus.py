@@ -26,7 +26,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..angles import _SEED_SPEC, joint_angles, unwrap_deg
+from ..angles import _SEED_SPEC, JOINT_OUTPUTS, joint_angles, unwrap_deg
 from ..errors import GapWarning, MissingMarkerError
 from ..geometry import frame_from_bones, frame_from_zy, rotate_about_z, unit
 from ..trial import Trial
@@ -43,13 +43,7 @@ __all__ = [
 ]
 
 #: The 30 outputs (10 labels x 3 components) of the nexus definition, in table order.
-NEXUS_OUTPUTS: tuple[str, ...] = (
-    "LHipAngles",
-    "LKneeAngles",
-    "LAnkleAngles",
-    "RHipAngles",
-    "RKneeAngles",
-    "RAnkleAngles",
+NEXUS_OUTPUTS: tuple[str, ...] = JOINT_OUTPUTS + (
     "LPelvisAngles",
     "RPelvisAngles",
     "LFootProgressAngles",
