@@ -299,15 +299,17 @@ def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
 
     arrays = {}
     lengths = [len(t[columns[1]]) for t in tables]
-    names = np.array([t["trial"] for t in tables], dtype=object)
-    arrays["trial"] = pa.array(np.repeat(names, lengths), type=pa.string())
+    # the trial name repeated on every row, built in Arrow (no Python object per row)
+    index = pa.array(np.repeat(np.arange(len(tables), dtype=np.int32), lengths))
+    names = pa.array([t["trial"] for t in tables], type=pa.string())
+    arrays["trial"] = pa.DictionaryArray.from_arrays(index, names).cast(pa.string())
     for col in columns[1:]:
         parts = [np.asarray(t[col]) for t in tables]
         data = parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros(0)
         if data.dtype == object:
             arrays[col] = pa.array(data.tolist(), type=pa.string())
         elif data.dtype.kind == "f":  # a missing angle (NaN) is a Parquet null
-            arrays[col] = pa.array(data, from_pandas=True)
+            arrays[col] = pa.array(np.ascontiguousarray(data), from_pandas=True)
         else:
             arrays[col] = pa.array(data)
     meta = {META_TRIALS: json.dumps(trials).encode(), META_DEFINITION: definition.encode(),
