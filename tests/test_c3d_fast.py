@@ -393,6 +393,6 @@ def test_analog_layout_contradiction_is_refused(tmp_path: Path, example_c3d: Pat
     bad.write_bytes(raw[:at] + b"ANA3OG" + raw[at + 6 :])
     with pytest.raises(InvalidFileError, match="no ANALOG:USED"):
         read_c3d_fast(bad)
-    good = read_c3d(example_c3d).markers["LFHD"]
-    wrong = read_c3d(bad).markers["LFHD"]
-    assert not np.array_equal(good, wrong, equal_nan=True)
+    # the ezc3d-based reader refuses it too now (ezc3d alone returned shifted points)
+    with pytest.raises(InvalidFileError, match="ANALOG:USED is missing"):
+        read_c3d(bad)

@@ -11,10 +11,12 @@ from __future__ import annotations
 import os
 import struct
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import (
     GaitAnglesWarning,
@@ -259,10 +261,13 @@ def _check_declared(
                     f"ANALOG:{name} holds {0 if rec is None else len(rec.numbers(proc))} "
                     f"values; {fix}"
                 )
-    elif layout.n_analog_per_frame and a_used is not None and a_used <= 0:
+    elif layout.n_analog_per_frame and (a_used is None or a_used <= 0):
+        # ezc3d lays the frames out from the ANALOG group: without it the points come
+        # back shifted, silently (found by the fast reader's fuzzing)
+        used = "missing" if a_used is None else f"{a_used:g}"
         raise InvalidFileError(
             f"{path}: the C3D header declares {layout.n_analog_per_frame} analog samples per "
-            f"frame but ANALOG:USED is {a_used:g}; {fix}"
+            f"frame but ANALOG:USED is {used}; {fix}"
         )
 
 # --- parameter section: records kept as raw bytes (the reader validates them, the writer
@@ -592,6 +597,44 @@ def read_c3d(path: str | os.PathLike[str], *, allow_truncated: bool = False) -> 
     return trial_from_ezc3d(ez, path, truncated_frames=truncated_frames)
 
 
+def _sort_points(
+    arrays: Mapping[str, NDArray[np.float64]], typed: Mapping[str, str], factor: float
+) -> tuple[dict[str, NDArray[np.float64]], dict[str, NDArray[np.float64]], dict[str, str]]:
+    """Split decoded points into markers (scaled to mm) and model outputs (never scaled).
+
+    ``typed`` maps labels listed in POINT:ANGLES/FORCES/... to their kind; a file without
+    such lists falls back to the label's name (``LHipAngles`` -> angle).
+    """
+    markers: dict[str, NDArray[np.float64]] = {}
+    outputs: dict[str, NDArray[np.float64]] = {}
+    output_types: dict[str, str] = {}
+    for lab, arr in arrays.items():
+        kind = typed.get(lab)
+        if kind is None and not typed:
+            kind = guess_output_type(lab)
+        if kind is not None:
+            outputs[lab] = arr
+            output_types[lab] = kind
+        else:
+            markers[lab] = arr * factor if factor != 1.0 else arr
+    return markers, outputs, output_types
+
+
+def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict[str, float], str]:
+    """Numeric PROCESSING values, and the MANUFACTURER software line."""
+    subject: dict[str, float] = {}
+    for name, value in params.get("PROCESSING", {}).items():
+        v = _scalar(value)
+        if v is not None and np.isfinite(v):
+            subject[name] = v
+    manu = params.get("MANUFACTURER", {})
+    names = _strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]
+    software = " ".join(s for s in names if s).strip()
+    if not software and "VERSION" in manu:
+        software = " ".join(str(v) for v in np.ravel(manu["VERSION"]))
+    return subject, software
+
+
 def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = None) -> Trial:
     """Build a :class:`Trial` from an ``ezc3d.c3d`` object (see :func:`read_c3d`)."""
     params = _param_dict(ez)
@@ -632,40 +675,16 @@ def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = 
             typed[lab] = group_kind
 
     storage = "integer" if (_scalar(point.get("SCALE")) or -1.0) > 0 else "float"
-    markers: dict[str, np.ndarray] = {}
-    outputs: dict[str, np.ndarray] = {}
-    output_types: dict[str, str] = {}
     xyz = np.ascontiguousarray(np.transpose(data[:3], (1, 2, 0)))  # (n_points, n_frames, 3)
     if residuals is not None:
         res = np.asarray(residuals)[0, :, :n_frames]
         xyz[res < 0] = np.nan
+    arrays: dict[str, np.ndarray] = {}
     for i, lab in enumerate(labels):
-        arr = zeros_to_nan(xyz[i])
-        if lab in markers or lab in outputs:
-            continue
-        kind = typed.get(lab)
-        if kind is None and not typed:
-            kind = guess_output_type(lab)
-        if kind is not None:
-            outputs[lab] = arr
-            output_types[lab] = kind
-        else:
-            markers[lab] = arr * factor if factor != 1.0 else arr
-
-    subject: dict[str, float] = {}
-    for name, value in params.get("PROCESSING", {}).items():
-        v = _scalar(value)
-        if v is not None and np.isfinite(v):
-            subject[name] = v
-
-    manu = params.get("MANUFACTURER", {})
-    software = " ".join(
-        s
-        for s in (_strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1])
-        if s
-    ).strip()
-    if not software and "VERSION" in manu:
-        software = " ".join(str(v) for v in np.ravel(manu["VERSION"]))
+        if lab not in arrays:
+            arrays[lab] = zeros_to_nan(xyz[i])
+    markers, outputs, output_types = _sort_points(arrays, typed, factor)
+    subject, software = _subject_and_software(params)
 
     return Trial(
         markers=markers,

@@ -37,7 +37,15 @@ from numpy.typing import NDArray
 from ..errors import InvalidFileError, TruncatedFileError
 from ..trial import Trial
 from ._common import UNIT_TO_MM, guess_output_type, split_prefix
-from .c3d import _OUTPUT_GROUPS, _events, _point_labels, _scalar, _strings
+from .c3d import (
+    _OUTPUT_GROUPS,
+    _events,
+    _point_labels,
+    _scalar,
+    _sort_points,
+    _strings,
+    _subject_and_software,
+)
 
 __all__ = ["read_c3d_fast", "read_parameters", "PROCESSOR_INTEL", "PROCESSOR_DEC", "PROCESSOR_SGI"]
 
@@ -376,32 +384,13 @@ def read_c3d_fast(
         if lab not in index and (wanted is None or lab in wanted):
             index[lab] = i
 
-    markers: dict[str, NDArray[np.float64]] = {}
-    outputs: dict[str, NDArray[np.float64]] = {}
-    output_types: dict[str, str] = {}
+    arrays: dict[str, NDArray[np.float64]] = {}
     if index and n_frames > 0 and n_points > 0:
         decoded = _read_points(path, data_start, n_frames, stride * word, n_points, is_float,
                                processor, abs(scale), list(index.values()))
-        for lab, xyz in zip(index, decoded, strict=True):
-            otype = typed.get(lab)
-            if otype is None and not typed:
-                otype = guess_output_type(lab)
-            if otype is not None:
-                outputs[lab] = xyz
-                output_types[lab] = otype
-            else:
-                markers[lab] = xyz * factor if factor != 1.0 else xyz
-
-    subject: dict[str, float] = {}
-    for name, value in params.get("PROCESSING", {}).items():
-        v = _scalar(value)
-        if v is not None and np.isfinite(v):
-            subject[name] = v
-    manu = params.get("MANUFACTURER", {})
-    names = _strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]
-    software = " ".join(s for s in names if s).strip()
-    if not software and "VERSION" in manu:
-        software = " ".join(str(v) for v in np.ravel(manu["VERSION"]))
+        arrays = dict(zip(index, decoded, strict=True))
+    markers, outputs, output_types = _sort_points(arrays, typed, factor)
+    subject, software = _subject_and_software(params)
 
     return Trial(
         markers=markers,
