@@ -35,14 +35,14 @@ def main() -> None:
     for n in args.frames:
         m = tile_markers(trial.markers, labels, n)
 
-        def baseline() -> np.ndarray:
+        def baseline(n: int = n, m: dict = m) -> np.ndarray:
             acc = np.zeros((n, 3))
             for k in labels:
                 acc += m[k]
             return acc
 
         t_base = best_of(baseline, args.repeat)
-        t_ang = best_of(lambda: seed_angles(m), args.repeat)
+        t_ang = best_of(lambda m=m: seed_angles(m), args.repeat)
         print(f"{n:>9} {n / t_ang:>16,.0f} {n / t_base:>18,.0f} {t_ang / t_base:>7.1f}")
 
 

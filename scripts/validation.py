@@ -34,8 +34,24 @@ BONE_POINTS_DROPPED = [
     f"{seg}{p}"
     for seg in ("PEL", "LFE", "RFE", "LTI", "RTI", "LFO", "RFO")
     for p in "OALP"
-    if f"{seg}{p}" not in {"PELO", "PELL", "PELP", "LFEO", "LFEP", "RFEO", "RFEP", "LTIO",
-                           "RTIO", "LFOO", "LFOP", "LFOL", "RFOO", "RFOP", "RFOL"}
+    if f"{seg}{p}"
+    not in {
+        "PELO",
+        "PELL",
+        "PELP",
+        "LFEO",
+        "LFEP",
+        "RFEO",
+        "RFEP",
+        "LTIO",
+        "RTIO",
+        "LFOO",
+        "LFOP",
+        "LFOL",
+        "RFOO",
+        "RFOP",
+        "RFOL",
+    }
 ]
 
 
@@ -72,8 +88,9 @@ def rows_for(path: Path, data: Path) -> list[dict]:
             "storage": trial.storage,
             "frames": trial.n_frames,
             "tibial_torsion_rad": [None if t is None else round(float(t), 6) for t in tt],
-            "tibial_torsion_from_bones_rad": [None if t is None else round(float(t), 6)
-                                              for t in tt_bones],
+            "tibial_torsion_from_bones_rad": [
+                None if t is None else round(float(t), 6) for t in tt_bones
+            ],
             "max_knee_flexion_deg": round(max_flex, 2),
             "seed": seed,
             "nexus": nexus,
@@ -96,7 +113,9 @@ def csv_rows(data: Path) -> list[dict]:
 
     ref_c3d = vicon_outputs(c3d)
     res = {k: difference_stats(ours[k], ref_c3d[k]) for k in ours if k in ref_c3d}
-    res_csv = {k: difference_stats(ours[k], csv_trial.outputs[k]) for k in ours if k in csv_trial.outputs}
+    res_csv = {
+        k: difference_stats(ours[k], csv_trial.outputs[k]) for k in ours if k in csv_trial.outputs
+    }
     return [
         {
             "file": str(path.relative_to(data)),
@@ -118,49 +137,70 @@ def causes(row: dict) -> list[str]:
     reduced = row.get("nexus-reduced", {})
     explained = False
     if row["storage"] == "integer":
-        out.append("integer storage (POINT:SCALE > 0): points quantised to ~0.1 mm, "
-                   "angles to ~0.1-0.2 deg")
+        out.append(
+            "integer storage (POINT:SCALE > 0): points quantised to ~0.1 mm, "
+            "angles to ~0.1-0.2 deg"
+        )
         explained = True
     if "nexus" not in soft and nexus.get("Ankle", 0) > FLOOR["nexus"]:
-        out.append("pre-Nexus software (Vicon 370 / VCM / Workstation 4): the ankle and foot "
-                   "progression Vicon stored are not those of its own LTI/LFO bones (a "
-                   "constant 6.0 deg in ankle rotation on the float files); hip, knee and "
-                   "pelvis agree")
+        out.append(
+            "pre-Nexus software (Vicon 370 / VCM / Workstation 4): the ankle and foot "
+            "progression Vicon stored are not those of its own LTI/LFO bones (a "
+            "constant 6.0 deg in ankle rotation on the float files); hip, knee and "
+            "pelvis agree"
+        )
         explained = True
     tt = row.get("tibial_torsion_rad") or [None, None]
     if all(t in (None, 0.0) for t in tt):
         tt = row.get("tibial_torsion_from_bones_rad") or [None, None]
-    if any(t not in (None, 0.0) and abs(t) > 1e-3 for t in tt) and seed.get("Knee", 0) > FLOOR["seed"]:
-        out.append("tibial torsion != 0: the seed's knee uses the torsioned tibia (from "
-                   "ANK), Nexus the untorsioned one, so the seed's knee rotation is off by the "
-                   f"torsion ({abs(np.degrees(tt[0] or 0)):.1f} / {abs(np.degrees(tt[1] or 0)):.1f} deg"
-                   + (", measured from the bones: no PROCESSING)" if row.get("tibial_torsion_rad", [None])[0] is None else ")"))
+    if (
+        any(t not in (None, 0.0) and abs(t) > 1e-3 for t in tt)
+        and seed.get("Knee", 0) > FLOOR["seed"]
+    ):
+        out.append(
+            "tibial torsion != 0: the seed's knee uses the torsioned tibia (from "
+            "ANK), Nexus the untorsioned one, so the seed's knee rotation is off by the "
+            f"torsion ({abs(np.degrees(tt[0] or 0)):.1f} / {abs(np.degrees(tt[1] or 0)):.1f} deg"
+            + (
+                ", measured from the bones: no PROCESSING)"
+                if row.get("tibial_torsion_rad", [None])[0] is None
+                else ")"
+            )
+        )
     if "KadMed_Calibration" in f and nexus.get("Ankle", 0) > FLOOR["nexus"]:
-        out.append("KAD-Med static: Nexus's ankle uses another shank axis (pyCGM2 #1, OpenMA "
-                   "PR #40): 1.5e-2 deg remains with the stored (already torsioned) tibia; from "
-                   "the reduced set the PROCESSING torsion is applied to the knee, but a static "
-                   "KAD-Med reports the knee against the torsioned tibia, so knee rotation is "
-                   "off by the torsion (seed: the knee agrees, the seed has no torsion)")
+        out.append(
+            "KAD-Med static: Nexus's ankle uses another shank axis (pyCGM2 #1, OpenMA "
+            "PR #40): 1.5e-2 deg remains with the stored (already torsioned) tibia; from "
+            "the reduced set the PROCESSING torsion is applied to the knee, but a static "
+            "KAD-Med reports the knee against the torsioned tibia, so knee rotation is "
+            "off by the torsion (seed: the knee agrees, the seed has no torsion)"
+        )
         explained = True
     if "FlatFoot-One" in f and nexus.get("FootProgress", 0) > 1:
-        out.append("open discrepancy, right foot progression of this 1-frame static (the foot "
-                   "turned 104 deg from the progression axis): ours (-90.0, -1.9, -104.1), "
-                   "Vicon's (-90.0, +1.9, +104.1); Vicon's values are no Y-X-Z decomposition "
-                   "of the stored frames under the right-side rule (they equal the left-side "
-                   "rule's); everything else in the file agrees to 5e-5 deg")
+        out.append(
+            "open discrepancy, right foot progression of this 1-frame static (the foot "
+            "turned 104 deg from the progression axis): ours (-90.0, -1.9, -104.1), "
+            "Vicon's (-90.0, +1.9, +104.1); Vicon's values are no Y-X-Z decomposition "
+            "of the stored frames under the right-side rule (they equal the left-side "
+            "rule's); everything else in the file agrees to 5e-5 deg"
+        )
         explained = True
     if "test_small" in f and reduced.get("Ankle", 0) > FLOOR["nexus-reduced"]:
-        out.append("reduced set: the stored KNE-KJC / ANK-AJC directions differ from the "
-                   "bones' y axes by up to 0.003 deg in this file (KNE.z ~ 2e-5 mm off the "
-                   "chord plane), a property of the file (PLUGIN-GAIT.md)")
+        out.append(
+            "reduced set: the stored KNE-KJC / ANK-AJC directions differ from the "
+            "bones' y axes by up to 0.003 deg in this file (KNE.z ~ 2e-5 mm off the "
+            "chord plane), a property of the file (PLUGIN-GAIT.md)"
+        )
         explained = True
     seed_over = [j for j, v in seed.items() if v > FLOOR["seed"] and not (j == "Knee" and out)]
     red_over = [j for j, v in reduced.items() if v > FLOOR["nexus-reduced"]]
     if (seed_over or red_over) and not explained:
         worst = max([seed[j] for j in seed_over] + [reduced[j] for j in red_over])
-        out.append("reduced set: float32 rounding of KNE/ANK (stored to ~2.4e-4 mm at 2-4 m "
-                   "from the lab origin) over the short ankle lever arm of a small subject; "
-                   f"max {worst:.1e} deg, bones agree to {max(nexus.values()):.1e}")
+        out.append(
+            "reduced set: float32 rounding of KNE/ANK (stored to ~2.4e-4 mm at 2-4 m "
+            "from the lab origin) over the short ankle lever arm of a small subject; "
+            f"max {worst:.1e} deg, bones agree to {max(nexus.values()):.1e}"
+        )
     return out
 
 
@@ -223,8 +263,14 @@ def pair_rows(data: Path) -> list[dict]:
         if not (data / pair.static).exists() or not (data / pair.dynamic).exists():
             continue
         r = pairs.evaluate(pair, data)
-        rows.append({"pair": pair.name, "static": pair.static, "dynamic": pair.dynamic,
-                     **{k: r[k] for k in ("vm_mm", "foot_deg", "angle_max", "offset_max")}})
+        rows.append(
+            {
+                "pair": pair.name,
+                "static": pair.static,
+                "dynamic": pair.dynamic,
+                **{k: r[k] for k in ("vm_mm", "foot_deg", "angle_max", "offset_max")},
+            }
+        )
     return rows
 
 
@@ -248,8 +294,10 @@ def pairs_markdown(rows: list[dict]) -> str:
     for r in rows:
         miss = [k for k, lim in PAIR_LIMITS.items() if r[k] == r[k] and r[k] > lim]
         cause = PAIR_CAUSES.get(r["pair"], "") if miss else "meets the acceptance"
-        lines.append(f"| {r['pair']} | {r['vm_mm']:.1e} | {r['foot_deg']:.1e} | "
-                     f"{r['angle_max']:.1e} | {fmt(r['offset_max'] if r['offset_max'] == r['offset_max'] else None)} | {cause} |")
+        lines.append(
+            f"| {r['pair']} | {r['vm_mm']:.1e} | {r['foot_deg']:.1e} | "
+            f"{r['angle_max']:.1e} | {fmt(r['offset_max'] if r['offset_max'] == r['offset_max'] else None)} | {cause} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -269,8 +317,10 @@ def events_markdown(ev: dict) -> str:
     ]
     for method in ("zeni-velocity", "zeni"):
         for k, r in sorted(ev[method].items()):
-            lines.append(f"| {method} | {k} | {r['n']} | {r['matched']} | {r['median']:g} | "
-                         f"{r['max']:g} | {r['bias']:+g} | {r['missed']} |")
+            lines.append(
+                f"| {method} | {k} | {r['n']} | {r['matched']} | {r['median']:g} | "
+                f"{r['max']:g} | {r['bias']:+g} | {r['missed']} |"
+            )
     lines += ["", "Files: " + ", ".join(f"`{f}`" for f in ev["files"]) + "."]
     return "\n".join(lines) + "\n"
 
@@ -324,7 +374,9 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
     args = ap.parse_args()
     if not args.data.exists():

@@ -16,15 +16,20 @@ from gaitangles.angles import seed_angles
 def rot(axis: str, deg: float) -> np.ndarray:
     a = np.radians(deg)
     c, s = np.cos(a), np.sin(a)
-    return {"x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
-            "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
-            "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])}[axis]
+    return {
+        "x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+        "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+        "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+    }[axis]
 
 
 def standing(thigh=None, shank=None, foot=None):
     """Markers of a subject standing; optional extra rotations (lab frame) per side."""
-    m = {"PELO": np.array([0.0, 0, 1000]), "PELL": np.array([0.0, 120, 1000]),
-         "PELP": np.array([0.0, 0, 1100])}
+    m = {
+        "PELO": np.array([0.0, 0, 1000]),
+        "PELL": np.array([0.0, 120, 1000]),
+        "PELP": np.array([0.0, 0, 1100]),
+    }
     for side, lat in (("L", 1.0), ("R", -1.0)):
         Rt = (thigh or {}).get(side, np.eye(3))
         Rs = Rt @ (shank or {}).get(side, np.eye(3))
@@ -62,15 +67,50 @@ def _both(make):
 
 CASES = [
     ("hip flexion: knee forward", "thigh", lambda lat: rot("y", -20), "Hip", 0, +1),
-    ("hip adduction: knee towards the midline", "thigh", lambda lat: rot("x", -lat * 10), "Hip", 1, +1),
-    ("hip internal rotation: knee turns in", "thigh", lambda lat: rot("z", -lat * 15), "Hip", 2, +1),
+    (
+        "hip adduction: knee towards the midline",
+        "thigh",
+        lambda lat: rot("x", -lat * 10),
+        "Hip",
+        1,
+        +1,
+    ),
+    (
+        "hip internal rotation: knee turns in",
+        "thigh",
+        lambda lat: rot("z", -lat * 15),
+        "Hip",
+        2,
+        +1,
+    ),
     ("knee flexion: ankle backwards", "shank", lambda lat: rot("y", 30), "Knee", 0, +1),
-    ("knee varus: ankle towards the midline", "shank", lambda lat: rot("x", -lat * 8), "Knee", 1, +1),
-    ("knee internal rotation: tibia turns in", "shank", lambda lat: rot("z", -lat * 12), "Knee", 2, +1),
+    (
+        "knee varus: ankle towards the midline",
+        "shank",
+        lambda lat: rot("x", -lat * 8),
+        "Knee",
+        1,
+        +1,
+    ),
+    (
+        "knee internal rotation: tibia turns in",
+        "shank",
+        lambda lat: rot("z", -lat * 12),
+        "Knee",
+        2,
+        +1,
+    ),
     ("ankle dorsiflexion: toes up", "foot", lambda lat: rot("y", -15), "Ankle", 0, +1),
     ("foot internal rotation: toes in", "foot", lambda lat: rot("z", -lat * 10), "Ankle", 2, +1),
     # rotation about the foot's long axis with the sole turned outward (eversion)
-    ("ankle eversion: sole turned outward", "foot", lambda lat: rot("x", lat * 10), "Ankle", 1, +1),
+    (
+        "ankle eversion: sole turned outward",
+        "foot",
+        lambda lat: rot("x", lat * 10),
+        "Ankle",
+        1,
+        +1,
+    ),
 ]
 
 
@@ -92,9 +132,11 @@ def _pelvis(R):
 
 @pytest.mark.parametrize(
     "what,R,col,left_sign",
-    [("anterior tilt: top forward", rot("y", 10), 0, +1),
-     ("obliquity: the left side up", rot("x", 10), 1, +1),
-     ("rotation: the left side forward", rot("z", -10), 2, +1)],
+    [
+        ("anterior tilt: top forward", rot("y", 10), 0, +1),
+        ("obliquity: the left side up", rot("x", 10), 1, +1),
+        ("rotation: the left side forward", rot("z", -10), 2, +1),
+    ],
 )
 def test_pelvis_positive_means(what, R, col, left_sign):
     """Pelvis angles (nexus definition): tilt + anterior; obliquity and rotation + on the

@@ -16,8 +16,14 @@ from gaitangles.angles import ANGLE_COLUMNS
 from gaitangles.cli import main
 
 
-def nexus2_trajectories_csv(path: Path, markers: dict, first_frame: int = 101, rate=100.0,
-                            subject: str = "Pat01", blank_every: int = 0) -> Path:
+def nexus2_trajectories_csv(
+    path: Path,
+    markers: dict,
+    first_frame: int = 101,
+    rate=100.0,
+    subject: str = "Pat01",
+    blank_every: int = 0,
+) -> Path:
     """Write markers as a Nexus 2.x 'Trajectories' CSV export."""
     labels = list(markers)
     n = next(iter(markers.values())).shape[0]
@@ -42,7 +48,9 @@ def nexus2_trajectories_csv(path: Path, markers: dict, first_frame: int = 101, r
 @pytest.fixture
 def walker_csv(tmp_path, rng):
     truth = random_angles(rng, 40, limit=40.0)
-    m = walker(truth, random_rotation(rng, 1).repeat(40, axis=0), np.tile([100.0, 200.0, 900.0], (40, 1)))
+    m = walker(
+        truth, random_rotation(rng, 1).repeat(40, axis=0), np.tile([100.0, 200.0, 900.0], (40, 1))
+    )
     return nexus2_trajectories_csv(tmp_path / "walk.csv", m), truth
 
 
@@ -93,7 +101,7 @@ def test_missing_values_are_empty_cells(walker_csv, tmp_path, capsys):
     with open(out) as fh:
         rows = list(csv.reader(fh))
     header = rows[0]
-    r = dict(zip(header, rows[6]))
+    r = dict(zip(header, rows[6], strict=True))
     assert r["LKneeFlexion"] == "" and r["LAnkleRotation"] == "" and r["LHipFlexion"] != ""
 
 
@@ -113,7 +121,7 @@ def test_not_a_c3d(tmp_path, capsys):
 
 def test_truncated_c3d(tmp_path, capsys, example_c3d):
     p = tmp_path / "cut.c3d"
-    p.write_bytes(example_c3d.read_bytes()[: 200_000])
+    p.write_bytes(example_c3d.read_bytes()[:200_000])
     code, _, err = run(["angles", str(p)], capsys)
     assert code == 1 and "truncated" in err and "--allow-truncated" in err
 
@@ -179,14 +187,20 @@ def test_usage_error_exit_2(capsys):
 
 
 def test_debug_shows_traceback(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "gaitangles", "--debug", "angles",
-                        str(tmp_path / "missing.c3d")], capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "gaitangles", "--debug", "angles", str(tmp_path / "missing.c3d")],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 1 and "Traceback" in r.stderr
 
 
 def test_python_m_and_info(example_c3d):
-    r = subprocess.run([sys.executable, "-m", "gaitangles", "info", str(example_c3d)],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "gaitangles", "info", str(example_c3d)],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     assert "rate:          100 Hz" in r.stdout
     assert "capture frames 249-585" in r.stdout
@@ -218,10 +232,20 @@ def test_nexus_definition_adds_pelvis_and_foot_columns(example_c3d, capsys):
     code, out, _ = run(["angles", str(example_c3d), "--definition", "nexus"], capsys)
     header = out.splitlines()[0].split(",")
     assert header[2:20] == list(ANGLE_COLUMNS)
-    assert header[20:] == ["LPelvisTilt", "LPelvisObliquity", "LPelvisRotation", "RPelvisTilt",
-                           "RPelvisObliquity", "RPelvisRotation", "LFootProgressX",
-                           "LFootProgressY", "LFootProgressRotation", "RFootProgressX",
-                           "RFootProgressY", "RFootProgressRotation"]
+    assert header[20:] == [
+        "LPelvisTilt",
+        "LPelvisObliquity",
+        "LPelvisRotation",
+        "RPelvisTilt",
+        "RPelvisObliquity",
+        "RPelvisRotation",
+        "LFootProgressX",
+        "LFootProgressY",
+        "LFootProgressRotation",
+        "RFootProgressX",
+        "RFootProgressY",
+        "RFootProgressRotation",
+    ]
 
 
 def test_reader_of_nexus2_trajectories_with_gaps(tmp_path, rng):

@@ -19,10 +19,9 @@ from conftest import SHARED_DATA, shared_file  # noqa: E402
 import gaitangles as ga  # noqa: E402
 from gaitangles.errors import EventError, MissingMarkerError  # noqa: E402
 from gaitangles.events import (  # noqa: E402
-    detection_accuracy,
     detect_events,
+    detection_accuracy,
     events_table,
-    match_events,
     read_events_csv,
     trial_events,
 )

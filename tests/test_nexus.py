@@ -168,7 +168,6 @@ def test_synthetic_torsion_round_trip(rng):
     t = ga.Trial(markers=trial_markers, rate=100.0, first_frame=1, n_frames=n,
                  subject={"LTibialTorsion": tt["L"], "RTibialTorsion": tt["R"]})
     a = nexus_angles(t, progression="+X")
-    from walker import child_frame
 
     for side, sign in (("L", -1.0), ("R", 1.0)):
         # ankle: against the torsioned tibia -> the walker's known ankle angles

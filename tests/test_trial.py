@@ -12,10 +12,16 @@ from gaitangles.errors import ShapeError
 
 
 def _trial(n=4):
-    return ga.Trial(markers={"LASI": np.arange(3 * n, dtype=float).reshape(n, 3)}, rate=100.0,
-                    first_frame=695, n_frames=n,
-                    events=(ga.Event("Foot Off", "Right", 7.0, 701),
-                            ga.Event("Foot Strike", "Left", 6.96, 697)))
+    return ga.Trial(
+        markers={"LASI": np.arange(3 * n, dtype=float).reshape(n, 3)},
+        rate=100.0,
+        first_frame=695,
+        n_frames=n,
+        events=(
+            ga.Event("Foot Off", "Right", 7.0, 701),
+            ga.Event("Foot Strike", "Left", 6.96, 697),
+        ),
+    )
 
 
 def test_frozen_fields_and_arrays():
@@ -55,4 +61,6 @@ def test_example_trial_shape(example_c3d):
     assert t.markers["LASI"].shape == (337, 3) and t.markers["LASI"].dtype == np.float64
     assert t.outputs["LHipAngles"].shape == (337, 3)
     assert t.output_types["LHipAngles"] == "angle" and "LHipAngles" not in t.markers
-    assert len(t.events) == 13 and t.subject["InterAsisDistance"] == pytest.approx(281.718, abs=1e-3)
+    assert len(t.events) == 13 and t.subject["InterAsisDistance"] == pytest.approx(
+        281.718, abs=1e-3
+    )

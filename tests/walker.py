@@ -24,19 +24,25 @@ TABLE = {
 def rot_x(a):
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+    return np.stack(
+        [np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2
+    )
 
 
 def rot_y(a):
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+    return np.stack(
+        [np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2
+    )
 
 
 def rot_z(a):
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+    return np.stack(
+        [np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2
+    )
 
 
 def cardan_from_clinical(joint: str, side: str, clinical_deg: np.ndarray) -> np.ndarray:
@@ -84,7 +90,12 @@ def walker(angles: dict, pelvis: np.ndarray, pelvis_origin: np.ndarray) -> dict:
     m["PELL"] = o + 120.0 * pelvis[:, :, 1]
     m["PELP"] = o + 100.0 * pelvis[:, :, 2]
     for side, ysgn in (("L", 1.0), ("R", -1.0)):
-        hjc = o + 80.0 * pelvis[:, :, 0] * -1 + ysgn * 85.0 * pelvis[:, :, 1] - 70.0 * pelvis[:, :, 2]
+        hjc = (
+            o
+            + 80.0 * pelvis[:, :, 0] * -1
+            + ysgn * 85.0 * pelvis[:, :, 1]
+            - 70.0 * pelvis[:, :, 2]
+        )
         femur = child_frame(pelvis, "Hip", side, angles[side + "Hip"])
         kjc = hjc - 420.0 * femur[:, :, 2]
         m[side + "FEP"] = hjc

@@ -252,7 +252,7 @@ def seed_frames(markers: Mapping[str, NDArray[np.float64]]) -> dict[str, NDArray
 #: in the CPU cache (measured in benchmarks/bench_angles.py).
 CHUNK_FRAMES = 4096
 
-_SEED_SPEC = {
+_SEED_SPEC: dict[str, tuple[str, str, str, float]] = {
     # segment: (origin, z target, y target, y sign) -- equations (19)-(39)
     "pelvis": ("PELO", "PELP", "PELL", +1.0),
     "Lfemur": ("LFEO", "LFEP", "LKNE", +1.0),  # (23) with the typo LFEQ read as LFEO
@@ -300,12 +300,14 @@ def seed_angles(
     if not present or n == 0:
         return {label: out[:, 3 * i : 3 * i + 3] for i, label in enumerate(JOINT_OUTPUTS)}
     index = {k: i for i, k in enumerate(labels)}
-    take = [[[index[_SEED_SPEC[seg][j]] for seg in row] for row in chain] for j in range(3)]
+    take = [[[index[str(_SEED_SPEC[seg][j])] for seg in row] for row in chain] for j in range(3)]
     # y = sign * (target - origin), written as (to - from) so no multiplication is needed
-    y_to = [[index[_SEED_SPEC[seg][2 if _SEED_SPEC[seg][3] > 0 else 0]] for seg in row]
-            for row in chain]
-    y_from = [[index[_SEED_SPEC[seg][0 if _SEED_SPEC[seg][3] > 0 else 2]] for seg in row]
-              for row in chain]
+    def ends(seg: str) -> tuple[str, str]:
+        origin, _, target, sign = _SEED_SPEC[seg]
+        return (target, origin) if sign > 0 else (origin, target)
+
+    y_to = [[index[ends(seg)[0]] for seg in row] for row in chain]
+    y_from = [[index[ends(seg)[1]] for seg in row] for row in chain]
     nan_block = np.full((min(chunk, n), 3), np.nan)
     arrays = [
         np.asarray(markers[k], dtype=np.float64) if k in markers else None for k in labels

@@ -67,7 +67,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(list(argv) if argv is not None else None)
     debug = bool(getattr(args, "debug", False))
     old_format = warnings.formatwarning
-    warnings.formatwarning = _warning_line
+    warnings.formatwarning = _warning_line  # type: ignore[assignment]
     try:
         with warnings.catch_warnings():
             # the CLI reports every warning as one line on stderr, whatever the caller's

@@ -506,18 +506,18 @@ def detection_accuracy(
             diffs.setdefault(k, []).extend(v.tolist())
             n_ref[k] = n_ref.get(k, 0) + sum(1 for e in ref if (e.side, e.label) == k)
             rf = np.array([e.frame for e in ref if (e.side, e.label) == k])
-            df = np.array([e.frame for e in det if (e.side, e.label) == k])
+            dfr = np.array([e.frame for e in det if (e.side, e.label) == k])
             if rf.size:
-                df = df[(df > rf.min()) & (df < rf.max())]
-            unmatched = [f for f in df if rf.size == 0 or np.abs(rf - f).min() > lim]
+                dfr = dfr[(dfr > rf.min()) & (dfr < rf.max())]
+            unmatched = [f for f in dfr if rf.size == 0 or np.abs(rf - f).min() > lim]
             extra[k] = extra.get(k, 0) + len(unmatched)
     out: dict[str, dict[str, float]] = {}
-    for k, v in diffs.items():
-        a = np.abs(np.array(v))
+    for k, diff in diffs.items():
+        a = np.abs(np.array(diff))
         name = f"{k[0]} {'FS' if k[1] == 'Foot Strike' else 'FO'}"
         out[name] = {"n": n_ref[k], "matched": int(a.size),
                      "median": float(np.median(a)) if a.size else float("nan"),
                      "max": float(a.max()) if a.size else float("nan"),
-                     "bias": float(np.median(v)) if a.size else float("nan"),
+                     "bias": float(np.median(diff)) if a.size else float("nan"),
                      "missed": n_ref[k] - int(a.size), "extra": extra[k]}
     return out

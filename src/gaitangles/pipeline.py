@@ -53,7 +53,7 @@ def _missing_error(trial: Trial, missing: dict[str, str]) -> MissingMarkerError:
     # a marker the seed uses for something else (RTIO for a missing LTIO) is no typo
     needed = {m for labels in SEED_MARKERS.values() for m in labels}
     candidates = [m for m in trial.markers if m not in needed]
-    for lab, use in missing.items():
+    for lab in missing:
         close = difflib.get_close_matches(lab, candidates, n=1, cutoff=0.7)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         parts.append(f"{lab}{hint}")
@@ -136,7 +136,7 @@ def angle_table(
     for label, arr in angles.items():
         if label in full:
             continue
-        for comp, col in zip(EXTRA_COMPONENTS.get(label, ("X", "Y", "Z")), arr.T):
+        for comp, col in zip(EXTRA_COMPONENTS.get(label, ("X", "Y", "Z")), arr.T, strict=True):
             table[f"{label.replace('Angles', '')}{comp}"] = col
     return table
 

@@ -37,8 +37,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
 def run(args: argparse.Namespace) -> int:
     path = resolve_input(args, "angles")
     check_output(args)
-    kwargs = {"allow_truncated": True} if args.allow_truncated else {}
-    trial = read_trial(path, **kwargs)
+    if args.allow_truncated:
+        trial = read_trial(path, allow_truncated=True)
+    else:
+        trial = read_trial(path)
     trial = prepare_trial(trial, args)
     angles = compute_angles(trial, args.definition)
     bad = {k: int(np.isnan(v).any(axis=1).sum()) for k, v in angles.items()}

@@ -82,7 +82,7 @@ def make_events(
 ) -> tuple[Event, ...]:
     """Build events from parallel lists; capture frame = round(time * rate) + 1."""
     out = []
-    for lab, ctx, t in zip(labels, contexts, times):
+    for lab, ctx, t in zip(labels, contexts, times, strict=False):
         t = float(t)
         if not np.isfinite(t):
             continue

@@ -264,10 +264,10 @@ def _check_declared(
     elif layout.n_analog_per_frame and (a_used is None or a_used <= 0):
         # ezc3d lays the frames out from the ANALOG group: without it the points come
         # back shifted, silently (found by the fast reader's fuzzing)
-        used = "missing" if a_used is None else f"{a_used:g}"
+        shown = "missing" if a_used is None else f"{a_used:g}"
         raise InvalidFileError(
             f"{path}: the C3D header declares {layout.n_analog_per_frame} analog samples per "
-            f"frame but ANALOG:USED is {used}; {fix}"
+            f"frame but ANALOG:USED is {shown}; {fix}"
         )
 
 # --- parameter section: records kept as raw bytes (the reader validates them, the writer

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from ..errors import InvalidFileError, TruncatedFileError
 from ..trial import Trial
-from ._common import UNIT_TO_MM, guess_output_type, split_prefix
+from ._common import UNIT_TO_MM, split_prefix
 from .c3d import (
     _OUTPUT_GROUPS,
     _events,

@@ -68,7 +68,7 @@ def table_to_csv_text(columns: Mapping[str, Sequence[object] | NDArray[np.generi
     cols = [_format_column(np.asarray(columns[k])) for k in names]
     buf = io.StringIO()
     buf.write(",".join(names) + "\n")
-    for row in zip(*cols):
+    for row in zip(*cols, strict=True):
         buf.write(",".join(row) + "\n")
     return buf.getvalue()
 

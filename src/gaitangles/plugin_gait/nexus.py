@@ -19,7 +19,6 @@ Differences from the seed (``docs/conventions.md``, ``../shared/PLUGIN-GAIT.md``
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 from typing import Literal
 
@@ -27,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..angles import _SEED_SPEC, JOINT_OUTPUTS, joint_angles, unwrap_deg
-from ..errors import GapWarning, MissingMarkerError
+from ..errors import MissingMarkerError
 from ..geometry import frame_from_bones, frame_from_zy, rotate_about_z, unit
 from ..trial import Trial
 
