@@ -165,9 +165,17 @@ def frames_cf_inplace(frames: NDArray[np.float64]) -> NDArray[np.float64]:
     _unit_cf(z, min_norm=MIN_SEGMENT_MM)
     # |y_dir x z| = |y_dir| sin(angle): y nearly parallel to z (collinear markers) is as
     # undefined as coincident markers (y shorter than MIN_SEGMENT_MM), whatever the lengths
-    y_len = np.sqrt(_dot_cf(y_dir, y_dir))
+    y_len2 = _dot_cf(y_dir, y_dir)
     _cross_cf(y_dir, z, out=x)
-    _unit_cf(x, min_norm=np.where(y_len > MIN_SEGMENT_MM, PARALLEL_SIN * y_len, np.inf))
+    x_len2 = _dot_cf(x, x)
+    bad = x_len2 <= (PARALLEL_SIN * PARALLEL_SIN) * y_len2
+    bad |= y_len2 <= MIN_SEGMENT_MM * MIN_SEGMENT_MM
+    with np.errstate(invalid="ignore", divide="ignore"):
+        np.sqrt(x_len2, out=x_len2)
+        if bad.any():
+            x_len2[bad] = np.nan
+        np.divide(1.0, x_len2, out=x_len2)
+    x *= x_len2[..., None, :]
     # a frame is defined by all its markers or not at all: where x is undefined (y marker
     # missing, or y parallel to z) make z NaN too, so no angle comes from half a frame
     z += 0.0 * x[..., 0:1, :]
