@@ -292,7 +292,10 @@ def seed_angles(
     array); there is no per-frame Python loop.
     """
     n = next(iter(markers.values())).shape[0] if markers else 0
-    out = np.full((n, 3 * len(JOINT_OUTPUTS)), np.nan)
+    # component-major storage: each of the 18 angle columns is contiguous, so tables and
+    # Parquet take them without copies; the returned (n, 3) arrays are views of it
+    out_cols = np.full((3 * len(JOINT_OUTPUTS), n), np.nan)
+    out = out_cols.T
     chain = [["pelvis", side + "femur", side + "tibia", side + "foot"] for side in "LR"]
     # a segment whose markers are absent is computed from NaN and so gives NaN joints
     labels = sorted({k for s in _SEED_SPEC.values() for k in s[:3]})
@@ -349,7 +352,7 @@ def _block(
         for si, side in enumerate("LR"):
             for ji, joint in enumerate(JOINT_SEGMENTS):
                 _apply_rule(tuple(x[si, ji] for x in e), joint, side, block[si, ji])
-        out[start:stop] = block.reshape(18, c).T
+        out[start:stop].T[...] = block.reshape(18, c)
 
 
 def angles_to_columns(angles: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:

@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .angles import ANGLE_COLUMNS, JOINT_OUTPUTS, SEED_MARKERS, angles_to_columns, seed_angles
+from .angles import ANGLE_COLUMNS, JOINT_OUTPUTS, SEED_MARKERS, seed_angles
 from .errors import MissingMarkerError
 from .trial import Trial
 
@@ -128,13 +128,14 @@ def angle_table(
         "time": np.round(trial.times, 9),
     }
     n = trial.n_frames
-    full = {k: angles.get(k, np.full((n, 3), np.nan)) for k in ("LHipAngles", "LKneeAngles",
-            "LAnkleAngles", "RHipAngles", "RKneeAngles", "RAnkleAngles")}
-    block = angles_to_columns(full)
-    for i, name in enumerate(ANGLE_COLUMNS):
-        table[name] = block[:, i]
+    missing = np.full(n, np.nan)
+    names = iter(ANGLE_COLUMNS)
+    for label in JOINT_OUTPUTS:  # columns straight from the arrays: no (n, 18) copy
+        arr = angles.get(label)
+        for j in range(3):
+            table[next(names)] = missing if arr is None else arr[:, j]
     for label, arr in angles.items():
-        if label in full:
+        if label in JOINT_OUTPUTS:
             continue
         for comp, col in zip(EXTRA_COMPONENTS.get(label, ("X", "Y", "Z")), arr.T, strict=True):
             table[f"{label.replace('Angles', '')}{comp}"] = col
