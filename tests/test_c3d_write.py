@@ -236,13 +236,13 @@ def test_overwrite_outputs_replaces_only_those_samples(tmp_path: Path) -> None:
     np.testing.assert_array_equal(b["data"]["points"][:, keep], a["data"]["points"][:, keep])
 
 
-def test_overwrite_same_file_in_place(tmp_path: Path) -> None:
-    """``-o`` naming the input itself: the input is read before the rename replaces it."""
+def test_output_naming_the_input_is_refused(tmp_path: Path) -> None:
+    """``-o`` naming the input itself: refused (usage error), the recording kept as it was."""
     src = tmp_path / "trial.c3d"
     shutil.copy(FILES["gait-pig"], src)
-    assert _run("angles", str(src), "-o", str(src), "--prefix", "x") == 0
-    t = gaitangles.read_trial(src)
-    assert "xLKneeAngles" in t.outputs and t.subject_name == "A22"
+    before = src.read_bytes()
+    assert _run("angles", str(src), "-o", str(src), "--prefix", "x") == 2
+    assert src.read_bytes() == before
 
 
 def test_odd_label_bytes_kept(tmp_path: Path) -> None:

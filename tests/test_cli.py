@@ -159,7 +159,7 @@ def test_missing_markers_listed_with_did_you_mean(tmp_path, rng, capsys):
 
 def test_bad_output_suffix_fails_before_work(example_c3d, tmp_path, capsys):
     code, _, err = run(["angles", str(example_c3d), "-o", str(tmp_path / "a.xlsx")], capsys)
-    assert code == 1 and "unsupported output type '.xlsx'" in err
+    assert code == 2 and "unsupported output type '.xlsx'" in err
     assert not (tmp_path / "a.xlsx").exists()
 
 
@@ -268,3 +268,29 @@ def test_outputs_get_ordinary_permissions(example_c3d, tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
+
+
+def test_model_options_ignored_with_bones_are_reported(example_c3d, tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    code, _, err = run(["angles", str(example_c3d), "--static", str(example_c3d), "-o",
+                        str(out)], capsys)
+    assert code == 0 and "--static ignored" in err and "--model plugingait" in err
+
+
+def test_subject_typos_and_syntax_are_usage_errors(example_c3d, capsys):
+    code, _, err = run(["angles", str(example_c3d), "--subject", "LeftLegLenght=900"], capsys)
+    assert code == 2 and "did you mean 'LeftLegLength'?" in err
+    code, _, err = run(["angles", str(example_c3d), "--subject", "LeftLegLength"], capsys)
+    assert code == 2 and "expected NAME=VALUE" in err
+    code, _, err = run(["angles", str(example_c3d), "-o", "x.txt"], capsys)
+    assert code == 2 and "unsupported output type" in err
+
+
+def test_output_over_the_input_is_refused(example_c3d, tmp_path, capsys):
+    import shutil
+
+    own = tmp_path / "walk.c3d"
+    shutil.copy(example_c3d, own)
+    before = own.read_bytes()
+    code, _, err = run(["angles", str(own), "-o", str(own), "--prefix", "ga"], capsys)
+    assert code == 2 and "is the input file" in err and own.read_bytes() == before

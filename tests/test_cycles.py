@@ -266,7 +266,7 @@ def test_cli_cycles_errors(
     tmp_path: Path, example_c3d: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "cycles.txt"
-    assert main(["cycles", str(example_c3d), "-o", str(out)]) == 1
+    assert main(["cycles", str(example_c3d), "-o", str(out)]) == 2  # usage error
     assert "unsupported output type '.txt'" in capsys.readouterr().err and not out.exists()
     ev = tmp_path / "ev.csv"
     ev.write_text("side,event,frame\nL,FS,300\n")

@@ -187,14 +187,14 @@ def test_cli_report_errors_leave_outputs(tmp_path: Path, example_c3d: Path,
     assert main(["report", str(example_c3d), "-o", str(out), "--normative",
                  str(tmp_path / "missing.csv")]) == 1
     assert "missing.csv" in capsys.readouterr().err and out.read_text() == "old"
-    assert main(["report", "-o", str(tmp_path / "x.docx"), str(example_c3d)]) == 1
+    assert main(["report", "-o", str(tmp_path / "x.docx"), str(example_c3d)]) == 2
     assert "unsupported output type" in capsys.readouterr().err
-    assert main(["report", "-o", str(out)]) == 1
+    assert main(["report", "-o", str(out)]) == 2  # no input: usage error
     assert "no input file" in capsys.readouterr().err and out.read_text() == "old"
     ev = tmp_path / "ev.csv"
     ev.write_text("side,event,frame\nL,FS,300\nL,FS,400\n")
     assert main(["report", str(example_c3d), str(example_c3d), "-o", str(out),
-                 "--events", str(ev)]) == 1
+                 "--events", str(ev)]) == 2
     assert "2 inputs were given" in capsys.readouterr().err and out.read_text() == "old"
 
 

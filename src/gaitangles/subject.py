@@ -107,23 +107,60 @@ def missing_parameter_error(name: str, value: object = None) -> MissingParameter
     )
 
 
+#: Names ``--subject`` accepts (PROCESSING spelling; VSK spellings map onto them).
+KNOWN_PARAMETERS: frozenset[str] = frozenset(MODEL_PARAMETERS) | ANGLE_PARAMETERS | frozenset(
+    s + n for s in "LR" for n in ("HindFootFlat", "UseFloorFF", "ElbowWidth", "WristWidth",
+                                  "HandThickness", "ShoulderOffset")
+) | {"HeadOffset", "Static"}
+
+
 def parse_assignments(items: Iterable[str]) -> dict[str, float]:
-    """Parse ``NAME=VALUE`` strings (CLI ``--subject``), values as stored (radians, mm)."""
+    """Parse ``NAME=VALUE`` strings (CLI ``--subject``), values as stored (radians, mm).
+
+    Raises
+    ------
+    SubjectUsageError
+        Not ``NAME=VALUE``, not a number, or a name no Plug-in Gait parameter has (with the
+        closest known name): a typo must not silently leave the real value unset.
+    """
+    import difflib
+
     out: dict[str, float] = {}
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
-            raise InvalidFileError(
+            raise SubjectUsageError(
                 f"--subject {item!r}: expected NAME=VALUE, e.g. --subject LeftLegLength=920"
             )
         try:
             v = float(value)
         except ValueError:
-            raise InvalidFileError(
+            raise SubjectUsageError(
                 f"--subject {item!r}: the value {value!r} is not a number"
             ) from None
-        out[canonical_name(name)] = v
+        key = canonical_name(name)
+        if key not in KNOWN_PARAMETERS:
+            close = difflib.get_close_matches(key, sorted(KNOWN_PARAMETERS), n=1, cutoff=0.6)
+            hint = f"; did you mean '{_vsk_name(close[0])}'?" if close else ""
+            raise SubjectUsageError(
+                f"--subject {item!r}: '{name.strip()}' is not a Plug-in Gait subject parameter"
+                f"{hint} (VSK names such as LeftLegLength, or PROCESSING names such as "
+                "LLegLength)"
+            )
+        out[key] = v
     return out
+
+
+def _vsk_name(name: str) -> str:
+    if name[:1] in "LR" and name[1:2].isupper():
+        return ("Left" if name[0] == "L" else "Right") + name[1:]
+    return name
+
+
+class SubjectUsageError(InvalidFileError):
+    """A malformed ``--subject`` option (a usage error: exit code 2)."""
+
+    exit_code = 2
 
 
 def read_vsk(path: str | os.PathLike[str]) -> dict[str, float]:

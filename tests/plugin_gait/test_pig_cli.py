@@ -102,11 +102,11 @@ def test_bones_are_used_when_present_and_model_forced(tmp_path, capsys) -> None:
 def test_errors_are_one_line(bare_c3d, tmp_path, capsys) -> None:
     code, err = _run(["markers", bare_c3d, "--static", shared_file(STATIC), "-o",
                       tmp_path / "v.txt"], capsys)
-    assert code == 1 and "unsupported output type '.txt'" in err.err
+    assert code == 2 and "unsupported output type '.txt'" in err.err  # usage error
     assert not (tmp_path / "v.txt").exists()
     code, err = _run(["angles", bare_c3d, "--subject", "LeftLegLength"], capsys)
-    assert code == 1 and "NAME=VALUE" in err.err and err.err.count("\n") == 1
+    assert code == 2 and "NAME=VALUE" in err.err and err.err.count("\n") == 1
     code, err = _run(["angles", bare_c3d], capsys)  # no static, no subject values
     assert code == 1 and "LLegLength" in err.err and "Traceback" not in err.err
     code, err = _run(["calibrate", shared_file(STATIC), "-o", tmp_path / "s.yaml"], capsys)
-    assert code == 1 and ".json" in err.err
+    assert code == 2 and ".json" in err.err  # usage error

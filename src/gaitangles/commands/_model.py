@@ -109,7 +109,26 @@ def prepare_trial(trial: Trial, args: argparse.Namespace) -> Trial:
     (tibial torsion in radians etc.), so that ``compute_angles(trial, "seed")`` and
     ``compute_angles(trial, "nexus")`` work on it. Otherwise ``trial`` is returned as is.
     """
+    if getattr(args, "subject", None):
+        from ..subject import parse_assignments
+
+        parse_assignments(args.subject)  # a typo fails even when the model is not run
     if not needs_model(trial, args):
+        given = [f"--{k.replace('_', '-')}" for k in ("static", "vsk", "mp", "subject_file",
+                                                         "subject") if getattr(args, k, None)]
+        if given:
+            import warnings
+
+            from ..errors import GaitAnglesWarning
+
+            warnings.warn(
+                GaitAnglesWarning(
+                    f"{trial.source or trial.name}: {', '.join(given)} ignored: the trial holds "
+                    "Nexus's virtual markers, which are used; pass --model plugingait to "
+                    "compute them from the physical markers instead"
+                ),
+                stacklevel=2,
+            )
         return trial
     from ..plugin_gait import apply_model
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import GaitAnglesError, UnsupportedFormatError
+from ..errors import GaitAnglesError
 
 __all__ = ["add_input", "add_definition", "check_output_suffix"]
 
@@ -53,7 +53,17 @@ def add_definition(p: argparse.ArgumentParser) -> None:
 
 
 def check_output_suffix(path: Path | None, allowed: tuple[str, ...]) -> None:
+    """Refuse an output name no writer handles (a usage error, exit 2), before any work."""
     if path is not None and path.suffix.lower() not in allowed:
-        raise UnsupportedFormatError(
+        raise UsageError(
             f"{path}: unsupported output type '{path.suffix}'; use one of {', '.join(allowed)}"
+        )
+
+
+def check_not_input(output: Path | None, input_path: Path) -> None:
+    """Refuse to write over the input file itself (a usage error, exit 2)."""
+    if output is not None and output.exists() and output.resolve() == input_path.resolve():
+        raise UsageError(
+            f"{output}: is the input file; write the result to another name (the input is "
+            "kept as recorded)"
         )

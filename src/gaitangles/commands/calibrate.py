@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import UnsupportedFormatError
 from ..io import read_trial
 from ._model import add_model_options, model_subject
+from ._shared import check_output_suffix
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -31,10 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
 def run(args: argparse.Namespace) -> int:
     from ..subject import write_subject_file
 
-    if args.output is not None and args.output.suffix.lower() != ".json":
-        raise UnsupportedFormatError(
-            f"{args.output}: unsupported output type '{args.output.suffix}'; use .json"
-        )
+    check_output_suffix(args.output, (".json",))
     static = read_trial(args.input)
     from ..subject import MODEL_PARAMETERS
 

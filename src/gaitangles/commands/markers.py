@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UnsupportedFormatError
 from ..io import read_trial
 from ..trial import Trial
 from ._model import add_model_options, model_subject
+from ._shared import check_output_suffix
 
 SUFFIXES = (".c3d", ".csv")
 
@@ -77,11 +77,8 @@ def run(args: argparse.Namespace) -> int:
     from ..io.writers import write_table
     from ..plugin_gait import virtual_markers
 
+    check_output_suffix(args.output, tuple(SUFFIXES))
     suffix = args.output.suffix.lower()
-    if suffix not in SUFFIXES:
-        raise UnsupportedFormatError(
-            f"{args.output}: unsupported output type '{args.output.suffix}'; use .c3d or .csv"
-        )
     trial = read_trial(args.input)
     static = read_trial(args.static) if args.static is not None else None
     subject = model_subject(args, dynamic=trial, static=static)

@@ -6,10 +6,10 @@ import argparse
 import warnings
 from pathlib import Path
 
-from ..errors import GapWarning, UnsupportedFormatError
+from ..errors import GapWarning
 from ..report import REPORT_SUFFIXES, kinematics_data, write_report
 from ._model import add_model_options, prepare_trial
-from ._shared import add_definition, check_output_suffix
+from ._shared import UsageError, add_definition, check_output_suffix
 from .cycles import add_event_options
 
 
@@ -46,13 +46,13 @@ def run(args: argparse.Namespace) -> int:
 
     inputs = list(args.inputs) + ([example_path()] if args.example else [])
     if not inputs:
-        raise UnsupportedFormatError(
+        raise UsageError(
             "gaitangles report: no input file given; name one or more .c3d/.csv trials "
             "or use --example"
         )
     check_output_suffix(args.output, REPORT_SUFFIXES)
     if args.events is not None and len(inputs) > 1:
-        raise UnsupportedFormatError(
+        raise UsageError(
             f"gaitangles report: --events {args.events} gives the events of one trial but "
             f"{len(inputs)} inputs were given; report one trial with --events, or use the "
             "stored events / --detect-events"

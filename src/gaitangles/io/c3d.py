@@ -565,8 +565,8 @@ def read_c3d(path: str | os.PathLike[str], *, allow_truncated: bool = False) -> 
             raise TruncatedFileError(
                 f"{path}: truncated C3D: {layout.n_frames} frames declared but only "
                 f"{max(complete, 0)} complete frames in the file ({size} of "
-                f"{layout.expected_size} bytes); copy it again, or pass --allow-truncated "
-                "to use the complete frames"
+                f"{layout.expected_size} bytes); copy it again, or use the complete frames "
+                "with 'gaitangles angles --allow-truncated'"
             )
         truncated_frames = int(max(complete, 0))
         if truncated_frames == 0:

@@ -365,8 +365,8 @@ def read_c3d_fast(
         if not allow_truncated:
             raise TruncatedFileError(
                 f"{path}: truncated C3D: {n_frames} frames declared but only {available} "
-                f"complete frames in the file; copy it again, or pass --allow-truncated "
-                "to use the complete frames"
+                f"complete frames in the file; copy it again, or use the complete frames "
+                "with 'gaitangles angles --allow-truncated'"
             )
         n_frames = int(available)
 
