@@ -237,8 +237,10 @@ def event_rows(data: Path) -> dict:
 
 #: Why a pair misses the acceptance of the physical-marker model (docs/plugin_gait.md).
 PAIR_CAUSES = {
-    "PiG3_noFF": "angles pass; bones 8.3e-3 mm: Nexus ran this motion with the inter-ASIS "
-    "distance of the _FF calibration (245.244, not 245.236); with it the femur agrees to 4e-4 mm",
+    "PiG3_noFF": "angles pass; bones 8.3e-3 mm: the static's PROCESSING stores "
+    "InterAsisDistance 245.236 and gaitangles keeps a stored value (a typed-in one must win), "
+    "but Nexus built this motion with 245.244, which our own measurement of the static gives "
+    "(with it: 4.8e-4 mm, 1.8e-5 deg)",
     "FlatFoot-Full": "bones 1.0e-3 mm, at the float32 floor (see FlatFoot-Hole)",
     "FlatFoot-Hole": "bones 1.4e-3 mm: the float32 floor (points stored as float32 up to 2.6 m "
     "from the origin), spread over every bone with no systematic part",

@@ -178,8 +178,9 @@ def test_real_cycles_equal_an_independent_interpolation(rel: str) -> None:
             continue
         ours = np.stack([tab[c][sel] for c in COLS], axis=1)
         want = _oracle_curves(path, angles, side)
+        # NaN in exactly the same places (both ways), equal values elsewhere
+        np.testing.assert_array_equal(np.isnan(ours), np.isnan(want))
         ok = np.isfinite(want)
-        assert np.isfinite(ours[ok]).all()
         np.testing.assert_allclose(ours[ok], want[ok], rtol=0, atol=1e-6)
         np.testing.assert_array_equal(tab["percent"][sel],
                                       np.tile(np.arange(101), sel.sum() // 101))

@@ -33,8 +33,10 @@ VM_FLOAT32_FLOOR_MM = 1.5e-3
 FLOAT32_FLOOR = {"FlatFoot-Full", "FlatFoot-Hole", "biomechZoo HC002D06", "biomechZoo HC030A05"}
 
 KNOWN = {
-    "PiG3_noFF": "virtual markers 8.3e-3 mm: Nexus ran this motion with the inter-ASIS "
-                 "distance of the _FF calibration (245.244, not 245.236); angles 6e-4 deg",
+    "PiG3_noFF": "virtual markers 8.3e-3 mm: the static's PROCESSING stores "
+                 "InterAsisDistance 245.236 and a stored value is kept (a typed-in one must "
+                 "win), but Nexus built this motion with 245.244, what our own measurement "
+                 "gives (then 4.8e-4 mm, 1.8e-5 deg); angles 6e-4 deg",
     "biomechZoo HC040A14": "static offsets 0.042 rad from PROCESSING: the static was "
                            "calibrated in a way not reproduced (angles 2.4 deg; with "
                            "Nexus's offsets 1.6e-5 deg)",
