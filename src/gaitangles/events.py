@@ -173,13 +173,18 @@ def read_events_csv(
 
 
 def events_table(events: Sequence[Event]) -> dict[str, NDArray[np.generic]]:
-    """The events as columns ``side`` (L/R), ``event``, ``frame`` (capture), ``time`` (s)."""
+    """The events as columns ``side`` (L/R), ``event``, ``frame`` (capture), ``time`` (s).
+
+    ``time`` is seconds from the start of the capture, as Vicon stores it (``EVENT:TIMES``),
+    rounded to the microsecond: Vicon writes float32, whose last digits are noise
+    (7.30999994 -> 7.31). The angle tables' ``time`` counts from the first exported frame.
+    """
     evs = foot_events(events)
     return {
         "side": np.array([e.side for e in evs], dtype=object),
         "event": np.array([e.label for e in evs], dtype=object),
         "frame": np.array([e.frame for e in evs], dtype=np.int64),
-        "time": np.round(np.array([e.time for e in evs], dtype=np.float64), 9),
+        "time": np.round(np.array([e.time for e in evs], dtype=np.float64), 6),
     }
 
 
