@@ -86,23 +86,31 @@ def test_offsets_are_compared_on_most_pairs() -> None:
     assert len(with_ref) >= 10
 
 
-def test_stripped_trial_gives_the_same_result() -> None:
-    """Virtual markers and Vicon outputs deleted: identical model and angles."""
-    p = next(p for p in PAIRS if p.name == "Test_Files")
+@pytest.mark.parametrize("name", ["Test_Files", "PiG3_FF", "biomechZoo HC039A17"])
+def test_stripped_trial_gives_the_same_result(name: str) -> None:
+    """Virtual markers and Vicon outputs deleted from both files: identical model and angles.
+
+    PSIS (Test_Files, PiG3_FF) and SACR (biomechZoo) pelves; the stripped run never sees
+    a Nexus bone, the full one has them all in its input.
+    """
+    p = next(p for p in PAIRS if p.name == name)
     ts, td = ga.read_trial(shared_file(p.static)), ga.read_trial(shared_file(p.dynamic))
     bare = td.without(VIRTUAL, outputs=True)
+    bare_static = ts.without(VIRTUAL, outputs=True)
     assert not any(k in bare.markers for k in ("PELO", "LFEO", "LTIP")) and not bare.outputs
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        subj = calibrate_with_sources(cli=p.settings, static=ts, dynamic=td)
-        full = apply_model(td, subj)
-        stripped = apply_model(bare, subj)
+        subj_full = calibrate_with_sources(cli=p.settings, static=ts, dynamic=td)
+        subj_bare = calibrate_with_sources(cli=p.settings, static=bare_static, dynamic=bare)
+        full = apply_model(td, subj_full)
+        stripped = apply_model(bare, subj_bare)
         a, b = compute_angles(full, "nexus"), compute_angles(stripped, "nexus")
+    assert subj_full == subj_bare
     for k in ("PELA", "LFEP", "RTIL", "LFOA"):
         np.testing.assert_array_equal(full.markers[k], stripped.markers[k])
+    assert set(a) == set(b) and len(a) == 10
     for k in a:
         np.testing.assert_array_equal(a[k], b[k])
-    assert stripped.subject["LTibialTorsion"] == 0.0 and "LStaticPlantFlex" in stripped.subject
 
 
 def test_seed_definition_on_computed_markers() -> None:
