@@ -234,3 +234,17 @@ def test_html_renders_in_headless_chromium(tmp_path: Path, example_c3d: Path) ->
     subprocess.run(cmd, check=True, timeout=120, capture_output=True)
     s = assert_report_picture(shot, min_colour=3000)
     assert (s["w"], s["h"]) == (1400, 1800)
+
+
+def test_report_leaves_out_a_trial_without_cycles(tmp_path, capsys):
+    from conftest import shared_file
+
+    walk = shared_file("BTKData/PiG/PiG_Motion3_FF.c3d")
+    static = shared_file("BTKData/PiG/PiG_Calibration3_FF.c3d")
+    out = tmp_path / "r.png"
+    assert main(["report", str(walk), str(static), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "left out of the report" in err and "PiG_Calibration3_FF.c3d" in err
+    assert out.stat().st_size > 10_000
+    # alone, a static still fails: there is nothing to report
+    assert main(["report", str(static), "-o", str(tmp_path / "s.png")]) == 1

@@ -61,6 +61,7 @@ def kinematics_data(
     events_files: Sequence[str | os.PathLike[str] | None] | None = None,
     angles: Sequence[Mapping[str, NDArray[np.float64]] | None] | None = None,
     prepare: Any = None,
+    skip_without_cycles: bool = False,
 ) -> list[TrialCycles]:
     """Cycle tables of several trials.
 
@@ -78,17 +79,37 @@ def kinematics_data(
         Angles to use instead of computing them (e.g. Vicon's stored ``trial.outputs``).
     prepare : callable, optional
         ``prepare(trial) -> trial`` applied before the angles (model options of the CLI).
+    skip_without_cycles : bool
+        Leave out, with a warning, a trial that has no complete gait cycle (a static among
+        walks) instead of failing; it still fails when no trial has one.
 
     Returns
     -------
     list of TrialCycles
+
+    Warns
+    -----
+    GapWarning
+        A trial left out for having no complete cycle (``skip_without_cycles``).
     """
+    import warnings
+
+    from .errors import EventError, GapWarning
+
     out = []
+    skipped: list[EventError] = []
     for k, item in enumerate(trials):
         trial = item if isinstance(item, Trial) else read_trial(item)
         ev_file = events_files[k] if events_files is not None else None
         events, source = gait_events(trial, detect=detect_events, events_file=ev_file)
-        check_events(trial, events, source)
+        try:
+            check_events(trial, events, source)
+        except EventError as exc:
+            if not skip_without_cycles:
+                raise
+            skipped.append(exc)
+            warnings.warn(GapWarning(f"left out of the report: {exc}"), stacklevel=2)
+            continue
         given = angles[k] if angles is not None else None
         if given is None:
             if prepare is not None:
@@ -96,6 +117,8 @@ def kinematics_data(
             given = compute_angles(trial, definition)
         table = cycle_table(trial, given, split_cycles(events))
         out.append(TrialCycles(trial.name, source, table))
+    if not out and skipped:
+        raise skipped[0]
     return out
 
 

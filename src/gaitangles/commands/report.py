@@ -65,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
         detect_events=args.detect_events,
         events_files=[args.events] * len(inputs) if args.events is not None else None,
         prepare=lambda t: prepare_trial(t, args),
+        skip_without_cycles=len(inputs) > 1,
     )
     for d in data:
         if d.gappy():
