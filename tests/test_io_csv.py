@@ -159,3 +159,17 @@ def test_cut_mid_line_warns_and_drops_the_partial_row(tmp_path: Path) -> None:
     assert 0 < t.n_frames < ref.n_frames
     for k, v in t.outputs.items():  # every kept row is a complete row of the original
         np.testing.assert_array_equal(v, ref.outputs[k][: t.n_frames], err_msg=k)
+
+
+def test_fast_block_parser_equals_cell_by_cell():
+    """numpy's C parser (empty cells -> NaN) gives what the cell-by-cell parser gives."""
+    from pathlib import Path as _P
+
+    from gaitangles.io.nexus_csv import _parse_block, _parse_lines
+
+    lines = ["1,0,1.5,,3", "2,0,,,inf", "3,0,4,5,6", "4,0,,7,"]
+    rows = [line.split(",") for line in lines]
+    np.testing.assert_array_equal(_parse_lines(lines, 5, _P("x.csv")), _parse_block(rows, 5))
+    ragged = ["1,0,1.5", "2,0,abc,4,5"]  # falls back to the cell-by-cell parser
+    np.testing.assert_array_equal(_parse_lines(ragged, 5, _P("x.csv")),
+                                  _parse_block([r.split(",") for r in ragged], 5))

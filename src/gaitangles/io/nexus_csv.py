@@ -118,6 +118,69 @@ def _parse_block(
     return out
 
 
+def _is_data_line(line: str) -> bool:
+    """A data row: a number in the first cell and not only empty cells."""
+    first = line.split(",", 1)[0]
+    return bool(line.strip(", \t")) and _is_number(first)
+
+
+def _parse_lines(lines: list[str], ncols: int, path: Path) -> NDArray[np.float64]:
+    """A data block given as text lines, (n_rows, ncols), through numpy's C parser.
+
+    Empty cells become NaN first; a block numpy cannot take (ragged rows, non-numeric
+    cells) is parsed cell by cell as before (:func:`_parse_block`).
+    """
+    if not lines:
+        return np.full((0, ncols), np.nan)
+    data = "\n".join(lines) + "\n"
+    data = data.replace(",,", ",nan,").replace(",,", ",nan,").replace(",\n", ",nan\n")
+    if data.startswith(","):
+        data = "nan" + data
+    data = data.replace("\n,", "\nnan,")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            out = np.loadtxt(io.StringIO(data), delimiter=",", ndmin=2, dtype=np.float64)
+    except ValueError:
+        try:
+            rows = [[c.strip() for c in r] for r in csv.reader(lines)]
+        except csv.Error as exc:
+            raise InvalidFileError(
+                f"{path}: not a readable CSV file ({exc}); export the trial again from Nexus"
+            ) from exc
+        return _parse_block(rows, ncols)
+    if out.shape[1] < ncols:
+        out = np.hstack([out, np.full((out.shape[0], ncols - out.shape[1]), np.nan)])
+    out = out[:, :ncols]
+    out[~np.isfinite(out)] = np.nan
+    return out
+
+
+class _Rows:
+    """``rows[i]``: line ``i`` split as CSV and stripped, parsed when first asked for."""
+
+    def __init__(self, lines: list[str], path: Path) -> None:
+        self._lines = lines
+        self._path = path
+        self._cache: dict[int, list[str]] = {}
+
+    def __len__(self) -> int:
+        return len(self._lines)
+
+    def __getitem__(self, i: int) -> list[str]:
+        row = self._cache.get(i)
+        if row is None:
+            try:
+                row = [c.strip() for c in next(csv.reader([self._lines[i]]), [])]
+            except csv.Error as exc:
+                raise InvalidFileError(
+                    f"{self._path}: not a readable CSV file ({exc}); export the trial "
+                    "again from Nexus"
+                ) from exc
+            self._cache[i] = row
+        return row
+
+
 #: Largest frame number accepted (Nexus numbers capture frames from 1).
 _MAX_FRAME = 2**31 - 1
 
@@ -158,17 +221,13 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
         The CSV has no Trajectories or Model Outputs section.
     """
     path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8-sig", errors="replace") as fh:
-            text = fh.read()
-        rows = [[c.strip() for c in r] for r in csv.reader(io.StringIO(text, newline=""))]
-    except csv.Error as exc:
-        raise InvalidFileError(
-            f"{path}: not a readable CSV file ({exc}); export the trial again from Nexus"
-        ) from exc
-    if text and not text.endswith(("\n", "\r")) and rows:
+    with open(path, newline="", encoding="utf-8-sig", errors="replace") as fh:
+        text = fh.read()
+    lines = text.splitlines()
+    rows = _Rows(lines, path)  # header rows parsed on demand; data blocks as text
+    if text and not text.endswith(("\n", "\r")) and lines:
         # Nexus ends every line; a file ending mid-line was cut short (copy interrupted)
-        rows.pop()
+        lines.pop()
         warnings.warn(
             GaitAnglesWarning(
                 f"{path}: the CSV ends in the middle of a line (cut short?); its last, "
@@ -183,8 +242,10 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
     i = 0
     n = len(rows)
     while i < n:
-        row = rows[i]
-        title = row[0].lower() if row else ""
+        title = lines[i].split(",", 1)[0].strip().strip('"').lower()
+        if title in _SECTIONS:
+            row = rows[i]
+            title = row[0].lower() if row else ""
         if title in _SECTIONS and i + 1 < n and rows[i + 1] and _is_number(rows[i + 1][0]):
             rate = float(rows[i + 1][0])
             j = i + 2
@@ -206,9 +267,9 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
                 units = rows[j]
                 j += 1
             start = j
-            while j < n and rows[j] and any(rows[j]) and _is_number(rows[j][0]):
+            while j < n and _is_data_line(lines[j]):
                 j += 1
-            block = _parse_block(rows[start:j], len(comps))
+            block = _parse_lines(lines[start:j], len(comps), path)
             sections.append((_SECTIONS[title], rate, labels_row, comps, units, block, n_index))
             i = j
         else:
