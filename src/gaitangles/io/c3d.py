@@ -635,6 +635,55 @@ def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict
     return subject, software
 
 
+def _output_kinds(point: Mapping[str, Any]) -> dict[str, str]:
+    """Labels listed in POINT:ANGLES / FORCES / ... (prefix stripped) -> their kind."""
+    typed: dict[str, str] = {}
+    for group, kind in _OUTPUT_GROUPS.items():
+        for lab in split_prefix(_strings(point.get(group)))[0]:
+            typed[lab] = kind
+    return typed
+
+
+def assemble_trial(
+    path: Path | None,
+    arrays: Mapping[str, NDArray[np.float64]],
+    params: Mapping[str, Mapping[str, Any]],
+    *,
+    rate: float,
+    first_frame: int,
+    n_frames: int,
+    units: str,
+    prefix: str | None,
+    storage: str,
+) -> Trial:
+    """The :class:`Trial` both C3D readers return, from decoded points and parameters.
+
+    ``arrays`` are the points by label (prefix stripped), (n_frames, 3), in the file's
+    unit with gaps already NaN; markers are scaled to mm, outputs are not.
+    """
+    markers, outputs, output_types = _sort_points(
+        arrays, _output_kinds(params.get("POINT", {})), UNIT_TO_MM.get(units.lower(), 1.0)
+    )
+    subject, software = _subject_and_software(params)
+    return Trial(
+        markers=markers,
+        outputs=outputs,
+        output_types=output_types,
+        rate=rate,
+        first_frame=first_frame,
+        n_frames=n_frames,
+        events=_events({"EVENT": dict(params.get("EVENT", {}))}, rate),
+        subject=subject,
+        parameters=params,
+        point_units=units,
+        subject_name=prefix,
+        source=path,
+        software=software,
+        fmt="c3d",
+        storage=storage,
+    )
+
+
 def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = None) -> Trial:
     """Build a :class:`Trial` from an ``ezc3d.c3d`` object (see :func:`read_c3d`)."""
     params = _param_dict(ez)
@@ -667,13 +716,6 @@ def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = 
 
     labels, prefix = split_prefix(_point_labels(point, n_points))
     units = (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
-    factor = UNIT_TO_MM.get(units.lower(), 1.0)
-
-    typed: dict[str, str] = {}
-    for group, group_kind in _OUTPUT_GROUPS.items():
-        for lab in split_prefix(_strings(point.get(group)))[0]:
-            typed[lab] = group_kind
-
     storage = "integer" if (_scalar(point.get("SCALE")) or -1.0) > 0 else "float"
     xyz = np.ascontiguousarray(np.transpose(data[:3], (1, 2, 0)))  # (n_points, n_frames, 3)
     if residuals is not None:
@@ -683,23 +725,5 @@ def trial_from_ezc3d(ez: Any, path: Path | None, truncated_frames: int | None = 
     for i, lab in enumerate(labels):
         if lab not in arrays:
             arrays[lab] = zeros_to_nan(xyz[i])
-    markers, outputs, output_types = _sort_points(arrays, typed, factor)
-    subject, software = _subject_and_software(params)
-
-    return Trial(
-        markers=markers,
-        outputs=outputs,
-        output_types=output_types,
-        rate=rate,
-        first_frame=first,
-        n_frames=n_frames,
-        events=_events(params, rate),
-        subject=subject,
-        parameters=params,
-        point_units=units,
-        subject_name=prefix,
-        source=path,
-        software=software,
-        fmt="c3d",
-        storage=storage,
-    )
+    return assemble_trial(path, arrays, params, rate=rate, first_frame=first,
+                          n_frames=n_frames, units=units, prefix=prefix, storage=storage)

@@ -36,15 +36,12 @@ from numpy.typing import NDArray
 
 from ..errors import InvalidFileError, TruncatedFileError
 from ..trial import Trial
-from ._common import UNIT_TO_MM, split_prefix
+from ._common import split_prefix
 from .c3d import (
-    _OUTPUT_GROUPS,
-    _events,
     _point_labels,
     _scalar,
-    _sort_points,
     _strings,
-    _subject_and_software,
+    assemble_trial,
 )
 
 __all__ = ["read_c3d_fast", "read_parameters", "PROCESSOR_INTEL", "PROCESSOR_DEC", "PROCESSOR_SGI"]
@@ -372,12 +369,6 @@ def read_c3d_fast(
 
     all_labels, prefix = split_prefix(_point_labels(dict(point), n_points))
     units = (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
-    factor = UNIT_TO_MM.get(units.lower(), 1.0)
-    typed: dict[str, str] = {}
-    for group, kind in _OUTPUT_GROUPS.items():
-        for lab in split_prefix(_strings(point.get(group)))[0]:
-            typed[lab] = kind
-
     wanted = None if labels is None else set(labels)
     index: dict[str, int] = {}
     for i, lab in enumerate(all_labels):
@@ -389,26 +380,9 @@ def read_c3d_fast(
         decoded = _read_points(path, data_start, n_frames, stride * word, n_points, is_float,
                                processor, abs(scale), list(index.values()))
         arrays = dict(zip(index, decoded, strict=True))
-    markers, outputs, output_types = _sort_points(arrays, typed, factor)
-    subject, software = _subject_and_software(params)
-
-    return Trial(
-        markers=markers,
-        outputs=outputs,
-        output_types=output_types,
-        rate=rate,
-        first_frame=first,
-        n_frames=n_frames,
-        events=_events({"EVENT": dict(params.get("EVENT", {}))}, rate),
-        subject=subject,
-        parameters=params,
-        point_units=units,
-        subject_name=prefix,
-        source=path,
-        software=software,
-        fmt="c3d",
-        storage="integer" if (scale_param if scale_param is not None else -1.0) > 0 else "float",
-    )
+    storage = "integer" if (scale_param if scale_param is not None else -1.0) > 0 else "float"
+    return assemble_trial(path, arrays, params, rate=rate, first_frame=first,
+                          n_frames=n_frames, units=units, prefix=prefix, storage=storage)
 
 
 def _read_points(
