@@ -90,20 +90,10 @@ def test_labels2_past_255_points() -> None:
 
 def test_units_in_metres_are_converted(tmp_path: Path) -> None:
     """A copy in metres (built with ezc3d): markers back in mm, outputs not scaled."""
+    from c3d_builders import write_in_metres
+
     src = TESTS_DATA / "PiG_Motion3_FF.c3d"
-    c = ezc3d.c3d(str(src))
-    point = c["parameters"]["POINT"]
-    outputs = set()
-    for group in ("ANGLES", "FORCES", "MOMENTS", "POWERS"):
-        outputs |= {s.strip() for s in point[group]["value"]}
-    is_marker = np.array([lab.strip() not in outputs for lab in point["LABELS"]["value"]])
-    pts = c["data"]["points"]
-    pts[:3, is_marker, :] /= 1000.0
-    c["data"]["points"] = pts
-    point["UNITS"]["value"] = ["m"]
-    del c["data"]["meta_points"]
-    metres = tmp_path / "metres.c3d"
-    c.write(str(metres))
+    metres = write_in_metres(src, tmp_path / "metres.c3d")
     t0, t = read_c3d(src), read_c3d(metres)
     assert t.point_units == "m"
     for k, v in t0.markers.items():

@@ -135,19 +135,9 @@ def io_run(argv: list[str]) -> tuple[int, str]:
 
 def test_trial_in_metres_gives_the_same_angles(base, tmp_path: Path) -> None:
     t, a = base
-    c = ezc3d.c3d(str(gaitangles.example_path()))
-    point = c["parameters"]["POINT"]
-    outputs = set()
-    for group in ("ANGLES", "FORCES", "MOMENTS", "POWERS"):
-        outputs |= {s.strip() for s in point[group]["value"]}
-    is_marker = np.array([lab.strip() not in outputs for lab in point["LABELS"]["value"]])
-    pts = c["data"]["points"]
-    pts[:3, is_marker, :] /= 1000.0
-    c["data"]["points"] = pts
-    point["UNITS"]["value"] = ["m"]
-    del c["data"]["meta_points"]
-    path = tmp_path / "metres.c3d"
-    c.write(str(path))
+    from c3d_builders import write_in_metres
+
+    path = write_in_metres(gaitangles.example_path(), tmp_path / "metres.c3d")
     tm = gaitangles.read_trial(path)
     assert tm.point_units == "m"
     got = compute_angles(tm)
