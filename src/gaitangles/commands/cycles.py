@@ -77,7 +77,10 @@ def run(args: argparse.Namespace) -> int:
         warnings.warn(GapWarning(
             f"{path}: cycles with missing angle samples (kept, flagged in column 'gaps'): "
             + ", ".join(gappy)), stacklevel=1)
+    # everything is computed before the first file is written, so a failure cannot leave
+    # a new cycles file beside an old summary
+    summary = summary_table(table) if spath is not None else None
     write_table(table, args.output)
-    if spath is not None:
-        write_table(summary_table(table), spath)
+    if spath is not None and summary is not None:
+        write_table(summary, spath)
     return 0
