@@ -76,7 +76,10 @@ PAIRS: tuple[Pair, ...] = (
     Pair("PiGKad_FootFlat", OM + "PiGKad_Calibration_FootFlat.c3d",
          OM + "PiGKad_Motion_FootFlat.c3d", {"LeftFootFlat": 1.0, "RightFootFlat": 1.0}),
     Pair("PiGKadMed", OM + "PiGKadMed_Calibration.c3d", OM + "PiGKadMed_Motion.c3d", {}),
-    Pair("PiGKadMed2", OM + "PiGKadMed_Calibration2.c3d", OM + "PiGKadMed_Motion2.c3d", {}),
+    Pair("PiGKadMed2", OM + "PiGKadMed_Calibration2.c3d", OM + "PiGKadMed_Motion2.c3d",
+         {"MarkerDiameter": 25.0},
+         "MarkerDiameter 25 (OpenMA's test; the motion bones have |ANK - AJC| = "
+         "(AnkleWidth + 25) / 2)"),
 )
 
 

@@ -40,9 +40,6 @@ KNOWN = {
     "biomechZoo HC040A14": "static offsets 0.042 rad from PROCESSING: the static was "
                            "calibrated in a way not reproduced (angles 2.4 deg; with "
                            "Nexus's offsets 1.6e-5 deg)",
-    "PiGKadMed": "KAD-Med dynamic ankle centre is not the chord solution (LANK 9 mm off the "
-                 "tibia's transverse plane): not implemented (1.6 deg)",
-    "PiGKadMed2": "KAD-Med, as PiGKadMed (4.1 deg)",
 }
 
 
@@ -135,14 +132,52 @@ def test_static_with_gaps_calibrates_on_the_other_frames() -> None:
     assert r["offsets"] and r["offset_max"] <= OFFSET_TOL_RAD
 
 
-def test_kad_knee_marker_is_nexus_lkne() -> None:
+@pytest.mark.parametrize("name", ["PiGKad_Calibration", "PiGKadMed_Calibration2"])
+def test_kad_knee_marker_is_nexus_lkne(name: str) -> None:
+    """RMS side / sqrt(6) from the centroid: 4e-5 mm (the mean side: up to 1.1e-3 mm)."""
     from gaitangles.plugin_gait.calibration import kad_knee_marker
 
-    t = ga.read_trial(shared_file("openma-data/plugingait/PiGKad_Calibration.c3d"))
+    t = ga.read_trial(shared_file(f"openma-data/plugingait/{name}.c3d"))
     m = t.markers
     for s in "LR":
         kne = kad_knee_marker(m[s + "KAX"], m[s + "KD1"], m[s + "KD2"], m[s + "FEP"])
-        np.testing.assert_allclose(kne, m[s + "KNE"], atol=VM_TOL_MM)
+        np.testing.assert_allclose(kne, m[s + "KNE"], atol=1e-4)
+
+
+@pytest.mark.parametrize(("name", "md"), [("", 14.0), ("2", 25.0)])
+def test_kad_med_static_measures_its_offsets(name: str, md: float) -> None:
+    """KAD-Med static without bones or knee markers: the offsets Nexus stores (1e-7 rad)."""
+    from gaitangles.plugin_gait import calibrate
+    from gaitangles.subject import resolve_subject
+
+    t = ga.read_trial(shared_file(f"openma-data/plugingait/PiGKadMed_Calibration{name}.c3d"))
+    bare = t.without(list(VIRTUAL) + ["LKNE", "RKNE"], outputs=True)
+    measured = [f"{s}{k}" for s in "LR" for k in (
+        "ThighRotation", "ShankRotation", "TibialTorsion", "AnkleAbAdd",
+        "StaticPlantFlex", "StaticRotOff")]
+    unset = {k: 0.0 for k in measured}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = calibrate(bare, resolve_subject(cli={**unset, "MarkerDiameter": md}, static=t))
+    for k in measured:
+        assert abs(t.subject[k]) > 1e-3, k
+        assert abs(out[k] - t.subject[k]) < 1e-6, k
+
+
+@pytest.mark.parametrize(("name", "md"), [("", 14.0), ("2", 25.0)])
+def test_ankle_abduction_gives_nexus_kad_med_ankle_centre(name: str, md: float) -> None:
+    """Chord + AnkleAbAdd on Nexus's KJC and PROCESSING: LTIO/RTIO to 1.4e-4 mm."""
+    from gaitangles.plugin_gait.model import ankle_centre, chord
+
+    t = ga.read_trial(shared_file(f"openma-data/plugingait/PiGKadMed_Motion{name}.c3d"))
+    m, p = t.markers, t.subject
+    for s, sign in (("L", 1.0), ("R", -1.0)):
+        args = (m[s + "FEO"], m[s + "ANK"], m[s + "TIB"], (p[s + "AnkleWidth"] + md) / 2.0,
+                sign * p[s + "ShankRotation"])
+        ajc = ankle_centre(*args, abadd=p[s + "AnkleAbAdd"])
+        np.testing.assert_allclose(ajc, m[s + "TIO"], atol=5e-4)
+        # the plain chord solution is millimetres away: the offset matters
+        assert np.nanmax(np.abs(chord(*args) - m[s + "TIO"])) > 1.0
 
 
 def test_kad_static_needs_no_knee_marker() -> None:

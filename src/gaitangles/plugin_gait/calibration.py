@@ -14,15 +14,18 @@ What a Nexus static trial computes, checked against the PROCESSING values Nexus 
   (right); the mean over the frames where both feet frames exist (frames with a gap are
   skipped, so a static with holes calibrates on the rest);
 * KAD (markers ``xKAX``, ``xKD1``, ``xKD2`` in the static): the virtual knee marker is
-  the triangle's centroid moved by (mean side) / sqrt(6) along its normal, towards the hip
-  (4e-4 mm from Nexus's ``LKNE``); KJC = chord(HJC, KNE, KAX), AJC = chord(KJC, ANK, KAX)
+  the triangle's centroid moved by (RMS side) / sqrt(6) along its normal, towards the hip
+  (4e-5 mm from Nexus's ``LKNE``); KJC = chord(HJC, KNE, KAX), AJC = chord(KJC, ANK, KAX)
   (1.7e-5 mm); ``ThighRotation`` / ``ShankRotation`` are the mean angles of THI / TIB about
   the femur / tibia axis from the lateral direction (+ left, - right; match PROCESSING
   to 1e-5 rad). KAD-Med (``xMED``): AJC = ANK + (AnkleWidth + MarkerDiameter)/2 towards
-  MED, and ``TibialTorsion`` = the angle, about the tibia axis, from the knee axis
-  (KNE - KJC) to the bimalleolar axis (ANK - AJC), minus on the left (matches PROCESSING to
-  1e-5 rad); its ShankRotation is not reproduced (kept from the inputs). Otherwise
-  ``TibialTorsion``, ``ThighRotation``, ``ShankRotation`` are passed through.
+  MED; with z = unit(KJC - AJC) and l = ANK - AJC projected on the plane perpendicular
+  to z: ``TibialTorsion`` = the angle, about z, from the knee axis (KNE - KJC) to l, minus
+  on the left; ``AnkleAbAdd`` = -asin(unit(ANK - AJC) . z) (the bimalleolar axis' tilt out
+  of the transverse plane); ``ShankRotation`` = the angle of TIB about z from l (+ left,
+  - right); the foot offsets use this AJC and the tibia y = +-l (all match PROCESSING to
+  1e-7 rad). Otherwise ``TibialTorsion``, ``ThighRotation``, ``ShankRotation`` and
+  ``AnkleAbAdd`` are passed through.
 """
 
 from __future__ import annotations
@@ -52,14 +55,18 @@ def kad_knee_marker(
 ) -> np.ndarray:
     """Nexus's virtual knee marker from a knee alignment device, shape (n, 3), mm.
 
-    The centroid of the three KAD markers moved by (mean side length) / sqrt(6) along the
-    triangle's normal, on the side of ``toward`` (the hip joint centre).
+    The centroid of the three KAD markers moved by (RMS side length) / sqrt(6) along the
+    triangle's normal, on the side of ``toward`` (the hip joint centre): the half height
+    of a regular tetrahedron on the triangle, its side the root mean square of the three
+    (1.5e-5 to 4e-5 mm from Nexus's ``LKNE``/``RKNE`` on the PiGKad/PiGKadMed statics).
     """
     cen = (kax + kd1 + kd2) / 3.0
     n = unit(cross(kd1 - kax, kd2 - kax))
     n = n * np.sign(dot(n, toward - cen))[:, None]
-    side = (np.linalg.norm(kax - kd1, axis=1) + np.linalg.norm(kax - kd2, axis=1)
-            + np.linalg.norm(kd1 - kd2, axis=1)) / 3.0
+    # the root mean square of the three sides (the arithmetic mean is 9e-5 to 1.1e-3 mm
+    # off Nexus's LKNE on these files, the RMS 1.5e-5 to 4e-5 mm)
+    sq = (dot(kax - kd1, kax - kd1) + dot(kax - kd2, kax - kd2) + dot(kd1 - kd2, kd1 - kd2))
+    side = np.sqrt(sq / 3.0)
     return cen + (side / np.sqrt(6.0))[:, None] * n
 
 
@@ -75,11 +82,20 @@ def _nanmean(a: np.ndarray, what: str, static: Trial) -> float:
     return float(np.mean(a[ok]))
 
 
-def _kad(static: Trial, subj: dict[str, float], m: dict[str, np.ndarray]) -> None:
-    """Measure thigh/shank rotation (and torsion with KAD-Med); put the KAD's KNE in ``m``."""
+def _kad(
+    static: Trial, subj: dict[str, float], m: dict[str, np.ndarray]
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Measure the KAD offsets; put the KAD's KNE in ``m``.
+
+    Thigh and shank rotation, and with KAD-Med (``xMED``) the tibial torsion and the
+    ankle abduction offset. Returns, for each KAD-Med side, the static's ankle centre
+    ``(n, 3)`` and tibia frame ``(n, 3, 3)`` (y = the bimalleolar axis projected on the
+    transverse plane, Nexus's static ``xTI*`` bones), which the foot offsets use.
+    """
     sides = [s for s in "LR" if all(f"{s}{k}" in m for k in ("KAX", "KD1", "KD2"))]
+    medial: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if not sides:
-        return
+        return medial
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         base = dict(subj)
@@ -101,6 +117,7 @@ def _kad(static: Trial, subj: dict[str, float], m: dict[str, np.ndarray]) -> Non
         ank = np.asarray(m[f"{side}ANK"], dtype=np.float64)
         aw = (subj[f"{side}AnkleWidth"] + md) / 2.0
         med = m.get(f"{side}MED")
+        tib = np.asarray(m[f"{side}TIB"], dtype=np.float64)
         if med is not None:  # KAD-Med: the malleoli give the ankle centre and the torsion
             ajc = ank + aw * unit(np.asarray(med, dtype=np.float64) - ank)
             z = unit(kjc - ajc)
@@ -109,12 +126,21 @@ def _kad(static: Trial, subj: dict[str, float], m: dict[str, np.ndarray]) -> Non
             tt = _angle_about(z, lat_k, ank - ajc)
             subj[f"{side}TibialTorsion"] = -sign * _nanmean(tt, f"the {side} tibial torsion",
                                                             static)
+            # the bimalleolar axis leaves the transverse plane by AnkleAbAdd (ANK below)
+            bimal = ank - ajc
+            abadd = -np.arcsin(np.clip(dot(unit(bimal), z), -1.0, 1.0))
+            subj[f"{side}AnkleAbAdd"] = _nanmean(abadd, f"the {side} ankle abduction", static)
+            lat_a = unit(bimal - dot(bimal, z)[:, None] * z)
+            shr = _angle_about(z, lat_a, tib - ajc)
+            subj[f"{side}ShankRotation"] = sign * _nanmean(shr, f"the {side} shank rotation",
+                                                           static)
+            medial[side] = (ajc, frame_from_zy(z, sign * lat_a))
         else:
             ajc = chord(kjc, ank, kax, aw)
-            tib = np.asarray(m[f"{side}TIB"], dtype=np.float64)
             shr = _angle_about(unit(kjc - ajc), unit(ank - ajc), tib - ajc)
             subj[f"{side}ShankRotation"] = sign * _nanmean(shr, f"the {side} shank rotation",
                                                            static)
+    return medial
 
 
 def _flag(subject: Mapping[str, float], side: str, name: str) -> bool:
@@ -169,7 +195,7 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
         key = f"{side}AsisTrocanterDistance"
         if not out.get(key, 0.0) > 0.0 and out.get(leg, 0.0) > 0.0:
             out[key] = default_asis_trocanter(out[leg])
-    _kad(static, out, m)
+    medial = _kad(static, out, m)
     calib = dict(out)
     for side in "LR":  # the foot offsets are what the static measures
         calib[f"{side}StaticPlantFlex"] = 0.0
@@ -189,8 +215,13 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
         hee = np.array(m[f"{side}HEE"], dtype=np.float64)
         if _flag(out, side, "FootFlat"):
             hee[:, 2] = toe[:, 2] + float(out.get(f"{side}SoleDelta", 0.0))
-        unc = f[f"{side}foot_uncorrected"]
-        anat = frame_from_zy(hee - toe, f[f"{side}tibia"][:, :, 1])
+        if side in medial:  # KAD-Med: the static's ankle centre and (torsioned) tibia
+            ajc, tibia = medial[side]
+            unc = frame_from_zy(ajc - toe, tibia[:, :, 1])
+        else:
+            tibia = f[f"{side}tibia"]
+            unc = f[f"{side}foot_uncorrected"]
+        anat = frame_from_zy(hee - toe, tibia[:, :, 1])
         r = np.einsum("nki,nkj->nij", unc, anat)
         e1 = np.arctan2(r[:, 0, 2], r[:, 2, 2])
         e2 = np.arcsin(np.clip(-r[:, 1, 2], -1.0, 1.0))

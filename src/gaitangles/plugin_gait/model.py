@@ -14,7 +14,9 @@ details checked against the Nexus bones of the files in ``docs/plugin_gait.md``:
   is the midpoint of the hip joint centres; the bone scale is ``PelvisLength``.
 * hip joint centres: Davis's regression in the pelvis frame from the mid-ASIS point, with
   Nexus's float32 theta and beta (:data:`THETA`, :data:`BETA`) and the mean leg length.
-* knee and ankle centres: the chord function (:func:`chord`), closed form.
+* knee and ankle centres: the chord function (:func:`chord`), closed form; the ankle
+  centre turned by the static's ankle abduction offset ``AnkleAbAdd`` (:func:`ankle_centre`,
+  non-zero after a KAD-Med static).
 * femur: origin KJC, z = unit(HJC - KJC), y = +-(KNE - KJC) (left / right), scale |HJC - KJC|.
 * tibia: the torsioned tibia has origin AJC, z = unit(KJC - AJC), y = +-(ANK - AJC); the
   untorsioned tibia (Nexus's ``xTI*`` bones, the knee's distal segment) is the torsioned
@@ -43,6 +45,7 @@ __all__ = [
     "pelvis_frame",
     "hip_joint_centres",
     "chord",
+    "ankle_centre",
     "virtual_markers",
     "segment_frames",
     "default_asis_trocanter",
@@ -225,6 +228,54 @@ def chord(
     return centre + radial
 
 
+def ankle_centre(
+    knee: Array,
+    ankle: Array,
+    wand: Array,
+    delta: float,
+    offset: float = 0.0,
+    abadd: float = 0.0,
+) -> Array:
+    """The dynamic ankle joint centre: the chord solution tilted by ``AnkleAbAdd``.
+
+    ``J0 = chord(knee, ankle, wand, delta, offset)`` puts the centre in the tibia's
+    transverse plane through the lateral malleolus marker. With a medial malleolus marker
+    in the static (KAD-Med), Nexus's static AJC lies on the bimalleolar line, which is
+    tilted out of that plane; the static stores the tilt as ``AnkleAbAdd`` (radians; zero
+    otherwise) and the dynamic centre keeps it: in the chord's frame (z0 = unit(knee - J0),
+    l0 = unit(ankle - J0))::
+
+        AJC = ankle - delta (cos(abadd) l0 - sin(abadd) z0)
+
+    i.e. the centre is turned about the ankle marker, around the chord frame's anterior
+    axis, by ``abadd`` towards the knee (same formula on both sides). Measured on the
+    Nexus bones of PiGKadMed_Motion and PiGKadMed_Motion2: 1.4e-4 mm (the plain chord
+    solution is 6-9 mm off).
+
+    Parameters
+    ----------
+    knee, ankle, wand : ndarray, shape (n, 3), mm
+        Knee joint centre, lateral malleolus marker (ANK), tibial wand (TIB).
+    delta : float
+        (AnkleWidth + MarkerDiameter) / 2, mm.
+    offset : float
+        Shank rotation, radians, signed as in :func:`chord` (+ left, - right).
+    abadd : float
+        ``L/RAnkleAbAdd``, radians.
+
+    Returns
+    -------
+    ndarray, shape (n, 3), mm
+        NaN where :func:`chord` is.
+    """
+    j0 = chord(knee, ankle, wand, delta, offset)
+    if not abadd:
+        return j0
+    z0 = unit(knee - j0)
+    l0 = unit(ankle - j0)
+    return ankle - delta * (np.cos(abadd) * l0 - np.sin(abadd) * z0)
+
+
 def _turn(v: Array, axis: Array, angle: Array) -> Array:
     """Rodrigues turn of vectors ``v`` perpendicular to unit ``axis`` by ``angle`` (n,)."""
     return v * np.cos(angle)[:, None] + cross(axis, v) * np.sin(angle)[:, None]
@@ -272,7 +323,8 @@ def segment_frames(
         Nexus PROCESSING names: ``MarkerDiameter``, ``InterAsisDistance``,
         ``L/RLegLength``, ``L/RKneeWidth``, ``L/RAnkleWidth``, and optionally
         ``L/RAsisTrocanterDistance``, ``L/RTibialTorsion``, ``L/RThighRotation``,
-        ``L/RShankRotation``, ``L/RStaticPlantFlex``, ``L/RStaticRotOff`` (radians).
+        ``L/RShankRotation``, ``L/RStaticPlantFlex``, ``L/RStaticRotOff``,
+        ``L/RAnkleAbAdd`` (radians; see :func:`ankle_centre`).
 
     Returns
     -------
@@ -308,7 +360,8 @@ def segment_frames(
         thr = float(subject.get(f"{side}ThighRotation", 0.0))
         shr = float(subject.get(f"{side}ShankRotation", 0.0))
         kjc = chord(hjc, kne, thi, (kw + md) / 2.0, sign * thr)
-        ajc = chord(kjc, ank, tib, (aw + md) / 2.0, sign * shr)
+        abadd = float(subject.get(f"{side}AnkleAbAdd", 0.0))
+        ajc = ankle_centre(kjc, ank, tib, (aw + md) / 2.0, sign * shr, abadd)
         fem = frame_from_zy(hjc - kjc, sign * (kne - kjc))
         tib_t = frame_from_zy(kjc - ajc, sign * (ank - ajc))
         tib_u = rotate_about_z(tib_t, sign * tt)
