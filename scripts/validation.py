@@ -248,9 +248,6 @@ PAIR_CAUSES = {
     "biomechZoo HC030A05": "bones 1.2e-3 mm: the float32 floor, as FlatFoot-Hole",
     "biomechZoo HC040A14": "our static offsets differ from PROCESSING by 0.042 rad and no "
     "variant tried reproduces them; with Nexus's offsets the dynamic model gives 1.6e-5 deg",
-    "PiGKadMed": "KAD-Med dynamic ankle centre is not the chord solution (LANK 9 mm off the "
-    "tibia's transverse plane): not implemented",
-    "PiGKadMed2": "KAD-Med, as PiGKadMed",
 }
 PAIR_LIMITS = {"vm_mm": 1e-3, "angle_max": 1e-3, "offset_max": 1e-4}
 
