@@ -63,7 +63,7 @@ MODEL_PARAMETERS: tuple[str, ...] = (
     *(s + n for s in "LR" for n in (
         "LegLength", "KneeWidth", "AnkleWidth", "AsisTrocanterDistance", "TibialTorsion",
         "ThighRotation", "ShankRotation", "StaticPlantFlex", "StaticRotOff", "SoleDelta",
-        "FootFlat")),
+        "FootFlat", "AnkleAbAdd")),
 )
 
 _ANGLE_STEMS = ("TibialTorsion", "ThighRotation", "ShankRotation", "StaticPlantFlex",

@@ -110,3 +110,15 @@ def test_errors_are_one_line(bare_c3d, tmp_path, capsys) -> None:
     assert code == 1 and "LLegLength" in err.err and "Traceback" not in err.err
     code, err = _run(["calibrate", shared_file(STATIC), "-o", tmp_path / "s.yaml"], capsys)
     assert code == 2 and ".json" in err.err  # usage error
+
+
+def test_subject_file_keeps_the_kad_med_ankle_tilt(tmp_path, capsys) -> None:
+    """AnkleAbAdd (KAD-Med) survives calibrate -> subject.json -> --subject-file."""
+    import json
+
+    static = shared_file("openma-data/plugingait/PiGKadMed_Calibration.c3d")
+    out = tmp_path / "s.json"
+    code, err = _run(["calibrate", static, "-o", out], capsys)
+    assert code == 0, err.err
+    params = json.loads(out.read_text())["parameters"]
+    assert "LAnkleAbAdd" in params and abs(params["LAnkleAbAdd"]) > 1e-3
