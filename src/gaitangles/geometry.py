@@ -20,6 +20,7 @@ __all__ = [
     "frame_from_bones",
     "rotate_about_z",
     "relative_rotation",
+    "bone_points",
     "DEGENERATE_NORM",
 ]
 
@@ -270,3 +271,31 @@ def relative_rotation(
     ndarray, shape (n, 3, 3)
     """
     return np.einsum("nki,nkj->nij", parent2lab, child2lab)
+
+
+def bone_points(
+    origin: NDArray[np.float64], R: NDArray[np.float64], scale: ArrayLike
+) -> dict[str, NDArray[np.float64]]:
+    """Plug-in Gait "bone" points of a segment: ``O`` and ``O + scale * axis`` for x, y, z.
+
+    Parameters
+    ----------
+    origin : ndarray, shape (n, 3), mm
+    R : ndarray, shape (n, 3, 3)
+        Segment frames, columns x, y, z.
+    scale : float or array_like, shape (n,) or (n, 3), mm
+        Nexus's segment scale, one per frame or one per axis (the CSV's SX, SY, SZ).
+
+    Returns
+    -------
+    dict
+        ``{"O": (n, 3), "A": (n, 3), "L": (n, 3), "P": (n, 3)}``, as Nexus places them.
+    """
+    s = np.asarray(scale, dtype=np.float64)
+    s = np.broadcast_to(s[:, None] if s.ndim == 1 else s, origin.shape)
+    return {
+        "O": origin,
+        "A": origin + s[:, 0:1] * R[:, :, 0],
+        "L": origin + s[:, 1:2] * R[:, :, 1],
+        "P": origin + s[:, 2:3] * R[:, :, 2],
+    }

@@ -92,15 +92,9 @@ def bone_points_from_pose(
         ``{"O": (n,3), "A": (n,3), "L": (n,3), "P": (n,3)}`` in mm, where
         ``A = O + S * x_axis`` and so on, as Nexus places the bone points.
     """
-    R = rotation_matrix_from_rotvec(pose[:, 0:3])
-    origin = pose[:, 3:6]
-    scale = pose[:, 6:9]
-    return {
-        "O": origin,
-        "A": origin + scale[:, 0:1] * R[:, :, 0],
-        "L": origin + scale[:, 1:2] * R[:, :, 1],
-        "P": origin + scale[:, 2:3] * R[:, :, 2],
-    }
+    from ..geometry import bone_points
+
+    return bone_points(pose[:, 3:6], rotation_matrix_from_rotvec(pose[:, 0:3]), pose[:, 6:9])
 
 
 def _parse_block(

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import DegenerateGeometryWarning, MissingMarkerError
-from ..geometry import cross, dot, frame_from_zy, rotate_about_z, unit
+from ..geometry import bone_points, cross, dot, frame_from_zy, rotate_about_z, unit
 from ..trial import Trial
 
 __all__ = [
@@ -395,13 +395,8 @@ def _rx(a: float) -> Array:
 
 
 def _bones(prefix: str, origin: Array, R: Array, scale: Array | float) -> dict[str, Array]:
-    s = np.broadcast_to(np.asarray(scale, dtype=np.float64), origin.shape[:1])[:, None]
-    return {
-        f"{prefix}O": origin,
-        f"{prefix}A": origin + s * R[:, :, 0],
-        f"{prefix}L": origin + s * R[:, :, 1],
-        f"{prefix}P": origin + s * R[:, :, 2],
-    }
+    s = np.broadcast_to(np.asarray(scale, dtype=np.float64), origin.shape[:1])
+    return {prefix + k: v for k, v in bone_points(origin, R, s).items()}
 
 
 def virtual_markers(
