@@ -31,6 +31,7 @@ __all__ = [
     "joint_angles",
     "seed_frames",
     "seed_angles",
+    "seed_angles_reference",
     "angles_to_columns",
     "wrap_deg",
     "unwrap_deg",
@@ -141,9 +142,12 @@ def _cardan_cf(
 
 
 def cardan_yxz(
-    parent2lab: NDArray[np.float64], child2lab: NDArray[np.float64]
+    parent2lab: NDArray[np.float64],
+    child2lab: NDArray[np.float64],
+    *,
+    degrees: bool = True,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Y-X-Z Cardan angles of ``child`` in ``parent``, in degrees.
+    """Y-X-Z Cardan angles of ``child`` in ``parent``, in degrees (or radians).
 
     Only the five entries of ``R = parent^T child`` that the decomposition needs are
     formed (dot products of the frames' columns).
@@ -152,15 +156,20 @@ def cardan_yxz(
     ----------
     parent2lab, child2lab : ndarray, shape (n, 3, 3)
         Frames whose columns are the x, y, z axes in lab coordinates.
+    degrees : bool
+        Degrees (default) or radians.
 
     Returns
     -------
     E1, E2, E3 : ndarray, shape (n,)
-        ``R = Ry(E1) Rx(E2) Rz(E3)``; E1 and E3 in (-180, 180], E2 in [-90, 90].
+        ``R = Ry(E1) Rx(E2) Rz(E3)`` (:func:`gaitangles.geometry.rot_y` ...); E1 and E3
+        in (-180, 180], E2 in [-90, 90] (degrees).
     """
     p = np.transpose(np.asarray(parent2lab), (2, 1, 0))
     c = np.transpose(np.asarray(child2lab), (2, 1, 0))
     e1, e2, e3 = _cardan_cf(p, c)
+    if not degrees:
+        return e1, e2, e3
     return np.degrees(e1), np.degrees(e2), np.degrees(e3)
 
 
@@ -367,6 +376,45 @@ def _block(
             for ji, joint in enumerate(JOINT_SEGMENTS):
                 _apply_rule(tuple(x[si, ji] for x in e), joint, side, block[si, ji])
         out[start:stop].T[...] = block.reshape(18, c)
+
+
+def seed_angles_reference(
+    markers: Mapping[str, NDArray[np.float64]], *, resolution: float = 0.0
+) -> dict[str, NDArray[np.float64]]:
+    """The 18 seed angles the readable way: segment frames, then each joint's angles.
+
+    What :func:`seed_angles` computes in blocks, written as the method reads:
+    :func:`seed_frames` builds the seven frames (:func:`gaitangles.geometry.frame_from_zy`),
+    and :func:`joint_angles` decomposes each joint (:func:`cardan_yxz`, then the signs of
+    :data:`SIGN_RULES`). The test suite holds the two equal to 1e-9 deg; use this one to
+    read or change the method, :func:`seed_angles` for speed.
+
+    Parameters
+    ----------
+    markers : mapping of str to ndarray, shape (n, 3), mm
+        The virtual markers of :data:`SEED_MARKERS`.
+    resolution : float
+        Storage resolution of the markers in mm (see :func:`seed_angles`).
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n, 3)
+        ``LHipAngles`` ... ``RAnkleAngles`` in degrees; all NaN where a segment's markers
+        are absent.
+    """
+    n = next(iter(markers.values())).shape[0] if markers else 0
+    frames = seed_frames(markers, resolution=resolution)
+    out = {}
+    for label in JOINT_OUTPUTS:
+        side, joint = label[0], label[1:].replace("Angles", "")
+        proximal, distal = JOINT_SEGMENTS[joint]
+        parent = frames.get(proximal if proximal == "pelvis" else side + proximal)
+        child = frames.get(side + distal)
+        if parent is None or child is None:
+            out[label] = np.full((n, 3), np.nan)
+        else:
+            out[label] = joint_angles(parent, child, joint, side)
+    return out
 
 
 def angles_to_columns(angles: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import EventError, MissingMarkerError, NoGaitWarning
+from .geometry import frame_from_axes
 from .trial import Event, Trial
 
 __all__ = [
@@ -323,11 +324,9 @@ def progression_signals(
     asis = _fill_gaps(0.5 * (m["LASI"] + m["RASI"]), max_gap)
     sacr = _fill_gaps(m[back], max_gap)  # type: ignore[index]
     centre = 0.5 * (asis + sacr)
-    fwd = asis - sacr
-    fwd[:, 2] = 0.0
-    norm = np.linalg.norm(fwd, axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        fwd = np.where(norm > 1e-9, fwd / norm, np.nan)
+    # the pelvis's own progression frame: z = lab up, x = where the pelvis faces
+    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), asis.shape)
+    fwd = frame_from_axes(up, asis - sacr, "zx")[:, :, 0]
     out: dict[str, NDArray[np.float64]] = {}
     for s in "LR":
         for key, lab in ((f"{s}HEE", heels[s]), (f"{s}TOE", toes[s])):

@@ -15,27 +15,32 @@ __all__ = [
     "unit",
     "cross",
     "dot",
+    "rot_x",
+    "rot_y",
+    "rot_z",
+    "axis_angle",
+    "rotation_from_rotvec",
+    "rotate_vectors",
+    "angle_about",
+    "frame_from_axes",
     "frame_from_zy",
     "frames_cf",
     "frame_from_bones",
     "rotate_about_z",
     "relative_rotation",
     "bone_points",
-    "DEGENERATE_NORM",
+    "DEGENERATE_MM",
     "RESOLUTION_FACTOR",
 ]
 
-#: Vectors shorter than this (mm) are treated as undefined: a frame built from
-#: coincident markers is NaN rather than an arbitrary direction.
-DEGENERATE_NORM = 1e-9
-
-#: Segment directions shorter than this (mm) come from coincident markers: float32 storage
-#: resolves ~2e-4 mm, real segment vectors are tens of mm; the frame is NaN.
-MIN_SEGMENT_MM = 1e-3
-
-#: Directions whose angle has a sine below this (0.2 millidegrees) are treated as parallel:
-#: a frame built from collinear markers is NaN, not a frame about an arbitrary axis.
-PARALLEL_SIN = 1e-6
+#: The one degeneracy threshold (mm). A direction shorter than this has none: a unit
+#: vector of it, or a frame whose primary direction is this short, is NaN; so is a frame
+#: where the part of the secondary direction perpendicular to the primary one is this
+#: short (coincident or collinear markers), rather than a frame about an arbitrary axis.
+#: Float32 storage resolves ~2e-4 mm at 2 m from the origin; real segment vectors are tens
+#: of mm. (For a unit secondary direction, such as a parent's axis, it is a sine: a frame
+#: within 0.06 deg of parallel axes is NaN.)
+DEGENERATE_MM = 1e-3
 
 #: With a storage resolution ``r`` (mm; integer C3D: POINT:SCALE), quantisation moves each
 #: coordinate by up to r/2, so the part of the y direction perpendicular to z (mm) is
@@ -101,7 +106,7 @@ def _dot_cf(
 
 
 def _unit_cf(
-    v: NDArray[np.float64], min_norm: float | NDArray[np.float64] = DEGENERATE_NORM
+    v: NDArray[np.float64], min_norm: float | NDArray[np.float64] = DEGENERATE_MM
 ) -> NDArray[np.float64]:
     """Normalise component-first vectors ``(..., 3, n)`` in place; degenerate -> NaN.
 
@@ -150,9 +155,8 @@ def frames_cf(
     Returns
     -------
     ndarray, shape (..., 3, 3, n)
-        ``[..., axis, component, frame]`` with axes x, y, z; NaN where ``z_dir`` or
-        ``y_dir`` is shorter than :data:`MIN_SEGMENT_MM` or they are parallel within
-        :data:`PARALLEL_SIN`.
+        ``[..., axis, component, frame]`` with axes x, y, z; NaN where ``z_dir``, or the
+        part of ``y_dir`` perpendicular to it, is no longer than :data:`DEGENERATE_MM`.
     """
     shape = np.broadcast_shapes(z_dir.shape, y_dir.shape)
     frames = np.empty(shape[:-2] + (3,) + shape[-2:])
@@ -187,15 +191,14 @@ def frames_cf_inplace(
     x, y_dir, z = frames[..., 0, :, :], frames[..., 1, :, :], frames[..., 2, :, :]
     noise = RESOLUTION_FACTOR * np.sqrt(3.0) * resolution if resolution > 0 else 0.0
     z_len = np.sqrt(_dot_cf(z, z)) if noise else None
-    _unit_cf(z, min_norm=max(MIN_SEGMENT_MM, noise))
-    # |y_dir x z| = |y_dir| sin(angle): y nearly parallel to z (collinear markers) is as
-    # undefined as coincident markers (y shorter than MIN_SEGMENT_MM), whatever the lengths
-    y_len2 = _dot_cf(y_dir, y_dir)
+    _unit_cf(z, min_norm=max(DEGENERATE_MM, noise))
+    # |y_dir x z| is the part of y_dir perpendicular to z: y nearly parallel to z
+    # (collinear markers) is as undefined as y of coincident markers
     _cross_cf(y_dir, z, out=x)
     x_len2 = _dot_cf(x, x)
-    bad = x_len2 <= (PARALLEL_SIN * PARALLEL_SIN) * y_len2
-    bad |= y_len2 <= MIN_SEGMENT_MM * MIN_SEGMENT_MM
+    bad = x_len2 <= DEGENERATE_MM * DEGENERATE_MM
     if z_len is not None:
+        y_len2 = _dot_cf(y_dir, y_dir)
         with np.errstate(invalid="ignore", divide="ignore"):
             limit = noise * (1.0 + np.sqrt(y_len2) / z_len)
             bad |= (x_len2 <= limit * limit) | (y_len2 <= noise * noise)
@@ -213,11 +216,12 @@ def frames_cf_inplace(
 
 
 def unit(v: ArrayLike) -> NDArray[np.float64]:
-    """Normalise rows to unit length; zero-length or non-finite rows become NaN.
+    """Normalise rows to unit length; degenerate or non-finite rows become NaN.
 
     Parameters
     ----------
     v : array_like, shape (n, 3)
+        Vectors in mm; a row no longer than :data:`DEGENERATE_MM` has no direction.
 
     Returns
     -------
@@ -225,6 +229,194 @@ def unit(v: ArrayLike) -> NDArray[np.float64]:
     """
     a = as_points(v)
     return np.ascontiguousarray(_unit_cf(np.array(a.T, dtype=np.float64)).T)
+
+
+def _elementary(angle: ArrayLike, i: int, j: int) -> NDArray[np.float64]:
+    """Rotation by ``angle`` (radians) in the plane of axes ``i`` -> ``j``."""
+    a = np.asarray(angle, dtype=np.float64)
+    c, s = np.cos(a), np.sin(a)
+    out = np.zeros(a.shape + (3, 3))
+    k = 3 - i - j
+    out[..., k, k] = 1.0
+    out[..., i, i] = c
+    out[..., j, j] = c
+    out[..., j, i] = s
+    out[..., i, j] = -s
+    return out
+
+
+def rot_x(angle: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices about x by ``angle``.
+
+    Parameters
+    ----------
+    angle : float or array_like, shape (n,)
+        Radians, positive counter-clockwise about +x (right-handed).
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (n, 3, 3)
+        ``[[1, 0, 0], [0, c, -s], [0, s, c]]``: ``R @ rot_x(a)`` turns frames ``R`` about
+        their own x axis.
+    """
+    return _elementary(angle, 1, 2)
+
+
+def rot_y(angle: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices about y by ``angle`` (radians): ``[[c, 0, s], [0, 1, 0], [-s, 0, c]]``.
+
+    Shapes as :func:`rot_x`.
+    """
+    return _elementary(angle, 2, 0)
+
+
+def rot_z(angle: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices about z by ``angle`` (radians): ``[[c, -s, 0], [s, c, 0], [0, 0, 1]]``.
+
+    Shapes as :func:`rot_x`.
+    """
+    return _elementary(angle, 0, 1)
+
+
+def axis_angle(axis: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices of ``angle`` about unit ``axis`` (Rodrigues' formula).
+
+    Parameters
+    ----------
+    axis : array_like, shape (n, 3)
+        Unit vectors (not normalised here).
+    angle : float or array_like, shape (n,)
+        Radians, right-handed about ``axis``.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+        ``I + sin(angle) K + (1 - cos(angle)) K @ K`` with ``K`` the cross-product matrix
+        of ``axis``; NaN rows give NaN matrices.
+    """
+    k = as_points(axis)
+    a = np.broadcast_to(np.asarray(angle, dtype=np.float64), k.shape[:1])
+    kx, ky, kz = k[:, 0], k[:, 1], k[:, 2]
+    zero = np.zeros_like(kx)
+    K = np.stack(
+        [
+            np.stack([zero, -kz, ky], -1),
+            np.stack([kz, zero, -kx], -1),
+            np.stack([-ky, kx, zero], -1),
+        ],
+        -2,
+    )
+    s = np.sin(a)[:, None, None]
+    c = np.cos(a)[:, None, None]
+    eye = np.broadcast_to(np.eye(3), K.shape)
+    return eye + s * K + (1.0 - c) * (K @ K)
+
+
+def rotation_from_rotvec(rotvec: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices from rotation vectors (axis times angle, radians).
+
+    Parameters
+    ----------
+    rotvec : array_like, shape (n, 3)
+        Radians; a zero vector is the identity.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+        :func:`axis_angle` of ``(rotvec / |rotvec|, |rotvec|)``; NaN rows give NaN.
+    """
+    r = as_points(rotvec)
+    theta = np.linalg.norm(r, axis=-1)
+    zero = theta == 0.0  # no axis, and no turn either
+    k = r / np.where(zero, 1.0, theta)[:, None]
+    return axis_angle(k, theta)
+
+
+def rotate_vectors(v: ArrayLike, axis: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
+    """Turn vectors ``v`` by ``angle`` about unit ``axis`` (Rodrigues' formula).
+
+    Parameters
+    ----------
+    v, axis : array_like, shape (n, 3)
+        ``axis`` of unit length (not normalised here).
+    angle : float or array_like, shape (n,)
+        Radians, right-handed about ``axis``.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        ``v cos(a) + (axis x v) sin(a) + axis (axis . v)(1 - cos(a))``.
+    """
+    v, k = as_points(v), as_points(axis)
+    a = np.broadcast_to(np.asarray(angle, dtype=np.float64), v.shape[:1])
+    c, s = np.cos(a)[:, None], np.sin(a)[:, None]
+    along = dot(k, v)[:, None] * k
+    return (v - along) * c + cross(k, v) * s + along
+
+
+def angle_about(axis: ArrayLike, reference: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
+    """The angle of ``v`` about ``axis``, measured from ``reference``, radians, shape (n,).
+
+    Parameters
+    ----------
+    axis, reference : array_like, shape (n, 3)
+        Unit vectors, ``reference`` perpendicular to ``axis``.
+    v : array_like, shape (n, 3)
+        Any length; its component along ``axis`` does not count.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``atan2(v . (axis x reference), v . reference)`` in (-pi, pi], right-handed about
+        ``axis``; NaN where an input is.
+    """
+    k, ref, w = as_points(axis), as_points(reference), as_points(v)
+    return np.arctan2(dot(w, cross(k, ref)), dot(w, ref))
+
+
+_AXES = "xyz"
+
+
+def frame_from_axes(
+    primary: ArrayLike, secondary: ArrayLike, axes: str = "zy", *, resolution: float = 0.0
+) -> NDArray[np.float64]:
+    """Right-handed orthonormal frames from two directions: one kept, one giving the plane.
+
+    Parameters
+    ----------
+    primary, secondary : array_like, shape (n, 3), mm
+        The direction of the frame's axis ``axes[0]`` (kept exactly), and a direction in
+        the plane of axes ``axes[0]`` and ``axes[1]``, on the positive side of
+        ``axes[1]`` (only its part perpendicular to ``primary`` counts).
+    axes : {"zy", "yx", "xz", "zx", "yz", "xy"}
+        Which frame axes the two directions give. Plug-in Gait's segments are ``"zy"``
+        (:func:`frame_from_zy`), its pelvis ``"yx"`` (y = LASI - RASI, x forward), a
+        progression frame ``"zx"`` (z up, x forward).
+    resolution : float
+        Storage resolution of the markers (mm; 0: float storage), see
+        :func:`frames_cf_inplace`.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+        Columns x, y, z (segment to lab); NaN where ``primary``, or the part of
+        ``secondary`` perpendicular to it, is no longer than :data:`DEGENERATE_MM`.
+    """
+    if len(axes) != 2 or axes[0] not in _AXES or axes[1] not in _AXES or axes[0] == axes[1]:
+        raise ValueError(f"axes must be two different letters of 'xyz', got {axes!r}")
+    p, s = _AXES.index(axes[0]), _AXES.index(axes[1])
+    t = 3 - p - s
+    # the kernel builds (a, b, c) = (unit(s x p), c x a, unit(p)): right-handed when
+    # (t, s, p) is a cyclic order of (x, y, z); otherwise the third axis is -a
+    kernel = frame_from_zy(primary, secondary, resolution=resolution)
+    out = np.empty_like(kernel)
+    out[:, :, p] = kernel[:, :, 2]
+    out[:, :, s] = kernel[:, :, 1]
+    if (s - p) % 3 == 2:
+        out[:, :, t] = kernel[:, :, 0]
+    else:
+        np.negative(kernel[:, :, 0], out=out[:, :, t])
+    return out
 
 
 def frame_from_zy(

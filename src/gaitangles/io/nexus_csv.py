@@ -42,7 +42,7 @@ def _is_number(cell: str) -> bool:
 
 
 def rotation_matrix_from_rotvec(rotvec_deg: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rodrigues' formula, vectorised.
+    """Rotation matrices of Nexus's bone rotation vectors, given in degrees.
 
     Parameters
     ----------
@@ -52,28 +52,12 @@ def rotation_matrix_from_rotvec(rotvec_deg: NDArray[np.float64]) -> NDArray[np.f
     Returns
     -------
     ndarray, shape (n, 3, 3)
-        Rotation matrices; NaN rows give NaN matrices.
+        :func:`gaitangles.geometry.rotation_from_rotvec` of the vectors in radians; NaN
+        rows give NaN matrices.
     """
-    r = np.radians(np.asarray(rotvec_deg, dtype=np.float64))
-    theta = np.linalg.norm(r, axis=-1)
-    small = theta < 1e-12
-    safe = np.where(small, 1.0, theta)
-    k = r / safe[:, None]
-    k[small] = 0.0
-    kx, ky, kz = k[:, 0], k[:, 1], k[:, 2]
-    zero = np.zeros_like(kx)
-    K = np.stack(
-        [
-            np.stack([zero, -kz, ky], -1),
-            np.stack([kz, zero, -kx], -1),
-            np.stack([-ky, kx, zero], -1),
-        ],
-        -2,
-    )
-    s = np.sin(theta)[:, None, None]
-    c = np.cos(theta)[:, None, None]
-    eye = np.broadcast_to(np.eye(3), K.shape)
-    return eye + s * K + (1.0 - c) * (K @ K)
+    from ..geometry import rotation_from_rotvec
+
+    return rotation_from_rotvec(np.radians(np.asarray(rotvec_deg, dtype=np.float64)))
 
 
 def bone_points_from_pose(

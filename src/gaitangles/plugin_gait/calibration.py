@@ -41,8 +41,9 @@ from collections.abc import Callable, Iterable, Mapping
 
 import numpy as np
 
+from ..angles import cardan_yxz
 from ..errors import CalibrationWarning, DefaultParameterWarning, MissingMarkerError
-from ..geometry import cross, dot, frame_from_zy, unit
+from ..geometry import angle_about, cross, dot, frame_from_zy, unit
 from ..trial import Trial
 from .model import _has_kad, chord, default_asis_trocanter, segment_frames
 
@@ -86,11 +87,6 @@ def kad_knee_marker(
     return cen + (side / np.sqrt(6.0))[:, None] * n
 
 
-def _angle_about(axis: np.ndarray, lateral: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Angle of ``v`` about unit ``axis`` from unit ``lateral`` (right-handed), (n,)."""
-    return np.arctan2(dot(v, cross(axis, lateral)), dot(v, lateral))
-
-
 def _nanmean(a: np.ndarray, what: str, static: Trial) -> float:
     ok = np.isfinite(a)
     if not ok.any():
@@ -128,7 +124,7 @@ def _kad(
         m[f"{side}KNE"] = kne
         kjc = chord(hjc, kne, kax, (subj[f"{side}KneeWidth"] + md) / 2.0)
         thi = np.asarray(m[f"{side}THI"], dtype=np.float64)
-        thr = _angle_about(unit(hjc - kjc), unit(kne - kjc), thi - kjc)
+        thr = angle_about(unit(hjc - kjc), unit(kne - kjc), thi - kjc)
         subj[f"{side}ThighRotation"] = sign * _nanmean(thr, f"the {side} thigh rotation", static)
         ank = np.asarray(m[f"{side}ANK"], dtype=np.float64)
         aw = (subj[f"{side}AnkleWidth"] + md) / 2.0
@@ -139,7 +135,7 @@ def _kad(
             z = unit(kjc - ajc)
             knee_axis = kne - kjc
             lat_k = unit(knee_axis - dot(knee_axis, z)[:, None] * z)
-            tt = _angle_about(z, lat_k, ank - ajc)
+            tt = angle_about(z, lat_k, ank - ajc)
             subj[f"{side}TibialTorsion"] = -sign * _nanmean(tt, f"the {side} tibial torsion",
                                                             static)
             # the bimalleolar axis leaves the transverse plane by AnkleAbAdd (ANK below)
@@ -147,13 +143,13 @@ def _kad(
             abadd = -np.arcsin(np.clip(dot(unit(bimal), z), -1.0, 1.0))
             subj[f"{side}AnkleAbAdd"] = _nanmean(abadd, f"the {side} ankle abduction", static)
             lat_a = unit(bimal - dot(bimal, z)[:, None] * z)
-            shr = _angle_about(z, lat_a, tib - ajc)
+            shr = angle_about(z, lat_a, tib - ajc)
             subj[f"{side}ShankRotation"] = sign * _nanmean(shr, f"the {side} shank rotation",
                                                            static)
             medial[side] = (ajc, frame_from_zy(z, sign * lat_a))
         else:
             ajc = chord(kjc, ank, kax, aw)
-            shr = _angle_about(unit(kjc - ajc), unit(ank - ajc), tib - ajc)
+            shr = angle_about(unit(kjc - ajc), unit(ank - ajc), tib - ajc)
             subj[f"{side}ShankRotation"] = sign * _nanmean(shr, f"the {side} shank rotation",
                                                            static)
     return medial
@@ -215,7 +211,7 @@ def _shank_rotation_from_torsion(
         ajc, kjc = f[f"{side}AJC"], f[f"{side}KJC"]
         ank = np.asarray(m[f"{side}ANK"], dtype=np.float64)
         tib = np.asarray(m[f"{side}TIB"], dtype=np.float64)
-        ang = _angle_about(unit(kjc - ajc), unit(ank - ajc), tib - ajc)
+        ang = angle_about(unit(kjc - ajc), unit(ank - ajc), tib - ajc)
         measured = sign * _nanmean(ang, f"the {side} shank rotation", static)
         stored = float(calib.get(f"{side}ShankRotation", 0.0) or 0.0)
         # a stored value this measurement confirms is kept (it is exact; ours carries the
@@ -316,9 +312,7 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
             tibia = f[f"{side}tibia"]
             unc = f[f"{side}foot_uncorrected"]
         anat = frame_from_zy(hee - toe, tibia[:, :, 1])
-        r = np.einsum("nki,nkj->nij", unc, anat)
-        e1 = np.arctan2(r[:, 0, 2], r[:, 2, 2])
-        e2 = np.arcsin(np.clip(-r[:, 1, 2], -1.0, 1.0))
+        e1, e2, _e3 = cardan_yxz(unc, anat, degrees=False)  # anatomical in uncorrected
         ok = np.isfinite(e1) & np.isfinite(e2)
         if not ok.any():
             raise MissingMarkerError(

@@ -36,7 +36,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import DegenerateGeometryWarning, GapWarning, MissingMarkerError
-from ..geometry import bone_points, cross, dot, frame_from_zy, rotate_about_z, unit
+from ..geometry import (
+    angle_about,
+    bone_points,
+    dot,
+    frame_from_axes,
+    frame_from_zy,
+    rot_x,
+    rot_y,
+    rotate_about_z,
+    rotate_vectors,
+    unit,
+)
 from ..trial import Trial
 
 __all__ = [
@@ -103,13 +114,11 @@ def pelvis_frame(lasi: Array, rasi: Array, sacr: Array) -> Array:
     Returns
     -------
     ndarray, shape (n, 3, 3)
-        Columns x (anterior), y (left), z (up); NaN where undefined.
+        Columns x (anterior), y (left), z (up): y = unit(LASI - RASI) kept exactly, x the
+        part of (mid-ASIS - SACR) perpendicular to it (:func:`frame_from_axes` ``"yx"``);
+        NaN where undefined.
     """
-    y = unit(lasi - rasi)
-    back = (lasi + rasi) / 2.0 - sacr
-    x = unit(back - dot(back, y)[:, None] * y)
-    z = cross(x, y)
-    return np.stack([x, y, z], axis=-1)
+    return frame_from_axes(lasi - rasi, (lasi + rasi) / 2.0 - sacr, "yx")
 
 
 def hip_joint_centres(
@@ -213,11 +222,8 @@ def chord(
         n = radial.shape[0]
 
         def residual(psi: Array) -> Array:
-            j = centre + _turn(radial, u, psi)
-            z = unit(proximal - j)
-            lat = unit(lateral - j)
-            wj = wand - j
-            return np.arctan2(dot(wj, cross(z, lat)), dot(wj, lat)) - offset
+            j = centre + rotate_vectors(radial, u, psi)
+            return angle_about(unit(proximal - j), unit(lateral - j), wand - j) - offset
 
         # Secant iterations on the angle psi by which J turns about u (vectorised).
         psi0 = np.zeros(n)
@@ -229,7 +235,7 @@ def chord(
                 slope = (r1 - r0) / (psi1 - psi0)
                 nxt = np.where(np.abs(r1) > 0.0, psi1 - r1 / slope, psi1)
             psi0, r0, psi1 = psi1, r1, np.where(np.isfinite(nxt), nxt, psi1)
-        radial = _turn(radial, u, psi1)
+        radial = rotate_vectors(radial, u, psi1)
     return centre + radial
 
 
@@ -279,11 +285,6 @@ def ankle_centre(
     z0 = unit(knee - j0)
     l0 = unit(ankle - j0)
     return ankle - delta * (np.cos(abadd) * l0 - np.sin(abadd) * z0)
-
-
-def _turn(v: Array, axis: Array, angle: Array) -> Array:
-    """Rodrigues turn of vectors ``v`` perpendicular to unit ``axis`` by ``angle`` (n,)."""
-    return v * np.cos(angle)[:, None] + cross(axis, v) * np.sin(angle)[:, None]
 
 
 def _req(subject: Mapping[str, float], name: str) -> float:
@@ -472,7 +473,7 @@ def segment_frames(
                 sole_delta=float(subject.get(f"{side}SoleDelta", 0.0)),
             )
         else:
-            foot = unc @ _ry(-pf) @ _rx(-sign * ro)
+            foot = unc @ rot_y(-pf) @ rot_x(-sign * ro)
         for what, R, inputs in (
             ("femur", fem, (hjc, kne, thi)),
             ("tibia", tib_t, (kjc, ank, tib)),
@@ -486,16 +487,6 @@ def segment_frames(
             f"{side}foot": foot, f"{side}foot_uncorrected": unc,
         })
     return out
-
-
-def _ry(a: float) -> Array:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rx(a: float) -> Array:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _bones(prefix: str, origin: Array, R: Array, scale: Array | float) -> dict[str, Array]:

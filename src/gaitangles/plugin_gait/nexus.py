@@ -27,7 +27,14 @@ from numpy.typing import NDArray
 
 from ..angles import _SEED_SPEC, JOINT_OUTPUTS, joint_angles, unwrap_deg, wrap_deg
 from ..errors import MissingMarkerError
-from ..geometry import frame_from_bones, frame_from_zy, rotate_about_z, unit
+from ..geometry import (
+    angle_about,
+    frame_from_axes,
+    frame_from_bones,
+    frame_from_zy,
+    rotate_about_z,
+    unit,
+)
 from ..trial import Trial
 
 __all__ = [
@@ -126,8 +133,9 @@ def tibial_torsion_from_markers(
         return None
     R = frame_from_bones(markers[bone + "O"], markers[bone + "L"], markers[bone + "P"])
     sign = 1.0 if side == "L" else -1.0
-    v = np.einsum("nki,nk->ni", R, unit(sign * (markers[side + "ANK"] - markers[bone + "O"])))
-    theta = np.arctan2(-v[:, 0], v[:, 1])
+    # the ankle direction's angle about the untorsioned tibia's z, from its y
+    ankle = unit(sign * (markers[side + "ANK"] - markers[bone + "O"]))
+    theta = angle_about(R[:, :, 2], R[:, :, 1], ankle)
     if not np.isfinite(theta).any():
         return None
     th = float(np.nanmedian(theta))
@@ -192,13 +200,12 @@ def progression_frame(forward: NDArray[np.float64], n: int) -> NDArray[np.float6
     Returns
     -------
     ndarray, shape (n, 3, 3)
-        The same frame for every frame (a read-only broadcast view).
+        The same frame for every frame (a read-only broadcast view): z = lab +Z kept, x
+        the horizontal part of ``forward`` (:func:`frame_from_axes` ``"zx"``).
     """
-    x = np.asarray(forward, dtype=np.float64)
-    z = np.array([0.0, 0.0, 1.0])
-    y = np.cross(z, x)
-    R = np.stack([x, y, z], axis=-1)
-    return np.broadcast_to(R, (n, 3, 3))
+    up = np.array([[0.0, 0.0, 1.0]])
+    R = frame_from_axes(up, np.asarray(forward, dtype=np.float64).reshape(1, 3), "zx")
+    return np.broadcast_to(R[0], (n, 3, 3))
 
 
 def nexus_angles_from_markers(
