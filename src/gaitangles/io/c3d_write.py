@@ -324,8 +324,39 @@ def _write_back(
     description: str,
     angles: bool,
 ) -> list[str]:
-    source = Path(source)
-    target = Path(target)
+    """The copy of ``source`` with ``outputs`` as points (angles or markers), written."""
+    source, target = Path(source), Path(target)
+    _check_request(source, target, prefix)
+    layout = check_c3d_layout(source)
+    raw = source.read_bytes()
+    n_frames = _output_frames(outputs, layout, len(raw), source, target)
+    records = list(layout.records)
+    point, gid, label_chain, existing = _point_labels(records, layout, source)
+    names = list(outputs)
+    labels, _subject = output_labels(existing, names, prefix)
+    clash = _clashes(labels, existing)
+    if clash and not overwrite:
+        raise _clash_error(source, target, clash, labels, names, prefix, angles)
+    values = np.stack([np.asarray(outputs[k], dtype=np.float64) for k in names], axis=1)
+    if not angles:  # markers are given in mm; the file stores POINT:UNITS
+        values = values / _units_to_mm(point)
+    data, new_labels = _data_section(raw, layout, n_frames, _encode_points(values, layout),
+                                     labels, clash)
+    n_points = layout.n_points + len(new_labels)
+    if n_points > 65535:
+        raise ShapeError(f"{target}: a C3D holds at most 65535 points")
+    _add_point_parameters(records, gid, label_chain, layout, new_labels, description)
+    if angles:
+        _list_angles(records, gid, labels, target)
+    _set_counts(records, n_points, n_frames if n_frames < layout.n_frames else None)
+    out = _assemble(raw, layout, records, data, n_points, n_frames, target)
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(out)
+    return labels
+
+
+def _check_request(source: Path, target: Path, prefix: str) -> None:
+    """Refuse a source that is not a C3D, and a prefix a C3D label cannot hold."""
     if source.suffix.lower() != ".c3d":
         raise UnsupportedFormatError(
             f"{target}: C3D write-back needs a C3D input, got {source}; write a .csv or "
@@ -336,19 +367,31 @@ def _write_back(
             f"{target}: prefix {prefix!r}: C3D labels are ASCII; use letters, digits and "
             "'_' only (e.g. prefix='ga')"
         )
-    layout = check_c3d_layout(source)
-    raw = source.read_bytes()
-    names = list(outputs)
-    if not names:
+
+
+def _output_frames(
+    outputs: Mapping[str, NDArray[np.float64]],
+    layout: C3DLayout,
+    file_bytes: int,
+    source: Path,
+    target: Path,
+) -> int:
+    """The frame count of the outputs: all (n_frames, 3), n_frames the file's own.
+
+    A truncated file (fewer complete frames than its header says) takes outputs of its
+    complete frames; the copy then holds those frames only.
+    """
+    if not outputs:
         raise ShapeError(f"{target}: no outputs to write")
-    n = {np.asarray(v).shape for v in outputs.values()}
-    if len(n) != 1 or len(next(iter(n))) != 2 or next(iter(n))[1] != 3:
-        raise ShapeError(f"{target}: outputs must all have shape (n_frames, 3), got {sorted(n)}")
-    n_frames = next(iter(n))[0]
-    word = 4 if layout.scale < 0 else 2
-    point_bytes = 4 * word
+    shapes = {np.asarray(v).shape for v in outputs.values()}
+    first = next(iter(shapes))
+    if len(shapes) != 1 or len(first) != 2 or first[1] != 3:
+        raise ShapeError(
+            f"{target}: outputs must all have shape (n_frames, 3), got {sorted(shapes)}"
+        )
+    n_frames = first[0]
     data_off = (layout.data_start_block - 1) * 512
-    complete = (len(raw) - data_off) // layout.frame_bytes if layout.frame_bytes else 0
+    complete = (file_bytes - data_off) // layout.frame_bytes if layout.frame_bytes else 0
     if n_frames > min(layout.n_frames, complete) or (
         n_frames < layout.n_frames and complete >= layout.n_frames
     ):
@@ -356,18 +399,24 @@ def _write_back(
             f"{target}: outputs have {n_frames} frames but {source} holds "
             f"{min(layout.n_frames, complete)}"
         )
+    return int(n_frames)
 
-    records = list(layout.records)
-    lookup = parameter_lookup(records)
-    point = lookup.get("POINT")
+
+def _point_labels(
+    records: list[ParamRecord], layout: C3DLayout, source: Path
+) -> tuple[dict[str, ParamRecord], int, list[ParamRecord], list[str]]:
+    """The POINT group: its parameters, group id, LABELS chain and the labels stored."""
+    point = parameter_lookup(records).get("POINT")
     if point is None:
         raise InvalidFileError(f"{source}: the C3D has no POINT group; cannot add outputs")
     gid = next(-r.group_id for r in records if r.is_group and r.key == "POINT")
     label_chain = _chain(point, "LABELS")
     existing_raw = [s for r in label_chain for s in r.strings()][: layout.n_points]
-    existing = [s.decode("latin-1").strip() for s in existing_raw]
-    labels, subject = output_labels(existing, names, prefix)
+    return dict(point), gid, label_chain, [s.decode("latin-1").strip() for s in existing_raw]
 
+
+def _clashes(labels: list[str], existing: list[str]) -> dict[str, int]:
+    """New labels already in the file (with or without its subject prefix): their index."""
     stripped = {lab.split(":", 1)[1] if ":" in lab else lab: i for i, lab in enumerate(existing)}
     exact = {lab: i for i, lab in enumerate(existing)}
     clash = {}
@@ -376,23 +425,49 @@ def _write_back(
         i = exact.get(lab, stripped.get(short))
         if i is not None:
             clash[lab] = i
-    if clash and not overwrite:
-        what = "Vicon's outputs are" if angles else "points already in the file are"
-        raise OutputExistsError(
-            f"{target}: {source.name} already holds {', '.join(sorted(clash))}; {what} "
-            "never overwritten: pass --prefix (e.g. --prefix ga writes "
-            f"{labels[0].replace(prefix + names[0], 'ga' + names[0])}) or "
-            "--overwrite-outputs"
-        )
+    return clash
 
-    values = np.stack([np.asarray(outputs[k], dtype=np.float64) for k in names], axis=1)
-    if not angles:  # markers are given in mm; the file stores POINT:UNITS
-        units_rec = point.get("UNITS")
-        unit = (units_rec.strings()[:1] or [b"mm"])[0] if units_rec else b"mm"
-        factor = UNIT_TO_MM.get(unit.decode("latin-1").strip().lower(), 1.0)
-        values = values / factor
-    encoded = _encode_points(values, layout)  # (n_frames, k * point_bytes)
 
+def _clash_error(
+    source: Path,
+    target: Path,
+    clash: Mapping[str, int],
+    labels: list[str],
+    names: list[str],
+    prefix: str,
+    angles: bool,
+) -> OutputExistsError:
+    """The refusal to write over points the file holds, with the two ways out."""
+    what = "Vicon's outputs are" if angles else "points already in the file are"
+    return OutputExistsError(
+        f"{target}: {source.name} already holds {', '.join(sorted(clash))}; {what} "
+        "never overwritten: pass --prefix (e.g. --prefix ga writes "
+        f"{labels[0].replace(prefix + names[0], 'ga' + names[0])}) or "
+        "--overwrite-outputs"
+    )
+
+
+def _units_to_mm(point: Mapping[str, ParamRecord]) -> float:
+    """The factor from the file's POINT:UNITS to mm (1 when absent or unknown)."""
+    units_rec = point.get("UNITS")
+    unit = (units_rec.strings()[:1] or [b"mm"])[0] if units_rec else b"mm"
+    return UNIT_TO_MM.get(unit.decode("latin-1").strip().lower(), 1.0)
+
+
+def _data_section(
+    raw: bytes,
+    layout: C3DLayout,
+    n_frames: int,
+    encoded: NDArray[np.uint8],
+    labels: list[str],
+    clash: Mapping[str, int],
+) -> tuple[bytes, list[str]]:
+    """The new data section: stored points, clashing ones replaced, new ones, analogs.
+
+    Returns the bytes and the labels of the points appended (in order).
+    """
+    point_bytes = 4 * (4 if layout.scale < 0 else 2)
+    data_off = (layout.data_start_block - 1) * 512
     frames = np.frombuffer(
         raw, dtype=np.uint8, count=n_frames * layout.frame_bytes, offset=data_off
     ).reshape(n_frames, layout.frame_bytes)
@@ -408,12 +483,19 @@ def _write_back(
         else:
             new_cols.append(cols)
             new_labels.append(lab)
-    n_points = layout.n_points + len(new_labels)
-    if n_points > 65535:
-        raise ShapeError(f"{target}: a C3D holds at most 65535 points")
-    data = np.concatenate([pts, *new_cols, analog], axis=1).tobytes()
+    return np.concatenate([pts, *new_cols, analog], axis=1).tobytes(), new_labels
 
-    # --- parameters
+
+def _add_point_parameters(
+    records: list[ParamRecord],
+    gid: int,
+    label_chain: list[ParamRecord],
+    layout: C3DLayout,
+    new_labels: list[str],
+    description: str,
+) -> None:
+    """Append the new points to POINT:LABELS and POINT:DESCRIPTIONS (in place)."""
+    point = parameter_lookup(records)["POINT"]
     _extend_chain(
         records, gid, label_chain, "LABELS", [s.encode("latin-1") for s in new_labels],
         after=label_chain[-1] if label_chain else point["USED"],
@@ -428,17 +510,32 @@ def _write_back(
             after=desc_chain[-1],
             expected=layout.n_points,
         )
-    point = parameter_lookup(records)["POINT"]
-    if angles:
-        _list_angles(records, gid, labels, target)
-    point = parameter_lookup(records)["POINT"]
+
+
+def _set_counts(records: list[ParamRecord], n_points: int, n_frames: int | None) -> None:
+    """POINT:USED = ``n_points``; POINT:FRAMES = ``n_frames`` unless None (in place)."""
     point = parameter_lookup(records)["POINT"]
     if "USED" in point:
         records[records.index(point["USED"])] = _int16_record(point["USED"], n_points)
-    truncated = n_frames < layout.n_frames
-    if truncated and "FRAMES" in point:
+    if n_frames is not None and "FRAMES" in point:
         records[records.index(point["FRAMES"])] = _int16_record(point["FRAMES"], n_frames)
 
+
+def _assemble(
+    raw: bytes,
+    layout: C3DLayout,
+    records: list[ParamRecord],
+    data: bytes,
+    n_points: int,
+    n_frames: int,
+    target: Path,
+) -> bytes:
+    """The whole file: header, parameter section (moving the data when it grows), data.
+
+    When the parameters need more blocks, the data starts later: header word 9 and
+    POINT:DATA_START follow. Blocks between the header and the parameters (rare) are
+    copied as they were.
+    """
     param_block = raw[0]
     pstart = (param_block - 1) * 512
     phead = raw[pstart : pstart + 4]
@@ -454,22 +551,18 @@ def _write_back(
             data_start = max(data_start, param_block + n_blocks)
     if data_start > 65535:
         raise ShapeError(f"{target}: the C3D parameter section is too large")
-
     header = bytearray(raw[:512])
     header[2:4] = struct.pack("<H", n_points)
     header[16:18] = struct.pack("<H", data_start)
-    if truncated:
+    if n_frames < layout.n_frames:  # truncated input: the copy ends at its last frame
         header[8:10] = struct.pack("<H", (layout.first_frame + n_frames - 1) & 0xFFFF)
-    # blocks between the header and the parameters (rare) are copied as they were
-    out = bytearray(raw[: pstart])
+    out = bytearray(raw[:pstart])
     out[:512] = header
     out += section
     out += b"\x00" * ((data_start - 1) * 512 - len(out))
     out += data
     out += b"\x00" * (-len(out) % 512)
-    with atomic_path(target) as tmp:
-        tmp.write_bytes(bytes(out))
-    return labels
+    return bytes(out)
 
 
 def write_c3d_with_points(
