@@ -19,6 +19,7 @@ import os
 import re
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -494,95 +495,8 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
         The CSV has no Trajectories or Model Outputs section.
     """
     path = Path(path)
-    text, notes = _decode(path.read_bytes())
-    lines, layout, bare_cr = _normalise(text)
-    notes += layout
-    del text
-    if bare_cr:
-        warnings.warn(
-            GaitAnglesWarning(
-                f"{path}: {bare_cr} carriage return(s) (CR) without a line feed, read as line "
-                "ends"
-            ),
-            stacklevel=2,
-        )
-    rows = _Rows(lines, path)  # header rows parsed on demand; data blocks as text
-    ends_mid_line = bool(lines) and not _ends_line(path)
-    if ends_mid_line:
-        # Nexus ends every line; a file ending mid-line was cut short (copy interrupted)
-        lines.pop()
-        warnings.warn(
-            GaitAnglesWarning(
-                f"{path}: the CSV ends in the middle of a line (cut short?); its last, "
-                "incomplete row is ignored"
-            ),
-            stacklevel=2,
-        )
-
-    sections: list[
-        tuple[str, float, list[str], list[str], list[str], NDArray[np.float64], int]
-    ] = []
-    i = 0
-    n = len(rows)
-    while i < n:
-        title = lines[i].split(",", 1)[0].strip().strip('"').lower()
-        if title in _SECTIONS:
-            _check_width(path, lines[i], i + 1)
-            row = rows[i]
-            title = row[0].lower() if row else ""
-        if title in _SECTIONS and i + 1 < n and _is_number(lines[i + 1].split(",", 1)[0]):
-            for k in range(i + 1, min(i + 5, n)):
-                _check_width(path, lines[k], k + 1)
-            rate = float(rows[i + 1][0])
-            j = i + 2
-            labels_row: list[str] = []
-            # labels row: first cell empty, some labels later
-            if j < n and rows[j] and rows[j][0] == "":
-                labels_row = rows[j]
-                j += 1
-            if j >= n or not rows[j] or rows[j][0].lower() not in ("frame", "field #"):
-                raise UnsupportedFormatError(
-                    f"{path}: the '{row[0]}' section has no 'Frame' or 'Field #' header row; "
-                    "export the trial again from Nexus as CSV"
-                )
-            if not any(labels_row):
-                raise InvalidFileError(
-                    f"{path}: the '{row[0]}' section has no labels row (the marker and output "
-                    f"names, expected on line {j}); the file is damaged, export the trial "
-                    "again from Nexus"
-                )
-            comps = rows[j]
-            n_index = 2 if len(comps) > 1 and comps[1].lower() == "sub frame" else 1
-            j += 1
-            units: list[str] = []
-            if j < n and rows[j] and not _is_number(rows[j][0]):
-                units = rows[j]
-                j += 1
-            elif n_index == 2:  # Nexus 2.x writes a units row under the components
-                warnings.warn(
-                    GaitAnglesWarning(
-                        f"{path}: the '{row[0]}' section has no units row (line {j + 1}); "
-                        "markers are taken as mm and outputs by their names"
-                    ),
-                    stacklevel=2,
-                )
-            good, j = _data_block(lines, j, len(comps), path)
-            if len(good) * len(comps) > _MAX_CELLS:
-                raise InvalidFileError(
-                    f"{path}: the '{row[0]}' section holds {len(good)} rows of "
-                    f"{len(comps)} columns, more than gaitangles reads at once "
-                    f"({_MAX_CELLS} samples); export fewer frames or markers"
-                )
-            block = _parse_lines([lines[k] for k in good], len(comps), path)
-            if n_index == 2:  # only sub frame 0 rows are points; sub frames are analog
-                keep = np.nan_to_num(block[:, 1]) == 0
-                good = [k for k, ok in zip(good, keep, strict=True) if ok]
-                block = block[keep]
-            _check_unique_frames(path, block, good)
-            sections.append((_SECTIONS[title], rate, labels_row, comps, units, block, n_index))
-            i = max(j, i + 1)
-        else:
-            i += 1
+    lines, notes = _read_lines(path)
+    sections = _find_sections(path, lines)
     if not sections and lines and _is_marker_table(lines[0]):
         return _read_marker_table(path, lines)
     if not sections:
@@ -591,57 +505,14 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
             f"{path}: not a Nexus CSV export (no 'Trajectories' or 'Model Outputs' section "
             f"found{read_as}); export the trial from Nexus with File > Export > CSV"
         )
-
-    if not any(s[5].size for s in sections):
-        raise InvalidFileError(f"{path}: the CSV export holds no data rows")
-    frames_all = np.unique(np.concatenate([s[5][:, 0] for s in sections if s[5].size]))
-    _check_frames(path, frames_all)
-    for kind_, *_rest, block_, _n in sections:
-        _warn_missing_rows(path, block_, kind_.title())
-    frames_all = frames_all.astype(np.int64)
-    first = int(frames_all[0])
-    n_frames = int(frames_all[-1]) - first + 1
-    rate = sections[0][1]
-    if not 0 < rate <= 1e6:
-        raise InvalidFileError(
-            f"{path}: the CSV declares a frame rate of {rate:g} Hz; export the trial again"
-        )
-
+    first, n_frames, rate = _frame_range(path, sections)
     markers: dict[str, NDArray[np.float64]] = {}
     outputs: dict[str, NDArray[np.float64]] = {}
     types: dict[str, str] = {}
     prefix_seen: str | None = None
-    for kind, _rate, labels_row, comps, units, block, n_index in sections:
-        if block.size == 0:
-            continue
-        idx = block[:, 0].astype(np.int64) - first
-        starts = [c for c in range(n_index, len(labels_row)) if labels_row[c]]
-        names, prefix = split_prefix([labels_row[c] for c in starts])
+    for section in sections:
+        prefix = _section_points(section, first, n_frames, markers, outputs, types)
         prefix_seen = prefix_seen or prefix
-        for k, (c0, name) in enumerate(zip(starts, names, strict=True)):
-            c1 = starts[k + 1] if k + 1 < len(starts) else len(comps)
-            group = [x.upper() for x in comps[c0:c1]]
-            unit = units[c0] if c0 < len(units) else ""
-            if group[:9] == _BONE_COMPONENTS:
-                pose = np.full((n_frames, 9), np.nan)
-                pose[idx] = block[:, c0 : c0 + 9]
-                for suffix, pts in bone_points_from_pose(pose).items():
-                    markers.setdefault(name + suffix, pts)
-                continue
-            if group[:3] != ["X", "Y", "Z"]:
-                continue
-            arr = np.full((n_frames, 3), np.nan)
-            arr[idx] = block[:, c0 : c0 + 3]
-            out_kind = guess_output_type(name)
-            if kind == "model outputs" and out_kind is None and unit.lower() not in UNIT_TO_MM:
-                out_kind = "scalar"
-            if out_kind is not None:
-                outputs.setdefault(name, arr)
-                types.setdefault(name, out_kind)
-            else:
-                factor = UNIT_TO_MM.get(unit.lower(), 1.0) if unit else 1.0
-                markers.setdefault(name, zeros_to_nan(arr) * factor)
-
     return Trial(
         markers=markers,
         outputs=outputs,
@@ -654,3 +525,195 @@ def read_nexus_csv(path: str | os.PathLike[str]) -> Trial:
         software="Vicon Nexus (CSV export)",
         fmt="csv",
     )
+
+
+class _Section(NamedTuple):
+    """One section of a Nexus CSV, parsed."""
+
+    kind: str  #: "trajectories" or "model outputs"
+    rate: float  #: Hz
+    labels: list[str]  #: the labels row (a label where a point's columns start)
+    comps: list[str]  #: the components row (Frame, Sub Frame, X, Y, Z, RX...)
+    units: list[str]  #: the units row (empty in Nexus 1.x)
+    block: NDArray[np.float64]  #: the data rows (sub frame 0 only), one column per cell
+    n_index: int  #: frame columns before the data (2 with Sub Frame, else 1)
+
+
+def _read_lines(path: Path) -> tuple[list[str], list[str]]:
+    """The file's lines in Nexus's own form, and what was not (see :func:`_normalise`).
+
+    Warns about carriage returns read as line ends, and leaves out a last line that the
+    file ends in the middle of (a copy cut short).
+    """
+    text, notes = _decode(path.read_bytes())
+    lines, layout, bare_cr = _normalise(text)
+    notes += layout
+    del text
+    if bare_cr:
+        warnings.warn(
+            GaitAnglesWarning(
+                f"{path}: {bare_cr} carriage return(s) (CR) without a line feed, read as line "
+                "ends"
+            ),
+            stacklevel=3,
+        )
+    if lines and not _ends_line(path):
+        # Nexus ends every line; a file ending mid-line was cut short (copy interrupted)
+        lines.pop()
+        warnings.warn(
+            GaitAnglesWarning(
+                f"{path}: the CSV ends in the middle of a line (cut short?); its last, "
+                "incomplete row is ignored"
+            ),
+            stacklevel=3,
+        )
+    return lines, notes
+
+
+def _find_sections(path: Path, lines: list[str]) -> list[_Section]:
+    """Every Trajectories and Model Outputs section of the file, in order."""
+    rows = _Rows(lines, path)  # header rows parsed on demand; data blocks as text
+    sections: list[_Section] = []
+    i = 0
+    n = len(rows)
+    while i < n:
+        title = lines[i].split(",", 1)[0].strip().strip('"').lower()
+        if title in _SECTIONS:
+            _check_width(path, lines[i], i + 1)
+            row = rows[i]
+            title = row[0].lower() if row else ""
+        if title in _SECTIONS and i + 1 < n and _is_number(lines[i + 1].split(",", 1)[0]):
+            section, j = _read_section(path, lines, rows, i, _SECTIONS[title])
+            sections.append(section)
+            i = max(j, i + 1)
+        else:
+            i += 1
+    return sections
+
+
+def _read_section(
+    path: Path, lines: list[str], rows: _Rows, i: int, kind: str
+) -> tuple[_Section, int]:
+    """The section whose title is on line ``i``, and the line after it.
+
+    Title, rate, labels row, components row (``Frame``/``Field #``), units row (Nexus
+    2.x), then the data block; only sub frame 0 rows are points (sub frames are analog).
+    """
+    n = len(rows)
+    title = rows[i][0]
+    for k in range(i + 1, min(i + 5, n)):
+        _check_width(path, lines[k], k + 1)
+    rate = float(rows[i + 1][0])
+    j = i + 2
+    labels_row: list[str] = []
+    # labels row: first cell empty, some labels later
+    if j < n and rows[j] and rows[j][0] == "":
+        labels_row = rows[j]
+        j += 1
+    if j >= n or not rows[j] or rows[j][0].lower() not in ("frame", "field #"):
+        raise UnsupportedFormatError(
+            f"{path}: the '{title}' section has no 'Frame' or 'Field #' header row; "
+            "export the trial again from Nexus as CSV"
+        )
+    if not any(labels_row):
+        raise InvalidFileError(
+            f"{path}: the '{title}' section has no labels row (the marker and output "
+            f"names, expected on line {j}); the file is damaged, export the trial "
+            "again from Nexus"
+        )
+    comps = rows[j]
+    n_index = 2 if len(comps) > 1 and comps[1].lower() == "sub frame" else 1
+    j += 1
+    units: list[str] = []
+    if j < n and rows[j] and not _is_number(rows[j][0]):
+        units = rows[j]
+        j += 1
+    elif n_index == 2:  # Nexus 2.x writes a units row under the components
+        warnings.warn(
+            GaitAnglesWarning(
+                f"{path}: the '{title}' section has no units row (line {j + 1}); "
+                "markers are taken as mm and outputs by their names"
+            ),
+            stacklevel=4,
+        )
+    good, j = _data_block(lines, j, len(comps), path)
+    if len(good) * len(comps) > _MAX_CELLS:
+        raise InvalidFileError(
+            f"{path}: the '{title}' section holds {len(good)} rows of "
+            f"{len(comps)} columns, more than gaitangles reads at once "
+            f"({_MAX_CELLS} samples); export fewer frames or markers"
+        )
+    block = _parse_lines([lines[k] for k in good], len(comps), path)
+    if n_index == 2:  # only sub frame 0 rows are points; sub frames are analog
+        keep = np.nan_to_num(block[:, 1]) == 0
+        good = [k for k, ok in zip(good, keep, strict=True) if ok]
+        block = block[keep]
+    _check_unique_frames(path, block, good)
+    return _Section(kind, rate, labels_row, comps, units, block, n_index), j
+
+
+def _frame_range(path: Path, sections: list[_Section]) -> tuple[int, int, float]:
+    """First frame, frame count and rate of the trial, checked; warns of lost rows."""
+    if not any(s.block.size for s in sections):
+        raise InvalidFileError(f"{path}: the CSV export holds no data rows")
+    frames_all = np.unique(np.concatenate([s.block[:, 0] for s in sections if s.block.size]))
+    _check_frames(path, frames_all)
+    for s in sections:
+        _warn_missing_rows(path, s.block, s.kind.title())
+    frames_all = frames_all.astype(np.int64)
+    first = int(frames_all[0])
+    n_frames = int(frames_all[-1]) - first + 1
+    rate = sections[0].rate
+    if not 0 < rate <= 1e6:
+        raise InvalidFileError(
+            f"{path}: the CSV declares a frame rate of {rate:g} Hz; export the trial again"
+        )
+    return first, n_frames, rate
+
+
+def _section_points(
+    section: _Section,
+    first: int,
+    n_frames: int,
+    markers: dict[str, NDArray[np.float64]],
+    outputs: dict[str, NDArray[np.float64]],
+    types: dict[str, str],
+) -> str | None:
+    """Put a section's points into ``markers`` / ``outputs`` (in place); its subject prefix.
+
+    A point already there (from an earlier section) is kept. Bones (``RX..SZ``) become
+    their four points O, A, L, P; X, Y, Z points are outputs when their name or (in Model
+    Outputs) their unit says so, else markers converted to mm (exact zeros: missing).
+    """
+    block, comps, units = section.block, section.comps, section.units
+    if block.size == 0:
+        return None
+    idx = block[:, 0].astype(np.int64) - first
+    starts = [c for c in range(section.n_index, len(section.labels)) if section.labels[c]]
+    names, prefix = split_prefix([section.labels[c] for c in starts])
+    for k, (c0, name) in enumerate(zip(starts, names, strict=True)):
+        c1 = starts[k + 1] if k + 1 < len(starts) else len(comps)
+        group = [x.upper() for x in comps[c0:c1]]
+        unit = units[c0] if c0 < len(units) else ""
+        if group[:9] == _BONE_COMPONENTS:
+            pose = np.full((n_frames, 9), np.nan)
+            pose[idx] = block[:, c0 : c0 + 9]
+            for suffix, pts in bone_points_from_pose(pose).items():
+                markers.setdefault(name + suffix, pts)
+            continue
+        if group[:3] != ["X", "Y", "Z"]:
+            continue
+        arr = np.full((n_frames, 3), np.nan)
+        arr[idx] = block[:, c0 : c0 + 3]
+        out_kind = guess_output_type(name)
+        if section.kind == "model outputs" and out_kind is None and (
+            unit.lower() not in UNIT_TO_MM
+        ):
+            out_kind = "scalar"
+        if out_kind is not None:
+            outputs.setdefault(name, arr)
+            types.setdefault(name, out_kind)
+        else:
+            factor = UNIT_TO_MM.get(unit.lower(), 1.0) if unit else 1.0
+            markers.setdefault(name, zeros_to_nan(arr) * factor)
+    return prefix
