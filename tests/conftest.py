@@ -13,6 +13,14 @@ TESTS_DATA = Path(__file__).resolve().parent / "data"
 SHARED = Path(os.environ.get("GAITANGLES_SHARED", REPO.parent / "shared"))
 SHARED_DATA = SHARED / "data"
 
+# pyproject's pytest ``pythonpath`` puts src/ on this process's path; the CLI tests run
+# ``python -m gaitangles`` (and batch workers) in new processes, which read PYTHONPATH
+_SRC = str(REPO / "src")
+if _SRC not in os.environ.get("PYTHONPATH", "").split(os.pathsep):
+    os.environ["PYTHONPATH"] = os.pathsep.join(
+        p for p in (_SRC, os.environ.get("PYTHONPATH", "")) if p
+    )
+
 #: Set by ``.ci/run`` when ``../shared/data`` is beside the checkout: then a test that needs the
 #: reference data and skips is a failure (a skip there would hide a missing file or a bad path).
 REQUIRE_DATA = os.environ.get("GAITANGLES_REQUIRE_DATA", "") not in ("", "0")

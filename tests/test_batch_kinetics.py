@@ -8,12 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shared_file
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import shared_file  # noqa: E402
-
-from gaitangles.cli import main  # noqa: E402
-from gaitangles.kinetics import kinetic_columns  # noqa: E402
+from gaitangles.cli import main
+from gaitangles.kinetics import kinetic_columns
 
 
 def test_batch_kinetics_table(tmp_path: Path) -> None:

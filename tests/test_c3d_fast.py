@@ -349,14 +349,24 @@ def test_more_than_65535_frames_from_the_trial_fields(tmp_path: Path, fields: st
     expected = np.arange(n, dtype=np.float32) * np.float32(1e-3) * 1000
     np.testing.assert_allclose(fast.markers["M000"][:, 0], expected, rtol=1e-6)
     np.testing.assert_allclose(fast.markers["M001"][:, 2], -np.arange(n) * 1.0, rtol=1e-6)
-    # ezc3d 1.7 stops at the 16-bit header's 65535 frames: the ezc3d path refuses the
-    # trial instead of returning 65535 of its 70000 frames (issue 10 item 19)
-    ez = ezc3d.c3d(str(path), extract_forceplat_data=False)
-    assert ez["data"]["points"].shape[2] == 65535
-    np.testing.assert_array_equal(
-        fast.markers["M000"][:65535, 0], ez["data"]["points"][0, 0, :] * 1000)
+    # the ezc3d path refuses the trial instead of returning 65535 of its 70000 frames
+    # (issue 10 item 19; test_ezc3d_stops_at_65535_frames)
     with pytest.raises(UnsupportedFormatError, match="holds 70000 frames.*engine='fast'"):
         read_c3d(path)
+
+
+@pytest.mark.ezc3d_bug
+@pytest.mark.parametrize("fields", ["float", "none"])
+def test_ezc3d_stops_at_65535_frames(tmp_path: Path, fields: str) -> None:
+    """Why the ezc3d path refuses long trials: ezc3d 1.7 returns the 16-bit header's 65535
+    frames of 70 000, silently, whether the TRIAL fields give the count or nothing does."""
+    path = tmp_path / "long.c3d"
+    _write_intel(path, _long_points(70_000), start=1, fields=fields)
+    ez = ezc3d.c3d(str(path), extract_forceplat_data=False)
+    assert ez["data"]["points"].shape[2] == 65535
+    if fields != "none":
+        np.testing.assert_array_equal(read_c3d_fast(path).markers["M000"][:65535, 0],
+                                      ez["data"]["points"][0, 0, :] * 1000)
 
 
 def test_long_trial_cli_and_write_back_keep_every_frame(
@@ -391,7 +401,6 @@ def test_long_data_without_a_declared_count_is_an_error(tmp_path: Path) -> None:
     the data holds 70 000 frames. Refused (ezc3d itself returns 65535 frames silently)."""
     path = tmp_path / "long.c3d"
     _write_intel(path, _long_points(70_000), start=1, fields="none")
-    assert ezc3d.c3d(str(path))["data"]["points"].shape[2] == 65535
     for reader in (read_trial, read_c3d, read_c3d_fast):
         with pytest.raises(InvalidFileError, match=r"holds about 700[0-9][0-9];"):
             reader(path)

@@ -378,6 +378,7 @@ def test_write_back_on_every_real_file(relative: str, tmp_path: Path) -> None:
     assert list(b["parameters"]) == list(a["parameters"])
 
 
+@pytest.mark.ezc3d_bug
 @pytest.mark.skipif(ezc3d.__version__ != "1.7.2", reason="behaviour seen with ezc3d 1.7.2")
 def test_why_not_ezc3d_writer(tmp_path: Path) -> None:
     """ezc3d's own writer (read + write, no change) moves SUBJECTS after POINT/ANALOG and

@@ -94,7 +94,6 @@ def test_angles_scaled_with_markers_are_detected_and_scaled_back(example_c3d, tm
     import ezc3d  # noqa: F401
 
     g = tmp_path / "metres_ok.c3d"
-    sys.path.insert(0, str(Path(__file__).parent))
     from c3d_builders import write_in_metres
 
     write_in_metres(example_c3d, g)

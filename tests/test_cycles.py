@@ -2,21 +2,18 @@
 
 from __future__ import annotations
 
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shared_file
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_events import ezc3d_events, read
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import shared_file  # noqa: E402
-from test_events import ezc3d_events, read  # noqa: E402
-
-from gaitangles.cli import main  # noqa: E402
-from gaitangles.cycles import (  # noqa: E402
+from gaitangles.cli import main
+from gaitangles.cycles import (
     JOINT_VARIABLES,
     N_POINTS,
     concat_tables,
@@ -25,9 +22,9 @@ from gaitangles.cycles import (  # noqa: E402
     summary_table,
     time_normalise,
 )
-from gaitangles.events import trial_events  # noqa: E402
-from gaitangles.pipeline import compute_angles  # noqa: E402
-from gaitangles.trial import Event  # noqa: E402
+from gaitangles.events import trial_events
+from gaitangles.pipeline import compute_angles
+from gaitangles.trial import Event
 
 #: The real files of the acceptance criteria (events stored by Vicon).
 REAL = (

@@ -6,27 +6,24 @@ of docs/cycles.md.
 
 from __future__ import annotations
 
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA, shared_file
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import SHARED_DATA, shared_file  # noqa: E402
-
-import gaitangles as ga  # noqa: E402
-from gaitangles.errors import EventError, MissingMarkerError  # noqa: E402
-from gaitangles.events import (  # noqa: E402
+import gaitangles as ga
+from gaitangles.errors import EventError, MissingMarkerError
+from gaitangles.events import (
     detect_events,
     detection_accuracy,
     events_table,
     read_events_csv,
     trial_events,
 )
-from gaitangles.io.writers import write_table  # noqa: E402
-from gaitangles.trial import Event  # noqa: E402
+from gaitangles.io.writers import write_table
+from gaitangles.trial import Event
 
 #: Every file of ../shared/data that stores Vicon's foot events (SOURCES.md).
 EVENT_FILES = (

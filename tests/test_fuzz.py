@@ -77,26 +77,38 @@ def test_truncation_at_every_block_boundary_is_an_error(tmp_path: Path) -> None:
             gaitangles.read_trial(cut)
 
 
-def test_ezc3d_reads_a_truncated_file_silently(tmp_path: Path) -> None:
-    """ezc3d itself returns a file cut inside its data as if complete; gaitangles refuses."""
+def _cut_inside_the_data(tmp_path: Path) -> Path:
+    """PiG_Motion3_FF.c3d (293 frames) cut after 50 frames and 7 bytes of the 51st."""
     src = TESTS_DATA / "PiG_Motion3_FF.c3d"
     layout = check_c3d_layout(src)
+    assert layout.n_frames == 293
     cut = tmp_path / "cut.c3d"
     keep = (layout.data_start_block - 1) * 512 + 50 * layout.frame_bytes
-    cut.write_bytes(src.read_bytes()[:keep])
-    cut.write_bytes(cut.read_bytes() + b"\x00" * 7)  # and a partial 51st frame
-    ez = ezc3d.c3d(str(cut), extract_forceplat_data=False)  # no error, no warning
-    # ezc3d rewrites its own header and POINT:FRAMES to the frames it found, so the object
-    # looks like a complete 50-frame trial: nothing says 243 frames were lost
-    assert layout.n_frames == 293
-    assert ez["data"]["points"].shape[2] == 50
-    assert ez["header"]["points"]["last_frame"] - ez["header"]["points"]["first_frame"] == 49
-    assert int(ez["parameters"]["POINT"]["FRAMES"]["value"][0]) == 50
+    cut.write_bytes(src.read_bytes()[:keep] + b"\x00" * 7)
+    return cut
+
+
+def test_a_file_cut_inside_its_data_is_refused(tmp_path: Path) -> None:
+    """gaitangles refuses it, or with allow_truncated reads its complete frames, warning."""
+    cut = _cut_inside_the_data(tmp_path)
     with pytest.raises(TruncatedFileError, match=r"293 frames declared but only 50 complete"):
         gaitangles.read_trial(cut)
     with pytest.warns(gaitangles.errors.GaitAnglesWarning, match="50 complete frames of 293"):
         t = gaitangles.read_trial(cut, allow_truncated=True)
     assert t.n_frames == 50
+
+
+@pytest.mark.ezc3d_bug
+def test_ezc3d_reads_a_truncated_file_silently(tmp_path: Path) -> None:
+    """Why gaitangles checks the length itself: ezc3d returns a file cut inside its data
+    as if complete."""
+    cut = _cut_inside_the_data(tmp_path)
+    ez = ezc3d.c3d(str(cut), extract_forceplat_data=False)  # no error, no warning
+    # ezc3d rewrites its own header and POINT:FRAMES to the frames it found, so the object
+    # looks like a complete 50-frame trial: nothing says 243 frames were lost
+    assert ez["data"]["points"].shape[2] == 50
+    assert ez["header"]["points"]["last_frame"] - ez["header"]["points"]["first_frame"] == 49
+    assert int(ez["parameters"]["POINT"]["FRAMES"]["value"][0]) == 50
 
 
 def _without_analog_scale(tmp_path: Path) -> Path:
@@ -115,6 +127,7 @@ def test_missing_analog_scale_is_a_clean_error(tmp_path: Path) -> None:
         gaitangles.read_trial(bad)
 
 
+@pytest.mark.ezc3d_bug
 @pytest.mark.skipif(ezc3d.__version__ != "1.7.2", reason="crash seen with ezc3d 1.7.2")
 def test_ezc3d_segfaults_without_analog_scale(tmp_path: Path) -> None:
     """Why gaitangles checks before calling ezc3d: ezc3d 1.7.2 kills the interpreter."""

@@ -7,10 +7,10 @@ import io
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shared_file
 
 from gaitangles.errors import EventError, GaitParameterWarning, MissingMarkerError
 from gaitangles.gait_params import (
@@ -23,9 +23,6 @@ from gaitangles.gait_params import (
 )
 from gaitangles.io import read_trial
 from gaitangles.trial import Event, Trial
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import shared_file  # noqa: E402
 
 #: The files whose ANALYSIS values their events and markers explain (GAIT-ANALYSIS.md 1).
 REFERENCE_FILES = (
@@ -243,7 +240,6 @@ def test_validation_page_reproduces() -> None:
 
     if not SHARED_DATA.exists():
         pytest.skip("../shared/data is absent on this machine")
-    sys.path.insert(0, str(REPO / "scripts"))
     import validation_gait_params as vgp
 
     rows = vgp.collect(SHARED_DATA)

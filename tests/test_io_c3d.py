@@ -323,6 +323,7 @@ def test_files_that_crash_ezc3d_are_refused(tmp_path: Path, reader: str, group: 
         READERS[reader](bad)
 
 
+@pytest.mark.ezc3d_bug
 @pytest.mark.skipif(ezc3d.__version__ != "1.7.2", reason="crashes seen with ezc3d 1.7.2")
 @pytest.mark.parametrize(("group", "name", "what", "value", "message"), CRASHERS,
                          ids=[f"{g}:{n}-{w}" for g, n, w, _, _ in CRASHERS])

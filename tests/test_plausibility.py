@@ -9,29 +9,26 @@
 
 from __future__ import annotations
 
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import data_file, shared_file
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import data_file, shared_file  # noqa: E402
-
-import gaitangles as ga  # noqa: E402
-from gaitangles.cli import main  # noqa: E402
-from gaitangles.cycles import cycle_problems, gait_cycles, split_cycles  # noqa: E402
-from gaitangles.errors import CycleWarning, NoGaitWarning  # noqa: E402
-from gaitangles.events import (  # noqa: E402
+import gaitangles as ga
+from gaitangles.cli import main
+from gaitangles.cycles import cycle_problems, gait_cycles, split_cycles
+from gaitangles.errors import CycleWarning, NoGaitWarning
+from gaitangles.events import (
     MIN_STEP_MM,
     detect_events,
     events_table,
     trial_events,
     walking_motion,
 )
-from gaitangles.io.writers import write_table  # noqa: E402
-from gaitangles.trial import Event, Trial  # noqa: E402
+from gaitangles.io.writers import write_table
+from gaitangles.trial import Event, Trial
 
 #: Every standing trial of ../shared/data (SOURCES.md): no events may be detected in them.
 STATICS = (

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
+import validation_fill
 from conftest import REPO, shared_file
 
 from gaitangles.cli import main
@@ -20,9 +19,6 @@ from gaitangles.preprocess.filters import (
     filter_markers,
     parse_filter,
 )
-
-sys.path.insert(0, str(REPO / "scripts"))
-import validation_fill  # noqa: E402
 
 
 def run(argv, capsys):

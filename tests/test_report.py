@@ -9,24 +9,21 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shared_file
+from test_events import read
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import shared_file  # noqa: E402
-from test_events import read  # noqa: E402
-
-from gaitangles.cli import main  # noqa: E402
-from gaitangles.cycles import cycle_table, split_cycles, summary_table  # noqa: E402
-from gaitangles.errors import InvalidFileError, UnsupportedFormatError  # noqa: E402
-from gaitangles.events import trial_events  # noqa: E402
-from gaitangles.io.writers import write_table  # noqa: E402
-from gaitangles.pipeline import compute_angles  # noqa: E402
-from gaitangles.plotting import SIDE_COLOURS, page_rows, plot_kinematics, read_normative  # noqa: E402
-from gaitangles.report import kinematics_data, write_report  # noqa: E402
+from gaitangles.cli import main
+from gaitangles.cycles import cycle_table, split_cycles, summary_table
+from gaitangles.errors import InvalidFileError, UnsupportedFormatError
+from gaitangles.events import trial_events
+from gaitangles.io.writers import write_table
+from gaitangles.pipeline import compute_angles
+from gaitangles.plotting import SIDE_COLOURS, page_rows, plot_kinematics, read_normative
+from gaitangles.report import kinematics_data, write_report
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 PDFTOPPM = shutil.which("pdftoppm")

@@ -2,22 +2,19 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shared_file
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import shared_file  # noqa: E402
-
-from gaitangles.cli import main  # noqa: E402
-from gaitangles.cycles import concat_tables  # noqa: E402
-from gaitangles.gait_params import gait_parameters  # noqa: E402
-from gaitangles.io import read_trial  # noqa: E402
-from gaitangles.plotting import MAP_LABELS, plot_kinematics, plot_map, read_normative  # noqa: E402
-from gaitangles.report import kinematics_data, spatiotemporal_rows, write_report  # noqa: E402
-from gaitangles.scores import gait_scores, read_normative_meta  # noqa: E402
+from gaitangles.cli import main
+from gaitangles.cycles import concat_tables
+from gaitangles.gait_params import gait_parameters
+from gaitangles.io import read_trial
+from gaitangles.plotting import MAP_LABELS, plot_kinematics, plot_map, read_normative
+from gaitangles.report import kinematics_data, spatiotemporal_rows, write_report
+from gaitangles.scores import gait_scores, read_normative_meta
 
 CONTROLS = ("BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d",
             "openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d")

@@ -5,22 +5,19 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shared_file
+from test_report import assert_report_picture
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import shared_file  # noqa: E402
-from test_report import assert_report_picture  # noqa: E402
-
-from gaitangles.cli import main  # noqa: E402
-from gaitangles.io import read_trial  # noqa: E402
-from gaitangles.kinetics import KineticsWarning, NoForcePlatesError, parse_plates  # noqa: E402
-from gaitangles.plotting import KINETIC_PANELS, SIDE_COLOURS, plot_kinetics  # noqa: E402
-from gaitangles.report import kinematics_data  # noqa: E402
+from gaitangles.cli import main
+from gaitangles.io import read_trial
+from gaitangles.kinetics import KineticsWarning, NoForcePlatesError, parse_plates
+from gaitangles.plotting import KINETIC_PANELS, SIDE_COLOURS, plot_kinetics
+from gaitangles.report import kinematics_data
 
 SMALL = "gaitalytics/test_small.c3d"
 

@@ -13,17 +13,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shared_file
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import shared_file  # noqa: E402
-
-from gaitangles.cycles import cycle_table, split_cycles, summary_table  # noqa: E402
-from gaitangles.errors import InvalidFileError  # noqa: E402
-from gaitangles.io import read_trial  # noqa: E402
-from gaitangles.io.writers import write_table  # noqa: E402
-from gaitangles.pipeline import compute_angles  # noqa: E402
-from gaitangles.plotting import read_normative  # noqa: E402
-from gaitangles.scores import gait_scores  # noqa: E402
+from gaitangles.cycles import cycle_table, split_cycles, summary_table
+from gaitangles.errors import InvalidFileError
+from gaitangles.io import read_trial
+from gaitangles.io.writers import write_table
+from gaitangles.pipeline import compute_angles
+from gaitangles.plotting import read_normative
+from gaitangles.scores import gait_scores
 
 CONTROLS = (
     "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d",

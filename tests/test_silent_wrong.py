@@ -10,20 +10,17 @@
 
 from __future__ import annotations
 
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import data_file, shared_file
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import data_file, shared_file  # noqa: E402
-
-import gaitangles as ga  # noqa: E402
-from gaitangles.cli import main  # noqa: E402
-from gaitangles.pipeline import compute_angles, seed_knee_torsion  # noqa: E402
-from gaitangles.trial import Trial  # noqa: E402
+import gaitangles as ga
+from gaitangles.cli import main
+from gaitangles.pipeline import compute_angles, seed_knee_torsion
+from gaitangles.trial import Trial
 
 
 def read(path: Path) -> Trial:

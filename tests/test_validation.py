@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import json
-import sys
 
 import numpy as np
 import pytest
+import validation
 from conftest import REPO, SHARED_DATA
-
-sys.path.insert(0, str(REPO / "scripts"))
-import validation  # noqa: E402
 
 TABLE = json.loads((REPO / "docs" / "validation.json").read_text())
 C3D_ROWS = [r for r in TABLE if "seed" in r]
