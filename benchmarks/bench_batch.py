@@ -33,10 +33,9 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _synth  # noqa: E402
+import _synth
 
-from gaitangles.batch import run_batch  # noqa: E402
+from gaitangles.batch import run_batch
 
 
 def real_archive(copies: int) -> Path:

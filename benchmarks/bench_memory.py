@@ -17,8 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _synth  # noqa: E402
+import _synth
 
 CHILD = r"""
 import resource, sys, tempfile, tracemalloc

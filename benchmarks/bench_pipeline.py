@@ -14,19 +14,17 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
-import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _synth  # noqa: E402
-from _timing import best_of, row  # noqa: E402
-from bench_read import block_copy  # noqa: E402
+import _synth
+from _timing import best_of, row
+from bench_read import block_copy
 
-from gaitangles.batch import _to_arrow, _write_part, frame_columns, process_chunk  # noqa: E402
-from gaitangles.io.c3d import read_c3d  # noqa: E402
-from gaitangles.io.c3d_fast import read_c3d_fast  # noqa: E402
-from gaitangles.pipeline import angle_table, compute_angles  # noqa: E402
+from gaitangles.batch import _to_arrow, _write_part, frame_columns, process_chunk
+from gaitangles.io.c3d import read_c3d
+from gaitangles.io.c3d_fast import read_c3d_fast
+from gaitangles.pipeline import angle_table, compute_angles
 
 
 def main() -> None:

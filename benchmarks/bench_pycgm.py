@@ -14,17 +14,14 @@ from __future__ import annotations
 
 import contextlib
 import io
-import sys
 import warnings
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _synth  # noqa: E402
-from _timing import best_of, row  # noqa: E402
+import _synth
+from _timing import best_of, row
 
-from gaitangles.io.c3d import read_c3d  # noqa: E402
-from gaitangles.io.c3d_fast import read_c3d_fast  # noqa: E402
-from gaitangles.pipeline import compute_angles  # noqa: E402
+from gaitangles.io.c3d import read_c3d
+from gaitangles.io.c3d_fast import read_c3d_fast
+from gaitangles.pipeline import compute_angles
 
 
 def main() -> None:

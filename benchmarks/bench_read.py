@@ -11,17 +11,14 @@ from __future__ import annotations
 
 import argparse
 import glob
-import sys
 from pathlib import Path
 
+import _synth
 import numpy as np
+from _timing import best_of, row
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _synth  # noqa: E402
-from _timing import best_of, row  # noqa: E402
-
-from gaitangles.io.c3d import read_c3d  # noqa: E402
-from gaitangles.io.c3d_fast import read_c3d_fast  # noqa: E402
+from gaitangles.io.c3d import read_c3d
+from gaitangles.io.c3d_fast import read_c3d_fast
 
 
 def block_copy(path: Path) -> np.ndarray:
