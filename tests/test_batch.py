@@ -602,6 +602,7 @@ def test_stale_temporary_files_are_removed(archive: Path, tmp_path: Path) -> Non
     out = tmp_path / "ds"
     run_batch([archive / GOOD[0]], out, workers=1)
     stale = [out / ".errors.csv.k2j3h4.part", out / "frames" / ".part-0123.parquet.77.tmp",
+             out / "frames" / ".part-0123.parquet.77.k2j3h4ab.part",
              out / ".dataset.json.abcd.part"]
     for p in stale:
         p.write_bytes(b"x" * 1000)

@@ -447,25 +447,30 @@ def _remove(path: Path) -> None:
         pass
 
 
-def _tmp_name(path: Path) -> Path:
-    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
-
-
 def _stage_part(table: Any, path: Path) -> Path:
-    """Write a Parquet part under a temporary name the readers ignore; return that name."""
+    """Write a Parquet part under a temporary name the readers ignore; return that name.
+
+    The temporary of :func:`gaitangles.io.writers.temporary_beside` (a dot file), renamed
+    by :func:`_commit` once the chunk's parts are all staged.
+    """
     import pyarrow.parquet as pq
 
-    tmp = _tmp_name(path)
+    from .io.writers import temporary_beside
+
+    tmp: Path | None = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = temporary_beside(path, remove_stale=False)  # _cleanup_partial did
         # dictionary-encode only the trial name (trying it on the float columns costs
         # more than the whole write) and LZ4: fastest of snappy / zstd / none here
         pq.write_table(table, tmp, compression="lz4", use_dictionary=["trial"])
     except OSError as exc:
-        _remove(tmp)
+        if tmp is not None:
+            _remove(tmp)
         raise _write_failure(path, exc) from exc
     except BaseException:
-        _remove(tmp)
+        if tmp is not None:
+            _remove(tmp)
         raise
     return tmp
 
@@ -481,9 +486,11 @@ def _commit(staged: Sequence[tuple[str, str]]) -> None:
     Only the process that holds the dataset's lock (the driver of the run) commits, so a
     worker left over from a killed run can never add a part behind a new run's back.
     """
+    from .io.writers import replace_with
+
     for tmp, final in staged:
         try:
-            os.replace(tmp, final)
+            replace_with(tmp, final)
         except OSError as exc:
             _remove(Path(tmp))
             raise _write_failure(Path(final), exc) from exc
@@ -1074,8 +1081,11 @@ def plan_chunks(
 def _cleanup_partial(out_dir: Path) -> None:
     """Remove temporary files a killed run (or one of its workers) left behind."""
     for sub in ("frames", "cycles", "gait_params", "trials", "kinetics"):
-        for tmp in (out_dir / sub).glob(".part-*.tmp") if (out_dir / sub).is_dir() else ():
-            _remove(tmp)
+        folder = out_dir / sub
+        # the writers' temporaries (.part-KEY.parquet.PID.RANDOM.part); .tmp: older runs
+        for pattern in (".part-*.part", ".part-*.tmp"):
+            for tmp in folder.glob(pattern) if folder.is_dir() else ():
+                _remove(tmp)
     for name in ("errors.csv", DATASET_META):
         for tmp in out_dir.glob(f".{name}.*.part"):
             _remove(tmp)

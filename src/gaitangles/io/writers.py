@@ -22,7 +22,8 @@ from numpy.typing import NDArray
 from ..errors import GaitAnglesError, OutputError, UnsupportedFormatError
 
 __all__ = [
-    "atomic_path", "check_output_path", "remove_stale_temporaries", "output_error",
+    "atomic_path", "temporary_beside", "replace_with", "check_output_path",
+    "remove_stale_temporaries", "output_error",
     "write_table", "table_to_csv_text", "TABLE_SUFFIXES",
 ]
 
@@ -224,13 +225,48 @@ def _read_only(folder: Path) -> bool:
         return False
 
 
+def temporary_beside(
+    target: str | os.PathLike[str], *, suffix: str = "", remove_stale: bool = True
+) -> Path:
+    """Create the empty temporary file a write of ``target`` goes to; return its path.
+
+    Named ``.NAME.<pid>.<random>.part`` + ``suffix`` in ``target``'s folder (which must
+    exist), so that readers of the folder skip it (a dot file) and a later write of
+    ``target`` removes it if its process died (:func:`remove_stale_temporaries`, run
+    here first unless ``remove_stale`` is false: the batch clears its dataset's once per
+    run). Raises the plain :class:`OSError` of the file system; the caller names the
+    output (:func:`atomic_path` does). Finish with :func:`replace_with`.
+    """
+    target = Path(target)
+    if remove_stale:
+        remove_stale_temporaries(target)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f"{_temp_stem(target)}.{os.getpid()}.", suffix=".part" + suffix,
+        dir=target.parent,
+    )
+    os.close(fd)
+    return Path(tmp)
+
+
+def replace_with(tmp: str | os.PathLike[str], target: str | os.PathLike[str]) -> None:
+    """Rename a complete temporary of :func:`temporary_beside` onto ``target`` (atomic).
+
+    The file gets the permissions a plain ``open()`` would have given it (mkstemp creates
+    0600). Raises the plain :class:`OSError`; the temporary is left for the caller.
+    """
+    os.chmod(tmp, 0o666 & ~_umask())
+    os.replace(tmp, target)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str], *, suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
 
     An existing ``path`` is replaced atomically once the new file is complete and is left
     untouched when the block raises. This is the one implementation of "write to a
-    temporary, then rename" that every writer of gaitangles uses.
+    temporary, then rename" that every writer of gaitangles uses (the batch dataset stages
+    its parts with the same two steps, :func:`temporary_beside` and :func:`replace_with`,
+    and renames them later, in order).
 
     * ``path`` is checked first (:func:`check_output_path`): a folder, a write-protected
       file, a folder that cannot be written are refused, naming ``path``;
@@ -245,24 +281,13 @@ def atomic_path(path: str | os.PathLike[str], *, suffix: str = "") -> Iterator[P
     target = check_output_path(user)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
+        tmp_path = temporary_beside(target, suffix=suffix)
     except OSError as exc:
         raise output_error(user, exc) from None
-    remove_stale_temporaries(target)
-    try:
-        fd, tmp = tempfile.mkstemp(
-            prefix=f"{_temp_stem(target)}.{os.getpid()}.", suffix=".part" + suffix,
-            dir=target.parent,
-        )
-        os.close(fd)
-    except OSError as exc:
-        raise output_error(user, exc) from None
-    tmp_path = Path(tmp)
     try:
         try:
             yield tmp_path
-            # mkstemp creates 0600; give the output the permissions a plain open() would
-            os.chmod(tmp_path, 0o666 & ~_umask())
-            os.replace(tmp_path, target)
+            replace_with(tmp_path, target)
         except GaitAnglesError:
             raise
         except OSError as exc:
