@@ -234,137 +234,180 @@ def plot_kinematics(
     from ._optional import require
 
     require("matplotlib", "drawing a plot")
-    from matplotlib.figure import Figure
-    from matplotlib.legend_handler import HandlerTuple
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
     grid = PANELS if panels is None else panels
     rows = page_rows(table, panels)
     ncols = max(len(grid[r]) for r in rows)
     in_panel = any(p is None for p in grid[rows[-1]])  # notes go into the empty panels
     summ = summary_table(table)
     sides = [s for s in ("L", "R") if (np.asarray(summ["side"]) == s).any()]
-    n_cycles = {s: int(np.asarray(summ["n_cycles"])[np.asarray(summ["side"]) == s][0])
-                for s in sides}
-    pct = np.arange(N_POINTS)
-
     band = 3.3 if (axes is None and (spatiotemporal or scores is not None)) else 0.0
+    head = 1.65 if (not notes or in_panel) else 1.9
     if axes is None:
-        head = 1.65 if (not notes or in_panel) else 1.9
-        height = 0.75 + head + 1.95 * len(rows) + band
-        fig = Figure(figsize=(8.27, height), dpi=100)
-        top = 1.0 - head / height
-        gs = fig.add_gridspec(len(rows), ncols, left=0.085, right=0.985, top=top,
-                              bottom=(0.55 + band) / height, hspace=0.55, wspace=0.33)
-        ax = np.array([[fig.add_subplot(gs[r, c]) for c in range(ncols)]
-                       for r in range(len(rows))])
-        own = True
+        fig, ax = _new_page(len(rows), ncols, head, band)
     else:
         ax = np.asarray(axes, dtype=object).reshape(len(rows), ncols)
         fig = ax[0, 0].figure
-        own = False
-
-    side_col = np.asarray(summ["side"])
     drawn: set[str] = set()
     for r, row in enumerate(rows):
         for c, panel in enumerate(grid[row]):
-            a = ax[r, c]
             if panel is None:
-                a.set_axis_off()
+                ax[r, c].set_axis_off()
                 continue
-            col, name, (pos, neg), (lo, hi) = panel[:4]
-            unit = panel[4] if len(panel) > 4 else "deg"
-            step = float(panel[5]) if len(panel) > 5 else 10.0
-            a.axhline(0.0, color="#555555", lw=0.6, zorder=1)
-            shown: list[NDArray[np.float64]] = []
-            if normative is not None and col in normative:
-                m, sd = normative[col]
-                a.fill_between(pct, m - sd, m + sd, color=NORMATIVE_COLOUR, alpha=0.45,
-                               lw=0, zorder=0)
-                shown.append(np.concatenate((m - sd, m + sd)))
-            for s in sides:
-                rows_s = side_col == s
-                if f"{col}_mean" not in summ:
-                    continue
-                m = np.asarray(summ[f"{col}_mean"], dtype=float)[rows_s]
-                sd = np.asarray(summ[f"{col}_sd"], dtype=float)[rows_s]
-                if not np.isfinite(m).any():  # a side left out (e.g. no plate contact)
-                    continue
-                drawn.add(s)
-                sdz = np.where(np.isfinite(sd), sd, 0.0)
-                colour = SIDE_COLOURS[s]
-                a.fill_between(pct, m - sdz, m + sdz, color=colour, alpha=0.2, lw=0,
-                               zorder=2)
-                a.plot(pct, m, color=colour, lw=1.5, zorder=3)
-                fo = float(np.asarray(summ["foot_off_mean"], dtype=float)[rows_s][0])
-                if np.isfinite(fo):
-                    a.axvline(fo, color=colour, lw=1.0, zorder=2.5)
-                shown.append(np.concatenate((m - sdz, m + sdz)))
-            data = np.concatenate(shown) if shown else np.zeros(0)
-            a.set_ylim(*_nice_limits(lo, hi, data, step))
-            a.set_xlim(0, 100)
-            a.set_xticks(range(0, 101, 20))
-            a.set_title(name, fontsize=8.5, fontweight="bold", pad=3)
-            a.set_ylabel(f"{neg} \u2212   {unit}   {pos} +", fontsize=7, labelpad=1)
-            a.tick_params(labelsize=7, length=2.5, pad=1.5)
-            a.grid(True, color="#e6e6e6", lw=0.5, zorder=0)
-            a.set_axisbelow(True)
-            for sp in ("top", "right"):
-                a.spines[sp].set_visible(False)
+            drawn |= _draw_panel(ax[r, c], panel, summ, sides, normative)
             if r == len(rows) - 1 or (r == len(rows) - 2 and grid[rows[-1]][c] is None):
-                a.set_xlabel("% gait cycle", fontsize=7.5, labelpad=1)
-    for c, plane in enumerate(column_heads[:ncols]):
-        for r in range(len(rows)):
-            if grid[rows[r]][c] is not None:
+                ax[r, c].set_xlabel("% gait cycle", fontsize=7.5, labelpad=1)
+    _column_heads(ax, [grid[r] for r in rows], column_heads[:ncols])
+    if axes is None:  # the page around the panels: heading, legend, notes, band, footer
+        _heading(fig, title, _trials_line(table) if subtitle is None else subtitle)
+        n_cycles = {s: int(np.asarray(summ["n_cycles"])[np.asarray(summ["side"]) == s][0])
+                    for s in sides}
+        _legend(fig, [s for s in sides if s in drawn] or sides, n_cycles,
+                normative is not None, head)
+        if notes and in_panel:
+            empty = ax[-1, [p is None for p in grid[rows[-1]]].index(True)]
+            _notes_in_panel(fig, empty, notes)
+        elif notes:
+            _notes_in_heading(fig, notes)
+        if band:
+            _draw_band(fig, fig.get_figheight(), band, spatiotemporal, scores)
+        fig.text(0.985, 0.15 / fig.get_figheight(), footer, fontsize=6.5, ha="right",
+                 color="#555555")
+    return fig
+
+
+def _new_page(n_rows: int, ncols: int, head: float, band: float) -> tuple[Figure, Any]:
+    """An A4-wide figure with a grid of panels: ``head`` inches above them (heading,
+    legend), ``band`` below (spatiotemporal table and MAP); returns it and the Axes."""
+    from matplotlib.figure import Figure
+
+    height = 0.75 + head + 1.95 * n_rows + band
+    fig = Figure(figsize=(8.27, height), dpi=100)
+    gs = fig.add_gridspec(n_rows, ncols, left=0.085, right=0.985, top=1.0 - head / height,
+                          bottom=(0.55 + band) / height, hspace=0.55, wspace=0.33)
+    ax = np.array([[fig.add_subplot(gs[r, c]) for c in range(ncols)] for r in range(n_rows)])
+    return fig, ax
+
+
+def _draw_panel(
+    a: Any,
+    panel: Sequence[Any],
+    summ: Mapping[str, Any],
+    sides: Sequence[str],
+    normative: Mapping[str, tuple[NDArray[np.float64], ...]] | None,
+) -> set[str]:
+    """One panel: normative band, each side's mean +- 1 SD and mean foot off, the axes.
+
+    Returns the sides drawn (a side whose column is all NaN, e.g. no plate contact, is
+    left out).
+    """
+    col, name, (pos, neg), (lo, hi) = panel[:4]
+    unit = panel[4] if len(panel) > 4 else "deg"
+    step = float(panel[5]) if len(panel) > 5 else 10.0
+    pct = np.arange(N_POINTS)
+    side_col = np.asarray(summ["side"])
+    a.axhline(0.0, color="#555555", lw=0.6, zorder=1)
+    shown: list[NDArray[np.float64]] = []
+    if normative is not None and col in normative:
+        m, sd = normative[col]
+        a.fill_between(pct, m - sd, m + sd, color=NORMATIVE_COLOUR, alpha=0.45, lw=0,
+                       zorder=0)
+        shown.append(np.concatenate((m - sd, m + sd)))
+    drawn = set()
+    for s in sides:
+        rows_s = side_col == s
+        if f"{col}_mean" not in summ:
+            continue
+        m = np.asarray(summ[f"{col}_mean"], dtype=float)[rows_s]
+        sd = np.asarray(summ[f"{col}_sd"], dtype=float)[rows_s]
+        if not np.isfinite(m).any():  # a side left out (e.g. no plate contact)
+            continue
+        drawn.add(s)
+        sdz = np.where(np.isfinite(sd), sd, 0.0)
+        colour = SIDE_COLOURS[s]
+        a.fill_between(pct, m - sdz, m + sdz, color=colour, alpha=0.2, lw=0, zorder=2)
+        a.plot(pct, m, color=colour, lw=1.5, zorder=3)
+        fo = float(np.asarray(summ["foot_off_mean"], dtype=float)[rows_s][0])
+        if np.isfinite(fo):
+            a.axvline(fo, color=colour, lw=1.0, zorder=2.5)
+        shown.append(np.concatenate((m - sdz, m + sdz)))
+    data = np.concatenate(shown) if shown else np.zeros(0)
+    a.set_ylim(*_nice_limits(lo, hi, data, step))
+    a.set_xlim(0, 100)
+    a.set_xticks(range(0, 101, 20))
+    a.set_title(name, fontsize=8.5, fontweight="bold", pad=3)
+    a.set_ylabel(f"{neg} \u2212   {unit}   {pos} +", fontsize=7, labelpad=1)
+    a.tick_params(labelsize=7, length=2.5, pad=1.5)
+    a.grid(True, color="#e6e6e6", lw=0.5, zorder=0)
+    a.set_axisbelow(True)
+    for sp in ("top", "right"):
+        a.spines[sp].set_visible(False)
+    return drawn
+
+
+def _column_heads(ax: Any, grid_rows: Sequence[Sequence[Any]], heads: Sequence[str]) -> None:
+    """Each column's plane above its first panel."""
+    for c, plane in enumerate(heads):
+        for r, row in enumerate(grid_rows):
+            if row[c] is not None:
                 ax[r, c].annotate(plane, xy=(0.5, 1.0), xycoords="axes fraction",
                                   xytext=(0, 16), textcoords="offset points", ha="center",
                                   fontsize=9, color="#333333", style="italic")
                 break
 
-    if own:
-        sides = [s for s in sides if s in drawn] or sides
-        side_name = {"L": "Left (red)", "R": "Right (green)"}
-        handles: list[Any] = [Line2D([], [], color=SIDE_COLOURS[s], lw=2) for s in sides]
-        labels = [f"{side_name[s]}, {n_cycles[s]} cycle{'s' if n_cycles[s] != 1 else ''}"
-                  for s in sides]
-        handles.append(tuple(Patch(color=SIDE_COLOURS[s], alpha=0.25, lw=0) for s in sides))
-        labels.append("mean \u00b1 1 SD")
-        handles.append(Line2D([], [], color="#444444", lw=1))
-        labels.append("vertical line: mean foot off")
-        if normative is not None:
-            handles.append(Patch(color=NORMATIVE_COLOUR, alpha=0.45, lw=0))
-            labels.append("normative \u00b1 1 SD")
-        if subtitle is None:
-            subtitle = _trials_line(table)
-        height = fig.get_figheight()
-        if title:
-            fig.text(0.085, 1.0 - 0.28 / height, title, fontsize=13, fontweight="bold",
-                     va="top")
-        if subtitle:
-            fig.text(0.085, 1.0 - 0.58 / height, subtitle, fontsize=7.5, va="top",
-                     color="#333333", wrap=True)
-        fig.legend(handles, labels, handler_map={tuple: HandlerTuple(ndivide=None, pad=0)},
-                   loc="upper left", ncol=len(handles), fontsize=7.5,
-                   frameon=False, bbox_to_anchor=(0.075, 1.0 - (head - 0.65) / height),
-                   handlelength=1.8, columnspacing=1.4)
-        if notes and in_panel:
-            box = ax[-1, [p is None for p in grid[rows[-1]]].index(True)].get_position()
-            fig.text(box.x0, box.y1, "\n".join(notes), fontsize=7.5, va="top",
-                     color="#333333", linespacing=1.7)
-        elif notes:
-            lines: list[str] = []
-            for note in notes:  # pack whole notes into lines of at most ~150 characters
-                if lines and len(lines[-1]) + len(note) < 150:
-                    lines[-1] += "   ·   " + note
-                else:
-                    lines.append(note)
-            fig.text(0.085, 1.0 - 0.78 / height, "\n".join(lines[:2]), fontsize=7,
-                     va="top", color="#555555", linespacing=1.5)
-        if band:
-            _draw_band(fig, height, band, spatiotemporal, scores)
-        fig.text(0.985, 0.15 / height, footer, fontsize=6.5, ha="right", color="#555555")
-    return fig
+
+def _heading(fig: Figure, title: str | None, subtitle: str | None) -> None:
+    """The page's title and the line under it (the trials)."""
+    height = fig.get_figheight()
+    if title:
+        fig.text(0.085, 1.0 - 0.28 / height, title, fontsize=13, fontweight="bold",
+                 va="top")
+    if subtitle:
+        fig.text(0.085, 1.0 - 0.58 / height, subtitle, fontsize=7.5, va="top",
+                 color="#333333", wrap=True)
+
+
+def _legend(fig: Figure, sides: Sequence[str], n_cycles: Mapping[str, int],
+            normative: bool, head: float) -> None:
+    """One legend row under the heading: sides and cycle counts, SD, foot off, norms."""
+    from matplotlib.legend_handler import HandlerTuple
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    side_name = {"L": "Left (red)", "R": "Right (green)"}
+    handles: list[Any] = [Line2D([], [], color=SIDE_COLOURS[s], lw=2) for s in sides]
+    labels = [f"{side_name[s]}, {n_cycles[s]} cycle{'s' if n_cycles[s] != 1 else ''}"
+              for s in sides]
+    handles.append(tuple(Patch(color=SIDE_COLOURS[s], alpha=0.25, lw=0) for s in sides))
+    labels.append("mean \u00b1 1 SD")
+    handles.append(Line2D([], [], color="#444444", lw=1))
+    labels.append("vertical line: mean foot off")
+    if normative:
+        handles.append(Patch(color=NORMATIVE_COLOUR, alpha=0.45, lw=0))
+        labels.append("normative \u00b1 1 SD")
+    height = fig.get_figheight()
+    fig.legend(handles, labels, handler_map={tuple: HandlerTuple(ndivide=None, pad=0)},
+               loc="upper left", ncol=len(handles), fontsize=7.5,
+               frameon=False, bbox_to_anchor=(0.075, 1.0 - (head - 0.65) / height),
+               handlelength=1.8, columnspacing=1.4)
+
+
+def _notes_in_panel(fig: Figure, empty: Any, notes: Sequence[str]) -> None:
+    """The notes, one a line, in the empty panels (beside foot progression)."""
+    box = empty.get_position()
+    fig.text(box.x0, box.y1, "\n".join(notes), fontsize=7.5, va="top", color="#333333",
+             linespacing=1.7)
+
+
+def _notes_in_heading(fig: Figure, notes: Sequence[str]) -> None:
+    """The notes under the legend, whole notes packed into two lines of ~150 characters."""
+    lines: list[str] = []
+    for note in notes:
+        if lines and len(lines[-1]) + len(note) < 150:
+            lines[-1] += "   ·   " + note
+        else:
+            lines.append(note)
+    fig.text(0.085, 1.0 - 0.78 / fig.get_figheight(), "\n".join(lines[:2]), fontsize=7,
+             va="top", color="#555555", linespacing=1.5)
 
 
 def plot_kinetics(table: Mapping[str, Any], *,
