@@ -24,6 +24,8 @@ from .geometry import _dot_cf, frame_from_zy, frames_cf_inplace
 
 __all__ = [
     "ANGLE_COLUMNS",
+    "JOINTS",
+    "JOINT_COMPONENTS",
     "JOINT_OUTPUTS",
     "SIGN_RULES",
     "SEED_MARKERS",
@@ -36,22 +38,19 @@ __all__ = [
     "unwrap_deg",
 ]
 
-#: Nexus output labels of the 18 seed angles, in CSV order.
-JOINT_OUTPUTS: tuple[str, ...] = (
-    "LHipAngles",
-    "LKneeAngles",
-    "LAnkleAngles",
-    "RHipAngles",
-    "RKneeAngles",
-    "RAnkleAngles",
-)
+#: The three joints, proximal to distal, and the names of their three components (seed
+#: symbols alpha, beta, gamma): the one declaration the joint-angle labels and columns
+#: (here and in :mod:`gaitangles.registry`) are built from.
+JOINTS: tuple[str, ...] = ("Hip", "Knee", "Ankle")
+JOINT_COMPONENTS: tuple[str, str, str] = ("Flexion", "Adduction", "Rotation")
 
-#: CSV column names of the 18 angles, in order (seed symbols alpha, beta, gamma).
+#: Nexus output labels of the 18 seed angles, in CSV order.
+JOINT_OUTPUTS: tuple[str, ...] = tuple(f"{side}{joint}Angles" for side in "LR"
+                                       for joint in JOINTS)
+
+#: CSV column names of the 18 angles, in order.
 ANGLE_COLUMNS: tuple[str, ...] = tuple(
-    f"{side}{joint}{comp}"
-    for side in "LR"
-    for joint in ("Hip", "Knee", "Ankle")
-    for comp in ("Flexion", "Adduction", "Rotation")
+    f"{side}{joint}{comp}" for side in "LR" for joint in JOINTS for comp in JOINT_COMPONENTS
 )
 
 #: For each joint and side: three (source, sign) pairs, where source 0, 1, 2 is E1, E2, E3

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .angles import ANGLE_COLUMNS, SEED_MARKERS
+from .angles import ANGLE_COLUMNS
 from .errors import (
     BadPartWarning,
     DatasetBusyError,
@@ -223,44 +223,35 @@ def trial_name(path: Path, root: Path) -> str:
 
 # --------------------------------------------------------------------------- tables
 def frame_columns(definition: str) -> list[str]:
-    """Columns of the frame table, in order (fixed per definition)."""
-    cols = ["trial", "frame", "time", *ANGLE_COLUMNS]
-    if definition == "nexus":
-        from .pipeline import EXTRA_COMPONENTS
+    """Columns of the frame table, in order (fixed per definition: its families'
+    columns, :mod:`gaitangles.registry`)."""
+    from .registry import get_definition
 
-        for label, comps in EXTRA_COMPONENTS.items():
-            cols += [f"{label.replace('Angles', '')}{c}" for c in comps]
-    return cols
+    return ["trial", "frame", "time", *get_definition(definition).frame_columns()]
 
 
 def cycle_columns(definition: str) -> list[str]:
     """Columns of the cycle table, in order (fixed per definition)."""
-    from .cycles import EXTRA_VARIABLES, JOINT_VARIABLES
+    from .registry import get_definition
 
-    names = [v[2] for v in JOINT_VARIABLES]
-    if definition == "nexus":
-        names += [v[2] for v in EXTRA_VARIABLES]
-    return ["trial", "side", "cycle", "percent", *names, "foot_off", "start_frame",
-            "end_frame", "gaps"]
-
-
-#: Every marker the seed definition reads.
-SEED_MARKER_SET = frozenset(m for labels in SEED_MARKERS.values() for m in labels)
+    return ["trial", "side", "cycle", "percent", *get_definition(definition).cycle_columns(),
+            "foot_off", "start_frame", "end_frame", "gaps"]
 
 
 def _markers_needed(definition: str) -> set[str] | None:
     """Point labels the definition reads (None: all of them)."""
-    if definition == "seed":
-        return {m for labels in SEED_MARKERS.values() for m in labels}
-    return None
+    from .registry import get_definition
+
+    d = get_definition(definition)
+    return None if d.bones else set(d.markers)
 
 
 def _read(path: Path, definition: str, engine: str, gait_params: bool = False,
-          kinetics: bool = False) -> Any:
+          kinetics: bool = False, every_label: bool = False) -> Any:
     from .io import read_trial
 
     if engine == "fast" and not kinetics and path.suffix.lower() == ".c3d":
-        labels = _markers_needed(definition)
+        labels = None if every_label else _markers_needed(definition)
         if gait_params and labels is not None:
             labels = labels | {"LTOE", "RTOE"}
         return read_trial(path, engine="fast", labels=labels)
@@ -292,7 +283,7 @@ def trial_tables(
     from .pipeline import compute_angles
 
     trial = _read(path, definition, engine)
-    angles = compute_angles(trial, definition)  # type: ignore[arg-type]
+    angles = compute_angles(trial, definition)
     return tables_from_angles(trial, angles, name, definition, cycles)
 
 
@@ -319,37 +310,6 @@ def tables_from_angles(
         for col in cycle_columns(definition)[1:]:
             cyc[col] = ct[col] if col in ct else np.full(rows, np.nan)
     return frames, cyc
-
-
-def _seed_angles_together(trials: Sequence[Any]) -> list[dict[str, Any]] | None:
-    """The seed angles of several trials from one call on their concatenated markers.
-
-    The seed's angles are a function of each frame alone (no filtering, no unwrapping:
-    :func:`gaitangles.angles.seed_angles`), so one vectorised call over all frames of a
-    chunk gives each trial's angles while paying numpy's per-call overhead once instead of
-    per trial (it dominates for typical 300-frame trials). Returns None when the call
-    warns or fails, so that the caller computes trial by trial and attributes the
-    warning or error to its trial.
-    """
-    from .angles import seed_angles
-
-    needed = sorted(_markers_needed("seed") or ())
-    if any(not all(m in t.markers for m in needed) for t in trials):
-        return None
-    resolutions = {getattr(t, "resolution", 0.0) for t in trials}
-    if len(resolutions) != 1:  # integer files of different scales: trial by trial
-        return None
-    lengths = [t.n_frames for t in trials]
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        try:
-            joined = {m: np.concatenate([t.markers[m] for t in trials]) for m in needed}
-            angles = seed_angles(joined, resolution=resolutions.pop())
-        except Exception:
-            return None
-    bounds = np.cumsum([0, *lengths])
-    spans = zip(bounds[:-1], bounds[1:], strict=True)
-    return [{k: v[a:b] for k, v in angles.items()} for a, b in spans]
 
 
 def _arrow_strings(values: Sequence[str]) -> Any:
@@ -545,7 +505,10 @@ def _compute_chunk(
     read or computed, -1 while the chunk is processed as a whole, so that the driver can
     name the trial a dying worker was on.
     """
-    from .pipeline import compute_angles, missing_seed_markers, refuse_duplicate_labels
+    from .pipeline import compute_angles, refuse_duplicate_labels
+    from .registry import get_definition
+
+    d = get_definition(definition)
 
     def at(i: int) -> None:
         if progress is not None:
@@ -569,33 +532,33 @@ def _compute_chunk(
             try:
                 session = session_of.get(path) if session_of is not None else None
                 # a session runs the model: read every marker, not only the seed's
-                trial = _read(Path(path), "nexus" if session else definition, engine,
-                              gait_params, kinetics)
+                trial = _read(Path(path), definition, engine, gait_params, kinetics,
+                              every_label=session is not None)
                 if fill_gaps is not None or filter_spec is not None:
                     trial = _preprocess(trial, fill_gaps, filter_spec)
                 if session is not None:
                     from .plugin_gait import apply_model
 
                     trial = apply_model(trial, session[0])
-                if definition == "seed":  # the chunk's seed angles skip compute_angles
-                    refuse_duplicate_labels(trial, SEED_MARKER_SET)
-                if definition == "seed" and missing_seed_markers(trial.markers):
-                    compute_angles(trial, "seed")  # raises the one-line MissingMarkerError
+                if d.compute_many is not None:  # the chunk's angles skip compute_angles
+                    refuse_duplicate_labels(trial, d.markers)
+                    if any(m not in trial.markers for m in d.markers):
+                        compute_angles(trial, definition)  # the one-line MissingMarkerError
             except Exception as exc:  # one bad file never stops the others
                 outcomes[name] = _failed(name, path, exc)
                 continue
         read.append((path, name, trial, tuple(str(w.message) for w in caught)))
     # 2. angles: for the seed, one call over the whole chunk
     at(-1)
-    together = (_seed_angles_together([t for _, _, t, _ in read])
-                if definition == "seed" and len(read) > 1 else None)
+    together = (d.compute_many([t for _, _, t, _ in read])
+                if d.compute_many is not None and len(read) > 1 else None)
     for i, (path, name, trial, notes) in enumerate(read):
         at(index[name])
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
                 angles = (together[i] if together is not None
-                          else compute_angles(trial, definition))  # type: ignore[arg-type]
+                          else compute_angles(trial, definition))
                 frames, cyc = tables_from_angles(trial, angles, name, definition, cycles)
                 if gait_params:
                     from .gait_params import trial_parameters_table
@@ -669,12 +632,14 @@ def _rows_to_arrow(rows: list[dict[str, Any]], columns: Sequence[str]) -> Any:
     import pyarrow as pa
 
     return pa.table({c: _arrow_column(np.asarray([r[c] for r in rows])) for c in columns})
-def kinetics_columns() -> list[str]:
-    """Columns of ``DATASET_DIR/kinetics``: trial, frame, time, then
-    :func:`gaitangles.kinetics.kinetic_columns`."""
-    from .kinetics import kinetic_columns
 
-    return ["trial", "frame", "time", *kinetic_columns()]
+
+def kinetics_columns() -> list[str]:
+    """Columns of ``DATASET_DIR/kinetics``: trial, frame, time, then the kinetics family's
+    (:data:`gaitangles.registry.KINETICS`, the columns of ``gaitangles kinetics``)."""
+    from .registry import KINETICS
+
+    return ["trial", "frame", "time", *KINETICS.frame_columns()]
 
 
 def _kinetics_table(trial: Any, name: str) -> dict[str, Any] | None:
@@ -1404,7 +1369,8 @@ def run_batch(
         Worker processes (default: all cores); with ``scheduler="local"`` the Dask
         workers. The trials are always computed in worker processes, never in the
         calling one, so that a file that crashes a reader fails alone.
-    definition : {"seed", "nexus"}
+    definition : str
+        A registered definition (:func:`gaitangles.registry.definition_names`).
     cycles : bool
         Also write the time-normalised cycles (``out_dir/cycles``).
     scheduler : str, optional
@@ -1458,8 +1424,9 @@ def run_batch(
     from ._optional import require
 
     require("pyarrow", "a batch dataset (Parquet)")
-    if definition not in ("seed", "nexus"):
-        raise ValueError(f"definition must be 'seed' or 'nexus', got {definition!r}")
+    from .registry import get_definition
+
+    get_definition(definition)  # an unknown name: UnknownDefinitionError (a ValueError)
     if engine not in ("fast", "ezc3d"):
         raise ValueError(f"engine must be 'fast' or 'ezc3d', got {engine!r}")
     out = Path(out_dir).resolve()

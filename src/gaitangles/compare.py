@@ -12,6 +12,7 @@ from .angles import wrap_deg
 from .errors import GaitAnglesError
 from .pipeline import Definition, compute_angles
 from .plugin_gait.nexus import NEXUS_OUTPUTS, vicon_outputs
+from .registry import definition_names, get_definition
 from .trial import Trial
 
 __all__ = [
@@ -83,9 +84,11 @@ def _stats(
     ref: Mapping[str, NDArray[np.float64]],
     definition: str,
 ) -> dict[str, dict[str, dict[str, Any]]]:
+    continuous = get_definition(definition).continuous
     return {
-        # the nexus definition stores what Nexus stores (continuous beyond +-180 deg)
-        label: difference_stats(ours[label], ref[label], wrap=definition != "nexus")
+        # a definition whose outputs are continuous beyond +-180 deg (nexus: what Nexus
+        # stores) is compared as it is
+        label: difference_stats(ours[label], ref[label], wrap=not continuous)
         for label in NEXUS_OUTPUTS
         if label in ref and label in ours
     }
@@ -128,7 +131,8 @@ def units_scale(
 
 
 def compare_with_notes(
-    trial: Trial, definition: Definition = "seed", **options: Any
+    trial: Trial, definition: Definition = "seed", *,
+    parameters: Mapping[str, object] | None = None,
 ) -> tuple[dict[str, dict[str, dict[str, Any]]], list[str]]:
     """:func:`compare_trial` and what the comparison says about the stored outputs.
 
@@ -154,7 +158,7 @@ def compare_with_notes(
             f"{name}: stores no Vicon angle outputs (LHipAngles ... "
             "RFootProgressAngles); compare needs a trial processed with Plug-in Gait in Nexus"
         )
-    ours = compute_angles(trial, definition, strict=False, **options)
+    ours = compute_angles(trial, definition, strict=False, parameters=parameters)
     notes: list[str] = []
     scale = units_scale(trial, ours, ref)
     if scale != 1.0:
@@ -172,36 +176,46 @@ def compare_with_notes(
         )
     worst = _worst_hip_knee_rms(result)
     if worst is not None and worst > NOT_PLUGIN_GAIT_RMS_DEG:
-        other: Definition = "nexus" if definition == "seed" else "seed"
-        try:
-            alt = _stats(compute_angles(trial, other, strict=False), ref, other)
-        except GaitAnglesError:
-            alt = {}
-        alt_worst = _worst_hip_knee_rms(alt)
-        best = worst if alt_worst is None else min(worst, alt_worst)
+        best = worst
+        for other in definition_names():
+            if other == definition:
+                continue
+            try:
+                alt = _stats(compute_angles(trial, other, strict=False), ref, other)
+            except GaitAnglesError:
+                alt = {}
+            alt_worst = _worst_hip_knee_rms(alt)
+            best = best if alt_worst is None else min(best, alt_worst)
         if best > NOT_PLUGIN_GAIT_RMS_DEG:
             soft = f" (the file says {trial.software})" if trial.software else ""
+            names = definition_names()
+            every = "both" if len(names) == 2 else "all"
             notes.append(
                 f"{name}: the stored angles do not look like Plug-in Gait's{soft}: the hip "
-                f"angles and knee flexion/adduction differ from both definitions (seed, "
-                f"nexus) by up to {best:.3g} deg RMS, where Plug-in Gait's agree to 2e-4 deg "
-                "from the bones (0.1 deg on integer files); they may come from another model "
-                "(e.g. CGM2.x written by pyCGM2 into a Nexus file) or belong to other bones"
+                f"angles and knee flexion/adduction differ from {every} definitions "
+                f"({', '.join(names)}) by up to {best:.3g} deg RMS, where Plug-in Gait's "
+                "agree to 2e-4 deg from the bones (0.1 deg on integer files); they may come "
+                "from another model (e.g. CGM2.x written by pyCGM2 into a Nexus file) or "
+                "belong to other bones"
             )
     return result, notes
 
 
 def compare_trial(
-    trial: Trial, definition: Definition = "seed", **options: Any
+    trial: Trial, definition: Definition = "seed", *,
+    parameters: Mapping[str, object] | None = None,
 ) -> dict[str, dict[str, dict[str, Any]]]:
     """Compare our angles with every Vicon output stored in ``trial``.
 
     Parameters
     ----------
     trial : Trial
-    definition : {"seed", "nexus"}
-    **options
-        Passed to :func:`gaitangles.pipeline.compute_angles`.
+    definition : str
+        A registered definition (:func:`gaitangles.registry.definition_names`).
+    parameters : mapping, optional
+        The definition's parameters (``{"tibial_torsion": ...}`` for nexus), as
+        :func:`gaitangles.pipeline.compute_angles` takes them; one it does not take raises
+        :class:`~gaitangles.errors.UnsupportedParameterError`.
 
     Returns
     -------
@@ -221,7 +235,7 @@ def compare_trial(
 
     from .errors import StoredOutputsWarning
 
-    result, notes = compare_with_notes(trial, definition, **options)
+    result, notes = compare_with_notes(trial, definition, parameters=parameters)
     for note in notes:
         warnings.warn(StoredOutputsWarning(note), stacklevel=2)
     return result

@@ -30,6 +30,7 @@ from .events import (
     sample_times,
     stride_problems,
 )
+from .registry import JOINT_ANGLES, KINETICS, PELVIS_FOOT, angle_families
 from .trial import Event, Trial
 
 __all__ = [
@@ -53,21 +54,15 @@ __all__ = [
 #: Points per normalised cycle: 0, 1, ..., 100 %.
 N_POINTS = 101
 
-#: Columns of the cycle table per side: (output label without side, component, column).
-JOINT_VARIABLES: tuple[tuple[str, int, str], ...] = tuple(
-    (f"{joint}Angles", k, f"{joint}{comp}")
-    for joint in ("Hip", "Knee", "Ankle")
-    for k, comp in enumerate(("Flexion", "Adduction", "Rotation"))
-)
+#: Columns of the cycle table per side: (output label without side, component, column),
+#: from the joint-angle family of :mod:`gaitangles.registry`.
+JOINT_VARIABLES: tuple[tuple[str, int, str], ...] = JOINT_ANGLES.cycle_variables()
 
-#: Extra columns when the angles include Nexus's pelvis and foot progression outputs.
-#: Foot progression keeps only its transverse component (the foot progression angle).
-EXTRA_VARIABLES: tuple[tuple[str, int, str], ...] = (
-    ("PelvisAngles", 0, "PelvisTilt"),
-    ("PelvisAngles", 1, "PelvisObliquity"),
-    ("PelvisAngles", 2, "PelvisRotation"),
-    ("FootProgressAngles", 2, "FootProgressRotation"),
-)
+#: Extra columns when the angles include Nexus's pelvis and foot progression outputs
+#: (:data:`gaitangles.registry.PELVIS_FOOT`). Foot progression keeps only its transverse
+#: component (the foot progression angle). The cycle table takes the extra columns of
+#: every registered family (:func:`gaitangles.registry.angle_families`).
+EXTRA_VARIABLES: tuple[tuple[str, int, str], ...] = PELVIS_FOOT.cycle_variables()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -271,11 +266,12 @@ def _side_arrays(
         a = angles.get(side + label)
         names.append(col)
         cols.append(a[:, k] if a is not None else np.full(n, np.nan))
-    for label, k, col in EXTRA_VARIABLES:
-        a = angles.get(side + label)
-        if a is not None:
-            names.append(col)
-            cols.append(a[:, k])
+    for family in angle_families()[1:]:
+        for label, k, col in family.cycle_variables():
+            a = angles.get(side + label)
+            if a is not None and col not in names:
+                names.append(col)
+                cols.append(a[:, k])
     return names, np.stack(cols, axis=1) if cols else np.zeros((n, 0))
 
 
@@ -473,11 +469,11 @@ def add_kinetic_columns(table: dict[str, NDArray[np.generic]], trial: Trial,
     Each side's rows get that side's outputs (``LKneeMomentX`` -> ``KneeMomentX``), time-
     normalised as the angles are; cells without a value (no valid contact) stay NaN.
     """
-    from .kinetics import compute_kinetics, kinetic_columns
+    from .kinetics import compute_kinetics
 
     result = compute_kinetics(trial, plates=plates)
     cols = result.columns()
-    names = [c[1:] for c in kinetic_columns() if c.startswith("L")]
+    names = KINETICS.cycle_columns()
     rows = len(table["side"])
     extra = {nm: np.full(rows, np.nan) for nm in names}
     times = sample_times(trial)

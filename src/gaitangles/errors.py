@@ -24,6 +24,8 @@ __all__ = [
     "WorkerDiedError",
     "SchedulerUnreachableError",
     "FilterSpecError",
+    "UnsupportedParameterError",
+    "UnknownDefinitionError",
     "GaitAnglesWarning",
     "GapWarning",
     "StoredOutputsWarning",
@@ -121,6 +123,15 @@ class SchedulerUnreachableError(GaitAnglesError, ConnectionError):
     """No Dask scheduler answers at the address given."""
 class FilterSpecError(GaitAnglesError, ValueError):
     """A filter specification that cannot be used (unknown kind, cut-off above Nyquist)."""
+
+
+class UnsupportedParameterError(GaitAnglesError, TypeError):
+    """A parameter the chosen angle definition does not take (``tibial_torsion`` with the
+    seed definition); the message names the parameter, the definition and those it takes."""
+
+
+class UnknownDefinitionError(GaitAnglesError, ValueError):
+    """An angle definition name that is not registered (:mod:`gaitangles.registry`)."""
 
 
 class MissingDependencyError(GaitAnglesError, ImportError):

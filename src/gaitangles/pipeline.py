@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Literal
 
 import numpy as np
@@ -11,13 +11,15 @@ from numpy.typing import NDArray
 
 from .angles import ANGLE_COLUMNS, JOINT_OUTPUTS, SEED_MARKERS, seed_angles
 from .errors import MissingMarkerError
+from .registry import label_columns
 from .trial import Trial
 
 __all__ = ["compute_angles", "angle_table", "missing_seed_markers", "refuse_duplicate_labels",
-           "Definition", "seed_knee_torsion", "warn_seed_torsion", "TORSION_WARN_DEG",
-           "TORSION_NOTE"]
+           "Definition", "seed_trial_angles", "seed_angles_together", "seed_knee_torsion",
+           "warn_seed_torsion", "warn_knee_torsion", "TORSION_WARN_DEG", "TORSION_NOTE"]
 
-Definition = Literal["seed", "nexus"]
+#: The name of a registered angle definition (:mod:`gaitangles.registry`).
+Definition = str
 
 _SEGMENT_USE = {
     "pelvis": "both hips",
@@ -100,19 +102,77 @@ def refuse_duplicate_labels(trial: Trial, needed: Iterable[str]) -> None:
         )
 
 
+def seed_trial_angles(trial: Trial, *, strict: bool = True) -> dict[str, NDArray[np.float64]]:
+    """The seed definition's 18 angles of a trial (formulas (1)-(39)).
+
+    Parameters
+    ----------
+    trial : Trial
+    strict : bool
+        Raise :class:`MissingMarkerError` when a marker of :data:`SEED_MARKERS` is absent;
+        otherwise the joints that need it are NaN.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_frames, 3)
+        ``LHipAngles`` ... ``RAnkleAngles``, degrees.
+    """
+    missing = missing_seed_markers(trial.markers)
+    if missing and strict:
+        raise _missing_error(trial, missing)
+    return seed_angles(trial.markers, resolution=trial.resolution) if trial.markers else {
+        k: np.full((trial.n_frames, 3), np.nan) for k in JOINT_OUTPUTS
+    }
+
+
+def seed_angles_together(trials: Sequence[Trial]) -> list[dict[str, NDArray[np.float64]]] | None:
+    """The seed angles of several trials from one call on their concatenated markers.
+
+    The seed's angles are a function of each frame alone (no filtering, no unwrapping:
+    :func:`gaitangles.angles.seed_angles`), so one vectorised call over all frames of a
+    batch chunk gives each trial's angles while paying numpy's per-call overhead once
+    instead of per trial (it dominates for typical 300-frame trials). Returns None when a
+    trial lacks a marker, or the call warns or fails, so that the caller computes trial by
+    trial and attributes the warning or error to its trial.
+    """
+    import warnings
+
+    needed = sorted({m for labels in SEED_MARKERS.values() for m in labels})
+    if any(not all(m in t.markers for m in needed) for t in trials):
+        return None
+    resolutions = {getattr(t, "resolution", 0.0) for t in trials}
+    if len(resolutions) != 1:  # integer files of different scales: trial by trial
+        return None
+    lengths = [t.n_frames for t in trials]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            joined = {m: np.concatenate([t.markers[m] for t in trials]) for m in needed}
+            angles = seed_angles(joined, resolution=resolutions.pop())
+        except Exception:
+            return None
+    bounds = np.cumsum([0, *lengths])
+    spans = zip(bounds[:-1], bounds[1:], strict=True)
+    return [{k: v[a:b] for k, v in angles.items()} for a, b in spans]
+
+
 def compute_angles(
     trial: Trial,
     definition: Definition = "seed",
     *,
     strict: bool = True,
-    **options: object,
+    tibial_torsion: Mapping[str, float] | None = None,
+    progression: NDArray[np.float64] | str | None = None,
+    prefer: Literal["bones", "reduced"] | None = None,
+    parameters: Mapping[str, object] | None = None,
 ) -> dict[str, NDArray[np.float64]]:
     """Compute the joint angles of a trial.
 
     Parameters
     ----------
     trial : Trial
-    definition : {"seed", "nexus"}
+    definition : str
+        A registered definition (:func:`gaitangles.registry.definition_names`):
         ``"seed"``: the 18 angles by formulas (1)-(39) on Plug-in Gait's virtual markers
         (the knee against the torsioned tibia: knee rotation includes the tibial torsion,
         :func:`seed_knee_torsion`).
@@ -120,27 +180,35 @@ def compute_angles(
     strict : bool
         Raise :class:`MissingMarkerError` when a needed marker is absent from the trial;
         otherwise the joints that need it are NaN.
-    **options
-        Passed to the nexus definition (``tibial_torsion``, ``progression``).
+    tibial_torsion, progression, prefer : optional
+        Parameters of the nexus definition
+        (:func:`gaitangles.plugin_gait.nexus.nexus_angles`); None: not given.
+    parameters : mapping of str to object, optional
+        Other parameters of the definition (one registered with its own).
 
     Returns
     -------
     dict of str to ndarray, shape (n_frames, 3)
         Nexus labels (``LHipAngles`` ...) to angles in degrees.
-    """
-    refuse_duplicate_labels(trial, (m for labels in SEED_MARKERS.values() for m in labels))
-    if definition == "nexus":
-        from .plugin_gait.nexus import nexus_angles
 
-        return nexus_angles(trial, strict=strict, **options)  # type: ignore[arg-type]
-    if definition != "seed":
-        raise ValueError(f"definition must be 'seed' or 'nexus', got {definition!r}")
-    missing = missing_seed_markers(trial.markers)
-    if missing and strict:
-        raise _missing_error(trial, missing)
-    return seed_angles(trial.markers, resolution=trial.resolution) if trial.markers else {
-        k: np.full((trial.n_frames, 3), np.nan) for k in JOINT_OUTPUTS
-    }
+    Raises
+    ------
+    UnknownDefinitionError
+        ``definition`` is not registered.
+    UnsupportedParameterError
+        A parameter given that the definition does not take (``tibial_torsion`` with the
+        seed): nothing is silently ignored.
+    """
+    from .registry import get_definition
+
+    d = get_definition(definition)
+    given: dict[str, object] = {k: v for k, v in (("tibial_torsion", tibial_torsion),
+                                                  ("progression", progression),
+                                                  ("prefer", prefer)) if v is not None}
+    given.update(parameters or {})
+    d.check_parameters(given)
+    refuse_duplicate_labels(trial, d.markers)
+    return dict(d.compute(trial, strict=strict, **given))
 
 
 #: A tibial torsion beyond this (deg) makes the seed's knee rotation read differently from
@@ -186,7 +254,23 @@ TORSION_NOTE = "knee rotation includes the tibial torsion"
 
 
 def warn_seed_torsion(trial: Trial, definition: str) -> None:
-    """With ``definition="seed"``, warn once when a tibial torsion exceeds 1 deg.
+    """The warnings ``definition``'s results call for (its registered ``check``): with
+    ``definition="seed"``, :func:`warn_knee_torsion`.
+
+    Warns
+    -----
+    TorsionWarning
+        As :func:`warn_knee_torsion`.
+    """
+    from .registry import get_definition
+
+    check = get_definition(definition).check
+    if check is not None:
+        check(trial)
+
+
+def warn_knee_torsion(trial: Trial) -> None:
+    """Warn once when a tibial torsion that the seed's knee rotation includes exceeds 1 deg.
 
     Warns
     -----
@@ -194,8 +278,6 @@ def warn_seed_torsion(trial: Trial, definition: str) -> None:
         Naming each side's torsion (:func:`seed_knee_torsion`) and the fix, the nexus
         definition.
     """
-    if definition != "seed":
-        return
     big = {s: v for s, v in seed_knee_torsion(trial).items() if abs(v[0]) > TORSION_WARN_DEG}
     if not big:
         return
@@ -209,7 +291,7 @@ def warn_seed_torsion(trial: Trial, definition: str) -> None:
         f"{trial.source or trial.name}: tibial torsion {sides}: with the seed definition the "
         f"{TORSION_NOTE} (seed = Nexus's knee rotation + torsion), which can turn an "
         "internal knee rotation into an external one; the nexus definition "
-        "(--definition nexus) gives the knee rotation Nexus writes"), stacklevel=2)
+        "(--definition nexus) gives the knee rotation Nexus writes"), stacklevel=4)
 
 
 def angle_table(
@@ -228,8 +310,8 @@ def angle_table(
     dict of str to ndarray, shape (n_frames,)
         ``frame`` (capture frame), ``time`` (s from the first exported frame), then
         :data:`~gaitangles.angles.ANGLE_COLUMNS` in degrees; extra outputs (pelvis, foot
-        progression of the nexus definition) follow, named ``LPelvisTilt`` ... as
-        documented in ``docs/conventions.md``.
+        progression of the nexus definition) follow, named by their family in
+        :mod:`gaitangles.registry` (``LPelvisTilt`` ..., docs/conventions.md).
     """
     table: dict[str, NDArray[np.generic]] = {
         "frame": trial.frames,
@@ -245,15 +327,9 @@ def angle_table(
     for label, arr in angles.items():
         if label in JOINT_OUTPUTS:
             continue
-        for comp, col in zip(EXTRA_COMPONENTS.get(label, ("X", "Y", "Z")), arr.T, strict=True):
-            table[f"{label.replace('Angles', '')}{comp}"] = col
+        cols = label_columns(label)
+        if cols is None:  # a label no family declares: X, Y, Z
+            cols = tuple((k, f"{label.replace('Angles', '')}{c}") for k, c in enumerate("XYZ"))
+        for k, col in cols:
+            table[col] = arr[:, k]
     return table
-
-
-#: Column names of the extra (nexus definition) outputs.
-EXTRA_COMPONENTS: dict[str, tuple[str, str, str]] = {
-    "LPelvisAngles": ("Tilt", "Obliquity", "Rotation"),
-    "RPelvisAngles": ("Tilt", "Obliquity", "Rotation"),
-    "LFootProgressAngles": ("X", "Y", "Rotation"),
-    "RFootProgressAngles": ("X", "Y", "Rotation"),
-}

@@ -80,9 +80,9 @@ def kinematics_data(
     Parameters
     ----------
     trials : sequence of Trial or path
-    definition : {"seed", "nexus"}
-        Passed to :func:`~gaitangles.pipeline.compute_angles`; ``"nexus"`` adds the pelvis
-        and foot progression rows.
+    definition : str
+        A registered definition, passed to :func:`~gaitangles.pipeline.compute_angles`;
+        ``"nexus"`` adds the pelvis and foot progression rows.
     detect_events : bool
         Detect events from the markers instead of using the stored ones.
     events_files : sequence of path or None, optional
@@ -197,11 +197,10 @@ def kinematics_data(
 
 def has_kinetics(table: Mapping[str, Any]) -> bool:
     """Whether a cycle table holds any kinetic value."""
-    from .kinetics import kinetic_columns
+    from .registry import KINETICS
 
-    names = [c[1:] for c in kinetic_columns() if c.startswith("L")]
     return any(nm in table and bool(np.isfinite(np.asarray(table[nm], dtype=float)).any())
-               for nm in names)
+               for nm in KINETICS.cycle_columns())
 
 
 def _add_kinetics(table: dict[str, Any], trial: Trial, cycles: Any, plates: Any) -> None:
@@ -210,7 +209,8 @@ def _add_kinetics(table: dict[str, Any], trial: Trial, cycles: Any, plates: Any)
     import warnings
 
     from .cycles import add_kinetic_columns
-    from .kinetics import KineticsWarning, NoContactError, NoForcePlatesError, kinetic_columns
+    from .kinetics import KineticsWarning, NoContactError, NoForcePlatesError
+    from .registry import KINETICS
 
     try:
         result = add_kinetic_columns(table, trial, cycles, plates)
@@ -218,7 +218,7 @@ def _add_kinetics(table: dict[str, Any], trial: Trial, cycles: Any, plates: Any)
         warnings.warn(KineticsWarning(
             f"left out of the kinetics page: {' '.join(str(exc).split())}"), stacklevel=3)
         return
-    names = [c[1:] for c in kinetic_columns() if c.startswith("L")]
+    names = KINETICS.cycle_columns()
     valid = {c.side for c in result.contacts if c.side is not None}
     side = np.asarray(table["side"]).astype(str)
     for s in "LR":

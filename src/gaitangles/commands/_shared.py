@@ -63,14 +63,16 @@ class UsageError(GaitAnglesError, ValueError):
 
 
 def add_definition(p: argparse.ArgumentParser, default: str = "seed") -> None:
+    """``--definition``: the registered angle definitions (:mod:`gaitangles.registry`)."""
+    from ..registry import definitions
+
+    found = definitions()
     p.add_argument(
         "--definition",
-        choices=("seed", "nexus"),
+        choices=tuple(d.name for d in found),
         default=default,
-        help="seed: the 18 angles by formulas (1)-(39) on Plug-in Gait's virtual markers "
-        "(knee rotation includes the tibial torsion); nexus: what Vicon Nexus writes (knee "
-        "against the untorsioned tibia, plus pelvis and foot progression). "
-        f"Default: {default}",
+        help="; ".join(f"{d.name}: {d.summary}" if d.summary else d.name for d in found)
+        + f". Default: {default}",
     )
 
 

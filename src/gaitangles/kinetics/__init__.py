@@ -57,13 +57,12 @@ class KineticsWarning(GaitAnglesWarning):
 
 
 def kinetic_columns() -> list[str]:
-    """The pinned column names after ``frame`` and ``time``."""
-    cols: list[str] = []
-    for side in "LR":
-        for out in KINETIC_OUTPUTS:
-            cols += [f"{side}{out}{c}" for c in "XYZ"]
-        cols += [f"{side}{p}" for p in KINETIC_POWERS]
-    return cols
+    """The pinned column names after ``frame`` and ``time``: those of the kinetics family
+    (:data:`gaitangles.registry.KINETICS`, built from :data:`KINETIC_OUTPUTS` and
+    :data:`KINETIC_POWERS`)."""
+    from ..registry import KINETICS
+
+    return list(KINETICS.frame_columns())
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -90,15 +89,10 @@ class KineticsResult:
 
     def columns(self) -> dict[str, NDArray[np.float64]]:
         """``{column: (n,)}`` in the pinned order (after frame and time)."""
-        out: dict[str, NDArray[np.float64]] = {}
-        for side in "LR":
-            for name in KINETIC_OUTPUTS:
-                arr = self.outputs[side + name]
-                for k, c in enumerate("XYZ"):
-                    out[f"{side}{name}{c}"] = arr[:, k]
-            for name in KINETIC_POWERS:
-                out[f"{side}{name}"] = self.outputs[side + name][:, 2]
-        return out
+        from ..registry import KINETICS
+
+        return {col: self.outputs[label][:, k]
+                for label, cols in KINETICS.label_columns().items() for k, col in cols}
 
 
 def _body_mass(trial: Trial, body_mass: float | None) -> float:

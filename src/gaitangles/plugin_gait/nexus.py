@@ -435,7 +435,9 @@ def missing_inputs(
         ``LHipAngles`` ... ``RFootProgressAngles``.
     frames : ndarray of bool, shape (n,)
         The frames where the output has no value.
-    definition : {"nexus", "seed"}
+    definition : str
+        A registered definition: the bones are named when it builds the segments from
+        them (its ``bones``, :mod:`gaitangles.registry`: nexus) and the trial has them.
 
     Returns
     -------
@@ -445,7 +447,10 @@ def missing_inputs(
         when every input is there (degenerate geometry).
     """
     from ..angles import SEED_MARKERS
+    from ..registry import get_definition
     from .model import physical_inputs
+
+    from_bones = get_definition(definition).bones
 
     n_bad = int(np.count_nonzero(frames))
 
@@ -477,7 +482,7 @@ def missing_inputs(
         key = seg if seg == "pelvis" else side + seg
         bone = _BONES[key]
         bone_labels = (bone + "O", bone + "L", bone + "P")
-        if definition == "nexus" and _has(markers, bone_labels):
+        if from_bones and _has(markers, bone_labels):
             groups += [(k,) for k in bone_labels]
         else:
             groups += [(k,) for k in SEED_MARKERS[key]]
