@@ -247,3 +247,27 @@ def test_new_definition_in_compare(toy: AngleDefinition) -> None:
         # flexion is the seed's, compared frame for frame; the rest was not computed
         assert res[k]["X"] == seed[k]["X"] and seed[k]["X"]["n"] == t.n_frames
         assert res[k]["Y"]["n"] == 0 and res[k]["Z"]["n"] == 0
+
+
+def test_new_definition_in_batch_workers(toy: AngleDefinition, tmp_path: Path) -> None:
+    """batch computes in worker processes, which import only the built-in definitions:
+    the toy goes to them with the work."""
+    pytest.importorskip("pyarrow")
+    pd = pytest.importorskip("pandas")
+    import shutil
+
+    from gaitangles.batch import frame_columns, run_batch
+
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copy(shared_file(WALK), src / "walk.c3d")
+    out = tmp_path / "ds"
+    result = run_batch([src], out, workers=1, definition="toy", cycles=True)
+    assert result.n_done == 1 and not result.failed
+    df = pd.read_parquet(out / "frames")
+    assert list(df.columns) == frame_columns("toy")
+    seed = compute_angles(read_trial(src / "walk.c3d"), "seed")
+    np.testing.assert_array_equal(df["LHipFlexion"].to_numpy(), seed["LHipAngles"][:, 0])
+    assert df["LKneeFlexion"].isna().all()
+    cyc = pd.read_parquet(out / "cycles")
+    assert "HipFlexionVelocity" in cyc.columns and cyc["HipFlexionVelocity"].notna().any()

@@ -498,15 +498,22 @@ def _compute_chunk(
     filter_spec: str | None = None,
     session_of: dict[str, tuple[dict[str, float], str]] | None = None,
     kinetics: bool = False,
+    registered: Any = None,
 ) -> tuple[list[TrialOutcome], list[tuple[str, str]]]:
     """Compute one chunk and stage its parts: (outcomes, [(temporary, final) name]).
 
     ``progress``, when given, is a shared integer set to the index of the trial being
     read or computed, -1 while the chunk is processed as a whole, so that the driver can
-    name the trial a dying worker was on.
+    name the trial a dying worker was on. ``registered``: the
+    :class:`~gaitangles.registry.AngleDefinition` named ``definition`` when it was
+    registered at run time in the driver (a worker process imports only the built-in
+    ones); it is registered here if this process does not know it.
     """
     from .pipeline import compute_angles, refuse_duplicate_labels
-    from .registry import get_definition
+    from .registry import definition_names, get_definition, register
+
+    if registered is not None and registered.name not in definition_names():
+        register(registered)
 
     d = get_definition(definition)
 
@@ -1424,7 +1431,7 @@ def run_batch(
     from ._optional import require
 
     require("pyarrow", "a batch dataset (Parquet)")
-    from .registry import get_definition
+    from .registry import BUILTIN_NAMES, get_definition
 
     get_definition(definition)  # an unknown name: UnknownDefinitionError (a ValueError)
     if engine not in ("fast", "ezc3d"):
@@ -1474,6 +1481,8 @@ def run_batch(
             kwargs.update(fill_gaps=fill_gaps, filter_spec=filter_spec)
         if session_of is not None:
             kwargs["session_of"] = session_of
+        if definition not in BUILTIN_NAMES:  # registered in this process only
+            kwargs["registered"] = get_definition(definition)
         if progress is True:
             from tqdm import tqdm
 

@@ -41,6 +41,7 @@ __all__ = [
     "PELVIS_FOOT",
     "KINETICS",
     "SIDES",
+    "BUILTIN_NAMES",
     "register",
     "unregister",
     "get_definition",
@@ -372,3 +373,7 @@ register(AngleDefinition(
     bones=True,
     continuous=True,
 ))
+
+#: The definitions this module registers on import (every process has them; one registered
+#: later is sent to batch's worker processes with the work).
+BUILTIN_NAMES: tuple[str, ...] = definition_names()
