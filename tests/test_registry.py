@@ -8,6 +8,7 @@ compare.
 
 from __future__ import annotations
 
+import ast
 import csv
 import io
 from collections.abc import Iterator
@@ -61,15 +62,36 @@ def test_kinetics_family_is_the_pinned_kinetics_columns() -> None:
     assert registry.KINETICS.cycle_columns() == tuple(c[1:] for c in cols[:27])
 
 
-def test_plot_panels_name_registered_cycle_columns() -> None:
-    """Every column the plots draw is one a registered family writes (no drift)."""
+def test_plot_panels_and_scores_name_registered_cycle_columns() -> None:
+    """Every column the plots draw and the scores read is one a registered family
+    writes (no drift)."""
     from gaitangles.plotting import KINETIC_PANELS, MAP_LABELS, PANELS
+    from gaitangles.scores import GPS_VARIABLES
 
     known = {c for f in (*registry.angle_families(), registry.KINETICS)
              for c in f.cycle_columns()}
     drawn = {p[0] for panels in (PANELS, KINETIC_PANELS) for row in panels.values()
-             for p in row if p is not None} | set(MAP_LABELS)
+             for p in row if p is not None} | set(MAP_LABELS) | set(GPS_VARIABLES)
     assert drawn <= known, drawn - known
+    assert "NotAColumn" not in known
+
+
+def test_registry_sits_in_the_models_layer() -> None:
+    """Importing the registry imports no output or command module, and no definition's
+    module until it computes."""
+    import subprocess
+    import sys
+
+    code = ("import sys, gaitangles.registry as r; "
+            "print(sorted(m for m in sys.modules if m.startswith('gaitangles.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    loaded = ast.literal_eval(out)  # a printed list of module names
+    assert "gaitangles.registry" in loaded
+    for banned in ("gaitangles.commands", "gaitangles.cli", "gaitangles.cycles",
+                   "gaitangles.batch", "gaitangles.plotting", "gaitangles.report",
+                   "gaitangles.compare", "gaitangles.plugin_gait.nexus"):
+        assert not any(m == banned or m.startswith(banned + ".") for m in loaded), banned
 
 
 # ------------------------------------------------------------------ parameters
