@@ -176,9 +176,17 @@ def toy() -> Iterator[AngleDefinition]:
     assert "toy" not in registry.definition_names()
 
 
-def test_registering_twice_is_refused(toy: AngleDefinition) -> None:
+def test_registering_twice_or_badly_is_refused(toy: AngleDefinition) -> None:
+    import dataclasses
+
     with pytest.raises(ValueError, match="registered already"):
         registry.register(TOY)
+    for change, words in (({"name": "two words"}, "one word"),
+                          ({"name": "other", "families": ()}, "no output family"),
+                          ({"name": "other", "parameters": ("strict",)}, "'strict'")):
+        with pytest.raises(ValueError, match=words):
+            registry.register(dataclasses.replace(TOY, **change))
+    assert "other" not in registry.definition_names()
 
 
 def test_new_definition_in_the_pipeline(toy: AngleDefinition) -> None:

@@ -264,8 +264,17 @@ def register(definition: AngleDefinition, *, replace: bool = False) -> AngleDefi
     Raises
     ------
     ValueError
-        A definition of that name exists and ``replace`` is False.
+        A definition of that name exists and ``replace`` is False; the name is empty or
+        has spaces; it produces no family; it declares ``strict`` as a parameter of its
+        own (every definition takes it).
     """
+    if not definition.name or definition.name.split() != [definition.name]:
+        raise ValueError(f"an angle definition's name is one word, got {definition.name!r}")
+    if not definition.families:
+        raise ValueError(f"the {definition.name} definition produces no output family")
+    if "strict" in definition.parameters:
+        raise ValueError(f"the {definition.name} definition lists 'strict' among its "
+                         "parameters: every definition takes it, list only its own")
     if definition.name in _REGISTRY and not replace:
         raise ValueError(f"an angle definition named {definition.name!r} is registered "
                          "already; pass replace=True to replace it")
