@@ -1,9 +1,14 @@
-"""Preprocessing options shared by ``fill``, ``angles``, ``markers`` and ``batch``.
+"""Preprocessing options shared by ``fill``, ``angles``, ``markers``, ``kinetics`` and ``batch``.
 
 ``--fill-gaps FRAMES`` fills gaps up to that long (``--fill-method``, default ``auto``) and
 ``--filter woltring:MSE|butterworth:HZ`` smooths the markers, in that order (Nexus's
 pipeline order: fill, then filter), before the model or the angles. What was filled goes
 to stderr, one line per gap, and to ``--fill-report FILE.csv``.
+
+``kinetics`` also filters the force plates' analog channels (:func:`force_filter`): with
+``--filter butterworth:HZ`` at the same cut-off, with ``--filter-forces butterworth:HZ`` at
+its own (``none``: not at all); ``--filter woltring:MSE`` smooths the markers only (its
+MSE is a marker noise in mm^2, which says nothing of a force channel).
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from ..trial import Trial
 from ._shared import positive_int
 
 __all__ = ["add_fill_options", "add_filter_option", "filter_type", "gap_frames",
-           "preprocess", "check_filter_rate"]
+           "preprocess", "check_filter_rate", "add_force_filter_option", "force_filter"]
 
 
 def filter_type(text: str):  # type: ignore[no-untyped-def]
@@ -54,6 +59,53 @@ def add_fill_options(p: argparse.ArgumentParser, *, flag: bool = True) -> None:
     g.add_argument("--fill-report", type=Path, default=None, metavar="FILE.csv",
                    help="write what was filled (marker, frames, method, donors) as CSV")
     add_filter_option(g)  # type: ignore[arg-type]
+
+
+def force_filter_type(text: str):  # type: ignore[no-untyped-def]
+    """argparse type of ``--filter-forces``: ``butterworth:HZ`` or ``none``."""
+    if text.strip().lower() == "none":
+        return None
+    spec = filter_type(text)
+    if spec.kind != "butterworth":
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: the forces take butterworth:HZ (or none); Woltring's MSE is a "
+            "marker noise in mm^2 and has no meaning for a force channel"
+        )
+    return spec
+
+
+def add_force_filter_option(p: argparse.ArgumentParser) -> None:
+    """``--filter-forces butterworth:HZ|none`` (``kinetics``)."""
+    p.add_argument(
+        "--filter-forces", type=force_filter_type, default=False, metavar="butterworth:HZ",
+        help="filter the force plates' analog channels (zero-lag 4th-order Butterworth at "
+        "the analog rate); default: the --filter cut-off when it is butterworth:HZ, else "
+        "none (woltring:MSE smooths the markers only); 'none' turns it off",
+    )
+
+
+def force_filter(trial: Trial, args: argparse.Namespace) -> Trial:
+    """``trial`` with its force-plate channels filtered as ``--filter-forces`` /
+    ``--filter`` ask (see the module's docstring); a cut-off at or above the analog
+    Nyquist frequency is a usage error."""
+    spec = getattr(args, "filter_forces", False)
+    if spec is False:  # not given: follow --filter when it is a Butterworth
+        marker_spec = getattr(args, "filter", None)
+        spec = marker_spec if marker_spec is not None and marker_spec.kind == "butterworth" \
+            else None
+        if marker_spec is not None and spec is None and trial.force_plates:
+            print(f"gaitangles: {trial.source or trial.name}: --filter {marker_spec} smooths "
+                  "the markers only; the force plates are not filtered (add "
+                  "--filter-forces butterworth:HZ to filter them)", file=sys.stderr)
+    if spec is None or isinstance(spec, bool):
+        return trial
+    from ..preprocess.filters import FilterSpecError, filter_force_plates
+    from ._shared import UsageError
+
+    try:
+        return filter_force_plates(trial, spec.value)
+    except FilterSpecError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def check_filter_rate(trial: Trial, args: argparse.Namespace) -> None:

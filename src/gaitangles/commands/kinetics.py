@@ -11,6 +11,7 @@ import numpy as np
 from ..io import read_trial
 from ..io.writers import TABLE_SUFFIXES, write_table
 from ._model import add_model_options, prepare_trial
+from ._preprocess import add_fill_options, add_force_filter_option, force_filter, preprocess
 from ._shared import UsageError, add_input, check_files, check_output_suffix, resolve_input
 
 
@@ -35,6 +36,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
     p.add_argument("--body-mass", type=float, default=None, metavar="KG",
                    help="body mass in kg (default: the file's PROCESSING:Bodymass)")
     add_model_options(p)
+    add_fill_options(p)
+    add_force_filter_option(p)
     return p
 
 
@@ -43,14 +46,17 @@ def run(args: argparse.Namespace) -> int:
 
     path = resolve_input(args, "kinetics")
     check_output_suffix(args.output, TABLE_SUFFIXES)
-    check_files(args, [("-o", args.output)])
+    check_files(args, [("-o", args.output),
+                       ("--fill-report", getattr(args, "fill_report", None))])
     plates = None
     if args.plates is not None:
         try:
             plates = parse_plates(args.plates)
         except ValueError as exc:
             raise UsageError(f"--plates: {exc}") from None
-    trial = prepare_trial(read_trial(path, analogs=True), args)
+    trial = preprocess(read_trial(path, analogs=True), args)[1]
+    trial = force_filter(trial, args)
+    trial = prepare_trial(trial, args)
     try:
         result = compute_kinetics(trial, plates=plates, body_mass=args.body_mass)
     except KeyError as exc:  # the library names parameters; the CLI adds the flags

@@ -23,7 +23,7 @@ from ..trial import Trial
 from .fill import find_gaps, physical_labels
 
 __all__ = ["FilterSpec", "FilterSpecError", "parse_filter", "filter_markers", "filter_trial",
-           "butterworth", "FILTER_KINDS"]
+           "butterworth", "filter_force_plates", "force_plate_channels", "FILTER_KINDS"]
 
 FILTER_KINDS = ("woltring", "butterworth")
 
@@ -39,14 +39,16 @@ class FilterSpec:
     def __str__(self) -> str:
         return f"{self.kind}:{self.value:g}"
 
-    def check_rate(self, rate: float, source: object = "") -> None:
-        """Refuse a Butterworth cut-off at or above the Nyquist frequency of ``rate``."""
+    def check_rate(self, rate: float, source: object = "", *, what: str = "trial",
+                   usual: str = "6 Hz is usual for walking") -> None:
+        """Refuse a Butterworth cut-off at or above the Nyquist frequency of ``rate``
+        (``what`` names the data in the message: ``"trial"``, ``"analog channels"``)."""
         if self.kind == "butterworth" and self.value >= rate / 2.0:
             where = f"{source}: " if source else ""
             raise FilterSpecError(
                 f"{where}the Butterworth cut-off {self.value:g} Hz is not below the Nyquist "
-                f"frequency {rate / 2.0:g} Hz of the {rate:g} Hz trial; pass a lower "
-                "cut-off (6 Hz is usual for walking)"
+                f"frequency {rate / 2.0:g} Hz of the {rate:g} Hz {what}; pass a lower "
+                f"cut-off ({usual})"
             )
 
 
@@ -150,3 +152,84 @@ def filter_trial(trial: Trial, spec: FilterSpec, labels: Sequence[str] | None = 
     return trial.with_changes(
         markers=filter_markers(trial.markers, spec, rate=trial.rate, labels=labels)
     )
+
+
+def force_plate_channels(trial: Trial) -> list[int]:
+    """0-based analog channel indices used by the trial's force plates (sorted, unique)."""
+    n_ch = 0 if trial.analogs is None else trial.analogs.shape[1]
+    chans = {int(c) - 1 for p in trial.force_plates for c in p.channels}
+    return sorted(c for c in chans if 0 <= c < n_ch)
+
+
+def _clipped(x: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Samples of runs of 3 or more at the column's extreme value (a clipped amplifier),
+    per column of ``x`` (n, k): what the kinetics' saturation check looks for."""
+    out = np.zeros(x.shape, dtype=bool)
+    for j in range(x.shape[1]):
+        col = x[:, j]
+        hi, lo = np.nanmax(col), np.nanmin(col)
+        if hi == lo:
+            continue
+        for extreme in (hi, lo):
+            if extreme == 0:
+                continue
+            for a, b in find_gaps(col != extreme):
+                if b - a >= 3:
+                    out[a:b, j] = True
+    return out
+
+
+def filter_force_plates(trial: Trial, cutoff: float) -> Trial:
+    """The trial with its force-plate analog channels low-pass filtered.
+
+    A zero-lag 4th-order Butterworth (:func:`butterworth`) at the analog rate on every
+    channel a force plate uses (``FORCE_PLATFORM:CHANNEL``); the other channels (EMG,
+    ...) are kept as recorded. Each continuous run of finite samples is filtered on its
+    own. A clipped run (3 or more samples at a channel's extreme, a saturated amplifier)
+    is kept as recorded and the filtered channel is held within the recorded range, so
+    the kinetics still find the saturation and leave those frames empty.
+
+    Parameters
+    ----------
+    trial : Trial
+        With ``analogs`` (n_samples, n_channels) and ``force_plates``.
+    cutoff : float
+        Hz, below the Nyquist frequency of ``trial.analog_rate``.
+
+    Returns
+    -------
+    Trial
+        A copy with a filtered copy of ``analogs`` (the input is not changed); the trial
+        itself when it has no force plate channel.
+
+    Raises
+    ------
+    FilterSpecError
+        The cut-off is not below the analog Nyquist frequency.
+    """
+    idx = force_plate_channels(trial)
+    if trial.analogs is None or not idx:
+        return trial
+    FilterSpec("butterworth", cutoff).check_rate(
+        trial.analog_rate, trial.source or trial.name, what="analog channels",
+        usual="force plates are usually filtered at 6-50 Hz")
+    values = np.array(trial.analogs, dtype=np.float64)
+    raw = values[:, idx]
+    new = raw.copy()
+    finite = np.isfinite(raw)
+    if finite.all() and len(raw) >= 2:
+        new = butterworth(raw, cutoff, trial.analog_rate)
+    else:
+        for k in range(raw.shape[1]):
+            for a, b in find_gaps(~finite[:, k]):
+                if b - a >= 2:
+                    new[a:b, k] = butterworth(raw[a:b, k], cutoff, trial.analog_rate)
+    clip = _clipped(raw)
+    if clip.any():
+        cols = clip.any(axis=0)
+        lo, hi = np.nanmin(raw[:, cols], axis=0), np.nanmax(raw[:, cols], axis=0)
+        new[:, cols] = np.clip(new[:, cols], lo, hi)
+        new[clip] = raw[clip]
+    values[:, idx] = new
+    values.flags.writeable = False
+    return trial.with_changes(analogs=values)
