@@ -140,3 +140,52 @@ def test_filter_force_plates_keeps_other_channels_and_saturation() -> None:
 def test_fill_report_on_kinetics_needs_fill_gaps(tmp_path: Path) -> None:
     p = _run("kinetics", "--example", "--fill-report", tmp_path / "r.csv")
     assert p.returncode == 2 and "--fill-report needs --fill-gaps" in p.stderr
+
+
+# ---------------------------------------------------------------- kinetics -o OUT.mot
+
+def _mot_header(path: Path) -> list[str]:
+    lines = path.read_text().splitlines()
+    return lines[: lines.index("endheader") + 1]
+
+
+@pytest.mark.reference
+def test_kinetics_mot_read_back_by_an_independent_parser(tmp_path: Path) -> None:
+    out = tmp_path / "k.mot"
+    p = _run("kinetics", shared_file(SMALL), "-o", out)
+    assert p.returncode == 0, p.stderr
+    head = _mot_header(out)
+    assert head[1:5] == ["version=1", "nRows=337", "nColumns=55", "inDegrees=no"]
+    meta = dict(line.split("=", 1) for line in head[5:-1])
+    assert "N.mm/kg" in meta["units"] and "W/kg" in meta["units"]
+    df = pd.read_csv(out, sep="\t", skiprows=len(head))
+    assert list(df.columns) == ["time"] + kinetic_columns() and df.shape == (337, 55)
+    t = read_trial(shared_file(SMALL), analogs=True)
+    np.testing.assert_allclose(df["time"].to_numpy(), np.round(t.times, 9),
+                               atol=1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", KineticsWarning)
+        ref = compute_kinetics(t).columns()
+    for col in kinetic_columns():
+        got = df[col].to_numpy(dtype=float)
+        np.testing.assert_array_equal(np.isnan(got), np.isnan(ref[col]), err_msg=col)
+        np.testing.assert_allclose(got, ref[col], atol=1e-6, err_msg=col)  # %.6f cells
+
+
+@pytest.mark.reference
+def test_kinetics_mot_with_opensim_when_installed(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # OpenSim writes opensim.log into the current folder
+    osim = pytest.importorskip("opensim")
+    out = tmp_path / "k.mot"
+    p = _run("kinetics", shared_file(SMALL), "-o", out)
+    assert p.returncode == 0, p.stderr
+    table = osim.TimeSeriesTable(str(out))
+    assert table.getNumRows() == 337
+    assert list(table.getColumnLabels()) == kinetic_columns()
+    assert table.getTableMetaDataAsString("inDegrees") == "no"
+    assert "N/kg" in table.getTableMetaDataAsString("units")
+    df = pd.read_csv(out, sep="\t", skiprows=len(_mot_header(out)))
+    for col in ("LKneeMomentX", "RGroundReactionForceZ", "LHipPower"):
+        np.testing.assert_allclose(table.getDependentColumn(col).to_numpy(),
+                                   df[col].to_numpy(dtype=float), atol=1e-9)
+    assert not osim.Storage(str(out)).isInDegrees()

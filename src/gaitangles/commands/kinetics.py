@@ -1,4 +1,4 @@
-"""``gaitangles kinetics INPUT [-o OUT.csv|.parquet] [--static S] [--plates SPEC]``."""
+"""``gaitangles kinetics INPUT [-o OUT.csv|.parquet|.mot] [--static S] [--plates SPEC]``."""
 
 from __future__ import annotations
 
@@ -27,7 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
     )
     add_input(p)
     p.add_argument("-o", "--output", type=Path, default=None,
-                   help="output table, .csv or .parquet; CSV to stdout when omitted")
+                   help="output table, .csv or .parquet, or .mot (OpenSim storage, "
+                   "inDegrees=no, Nexus's units); CSV to stdout when omitted")
     p.add_argument(
         "--plates", default=None, metavar="SPEC",
         help="assign plates by hand: 1=L,2=R,3=- (- = invalid); plates not named are "
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from ..kinetics import compute_kinetics, kinetic_columns, parse_plates
 
     path = resolve_input(args, "kinetics")
-    check_output_suffix(args.output, TABLE_SUFFIXES)
+    check_output_suffix(args.output, TABLE_SUFFIXES + (".mot",))
     check_files(args, [("-o", args.output),
                        ("--fill-report", getattr(args, "fill_report", None))])
     plates = None
@@ -67,8 +68,24 @@ def run(args: argparse.Namespace) -> int:
     cols = result.columns()
     for name in kinetic_columns():
         table[name] = cols[name]
-    write_table(table, args.output)
+    if args.output is not None and args.output.suffix.lower() == ".mot":
+        from ..io.opensim import write_mot
+
+        write_mot(args.output, {k: v for k, v in table.items() if k != "frame"},
+                  in_degrees=False, metadata=MOT_METADATA)
+    else:
+        write_table(table, args.output)
     return 0
+
+
+#: Header lines of ``kinetics -o OUT.mot``: the units of the columns (Nexus's).
+MOT_METADATA = {
+    "units": "GroundReactionForce AnkleForce KneeForce HipForce N/kg; NormalisedGRF "
+    "percent body weight; AnkleMoment KneeMoment HipMoment N.mm/kg; AnklePower KneePower "
+    "HipPower W/kg; time s",
+    "source": "gaitangles kinetics (Plug-in Gait outputs, not an OpenSim ExternalLoads "
+    "file)",
+}
 
 
 def _flag_hints(message: str) -> str:

@@ -70,12 +70,24 @@ def write_mot(
     columns: Mapping[str, Sequence[float] | NDArray[np.float64]],
     *,
     in_degrees: bool = True,
+    metadata: Mapping[str, str] | None = None,
 ) -> None:
-    """Write a table to an OpenSim storage (.mot) file; ``columns`` starts with ``time``."""
+    """Write a table to an OpenSim storage (.mot) file; ``columns`` starts with ``time``.
+
+    ``metadata``: further ``key=value`` header lines, after ``inDegrees`` (OpenSim's
+    STOFileAdapter keeps them as the table's metadata); keys and values on one line, no
+    ``=`` in a key.
+    """
     p = Path(path)
     names = list(columns)
     if not names or names[0] != "time":
         raise ValueError("the first column of a .mot table must be 'time'")
+    extra = dict(metadata or {})
+    for k, v in extra.items():
+        if not k or "=" in k or "\n" in k + v or k in ("version", "nRows", "nColumns",
+                                                       "inDegrees", "endheader"):
+            raise ValueError(f"metadata key {k!r}: one word without '=' and not a key "
+                             "the header already holds")
     n = len(np.asarray(columns["time"]))
     head = [
         p.stem,
@@ -83,6 +95,7 @@ def write_mot(
         f"nRows={n}",
         f"nColumns={len(names)}",
         f"inDegrees={'yes' if in_degrees else 'no'}",
+        *(f"{k}={v}" for k, v in extra.items()),
         "endheader",
         "\t".join(names),
     ]
