@@ -72,9 +72,10 @@ def main() -> None:
     t_base = best_of(lambda: compute_angles(apply_model(long, subject), "nexus"),
                      args.repeat, warmup=0)
     print(row("model + 30 Nexus angles (baseline)", t_base, n, t_base))
-    t = best_of(lambda: fill_markers(gapped, rate=100.0, max_gap=20), args.repeat, warmup=0)
+    t = best_of(lambda: fill_markers(gapped, rate=100.0, max_gap=20, warn=False),
+                args.repeat, warmup=0)
     print(row("fill auto, max gap 20", t, n, t_base))
-    filled, _ = fill_markers(gapped, rate=100.0, max_gap=20)
+    filled, _ = fill_markers(gapped, rate=100.0, max_gap=20, warn=False)
     for spec in (FilterSpec("butterworth", 6.0), FilterSpec("woltring", 10.0)):
         t = best_of(lambda spec=spec: filter_markers(filled, spec, rate=100.0),
                     args.repeat, warmup=0)

@@ -72,7 +72,7 @@ def gap_errors(
         vcut[label] = np.all(np.isfinite(y), axis=1)
         rigid_ok = not rigid_donors(cut, vcut, label, s, s + length)[1]
         out, rep = fill_markers(cut, rate=rate, max_gap=max(LENGTHS), method=method,
-                                labels=[label])
+                                labels=[label], warn=False)
         if not rep[0].filled:
             continue
         e = out[label][s : s + length] - x[s : s + length]
@@ -143,7 +143,7 @@ def angle_effect(
                             if rigid_donors(cut, vcut, lab, s, s + length)[1]:
                                 continue
                         filled, rep = fill_markers(cut, rate=t.rate, max_gap=length,
-                                                   labels=[lab])
+                                                   labels=[lab], warn=False)
                         if not rep[0].filled:
                             continue
                         ang = _model(t.with_changes(markers=filled))

@@ -57,7 +57,10 @@ def test_rigid_fill_is_exact_for_a_rigid_cluster():
     truth = markers["LASI"].copy()
     markers["LASI"] = truth.copy()
     markers["LASI"][80:120] = np.nan
-    out, rep = fill_markers(markers, rate=100, max_gap=50, method="rigid", labels=["LASI"])
+    # a 40-frame rigid pelvis fill is warned about (the measured rule, tested in
+    # test_fill_safety.py); this cluster is exactly rigid, so the fill is exact
+    out, rep = fill_markers(markers, rate=100, max_gap=50, method="rigid", labels=["LASI"],
+                            warn=False)
     assert rep[0].method == "rigid" and len(rep[0].donors) >= 3
     np.testing.assert_allclose(out["LASI"], truth, atol=1e-8)
 
@@ -291,8 +294,10 @@ def test_fill_c3d_is_a_byte_copy_with_filled_samples(tmp_path, capsys):
     assert np.all(rb[now & ~was] == 0)  # filled samples: residual 0
     np.testing.assert_array_equal(a["data"]["analogs"], b["data"]["analogs"])
     rows = report.read_text().splitlines()
-    assert rows[0] == "marker,first_frame,last_frame,frames,method,donors,reason"
-    assert sum(1 for r in rows[1:] if ",spline," in r or ",rigid," in r or ",pattern," in r) \
+    assert rows[0] == ("marker,first_frame,last_frame,frames,method,donors,reason,"
+                       "expected_rms_mm")
+    methods = (",spline,", ",rigid,", ",pattern,", ",rigid+spline,")
+    assert sum(1 for r in rows[1:] if any(m in r for m in methods)) \
         == int(err.split(" of ")[0].rsplit(" ", 1)[-1])
 
 

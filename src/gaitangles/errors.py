@@ -26,6 +26,7 @@ __all__ = [
     "FilterSpecError",
     "GaitAnglesWarning",
     "GapWarning",
+    "FillWarning",
     "StoredOutputsWarning",
     "DegenerateGeometryWarning",
     "DefaultParameterWarning",
@@ -134,6 +135,11 @@ class GaitAnglesWarning(UserWarning):
 
 class GapWarning(GaitAnglesWarning):
     """Some frames could not be computed because markers are missing."""
+
+
+class FillWarning(GaitAnglesWarning):
+    """A gap was filled by a method whose measured error at that gap length is large (the
+    message names the marker, frames, method and the expected error)."""
 
 
 class DegenerateGeometryWarning(GaitAnglesWarning):

@@ -22,22 +22,31 @@ Four methods, chosen per gap (a run of frames where a marker has no sample):
     Per gap: ``spline`` for gaps of at most :data:`AUTO_SPLINE_SECONDS` (10 frames at
     100 Hz), else ``rigid`` where a rigid donor set exists, else ``spline`` up to twice
     that length, else ``pattern`` where a correlated donor exists (the order the
-    validation on real trials gives, docs/validation-fill.md).
+    validation on real trials gives, docs/validation-fill.md). A rigid gap up to twice
+    the spline limit is filled by ``rigid+spline``: the rigid and the spline fills
+    averaged with weights inversely proportional to their leave-out errors (each method
+    run on gaps of the same length cut into the marker's own samples just before and
+    just after the gap, :func:`leave_out_mse`).
 
 A gap longer than ``max_gap`` frames, or that no method can fill (no donors, too few
-samples around it), stays missing and is reported with the reason.
+samples around it), stays missing and is reported with the reason. A gap filled by a
+method whose error at that gap length was large on the validation's real trials
+(:func:`expected_error` above :data:`FILL_WARN_MM`) is filled and warned about
+(:class:`~gaitangles.errors.FillWarning`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import MissingMarkerError
+from ..errors import FillWarning, MissingMarkerError
 from ..trial import Trial
 
 __all__ = [
@@ -49,6 +58,10 @@ __all__ = [
     "physical_labels",
     "fill_markers",
     "fill_trial",
+    "expected_error",
+    "leave_out_mse",
+    "EXPECTED_RMS_MM",
+    "FILL_WARN_MM",
 ]
 
 METHODS = ("auto", "spline", "pattern", "rigid")
@@ -58,6 +71,72 @@ AUTO_SPLINE_SECONDS = 0.1
 
 #: Minimum velocity correlation of a pattern donor taken from outside the segment.
 MIN_DONOR_CORRELATION = 0.8
+
+#: Gap durations (s) of :data:`EXPECTED_RMS_MM`: 5, 10, 20, 40 frames at 100 Hz.
+EXPECTED_SECONDS: tuple[float, ...] = (0.05, 0.1, 0.2, 0.4)
+
+#: RMS 3D error (mm) of each method per marker group at :data:`EXPECTED_SECONDS`, measured
+#: on six real walking trials (docs/validation-fill.md, ``scripts/validation_fill.py``;
+#: tests/test_fill_safety.py checks these figures against that page). ``rigid+spline``
+#: uses the ``rigid`` row (it was below it at every length it is used for).
+EXPECTED_RMS_MM: dict[tuple[str, str], tuple[float, ...]] = {
+    ("spline", "pelvis"): (0.011, 0.132, 1.483, 6.326),
+    ("spline", "thigh"): (0.045, 0.587, 3.830, 19.905),
+    ("spline", "shank"): (0.100, 0.656, 6.719, 29.284),
+    ("spline", "foot"): (0.057, 0.649, 6.725, 37.920),
+    ("spline", "head"): (0.004, 0.055, 0.513, 4.975),
+    ("pattern", "pelvis"): (0.744, 1.971, 5.275, 10.781),
+    ("pattern", "thigh"): (1.217, 3.357, 8.490, 19.274),
+    ("pattern", "shank"): (2.366, 6.450, 15.408, 36.015),
+    ("pattern", "foot"): (2.517, 6.792, 16.916, 37.056),
+    ("pattern", "head"): (0.279, 0.872, 2.338, 5.734),
+    ("rigid", "pelvis"): (0.017, 0.197, 1.606, 3.453),
+    ("rigid", "head"): (0.007, 0.098, 0.345, 1.050),
+}
+
+#: A fill whose expected RMS error (:func:`expected_error`) is above this (mm) is warned
+#: about: the validation measured ~0.15 deg of the 30 Nexus angles per mm of marker error
+#: (lower-body markers, 10-40-frame gaps), so 3 mm is where the angles pass 0.5 deg.
+FILL_WARN_MM = 3.0
+
+_GROUP_OF = {"ASI": "pelvis", "PSI": "pelvis", "SACR": "pelvis", "FHD": "head",
+             "BHD": "head", "THI": "thigh", "KNE": "thigh", "TIB": "shank", "ANK": "shank",
+             "HEE": "foot", "TOE": "foot"}
+
+
+def marker_group(label: str) -> str:
+    """The validation's group of a Plug-in Gait marker (``"pelvis"``... ``"foot"``), or
+    ``"other"`` for a marker the validation did not measure."""
+    key = label[1:] if label[:1] in ("L", "R") and label[1:] in _GROUP_OF else label
+    return _GROUP_OF.get(key, "other")
+
+
+def expected_error(method: str, label: str, n_frames: int, rate: float) -> float:
+    """Expected RMS error (mm) of a ``method`` fill of an ``n_frames`` gap of ``label``.
+
+    Log-log interpolation of :data:`EXPECTED_RMS_MM` in the gap's duration (extended
+    along the end segments beyond 0.05-0.4 s); a marker of a group the method was not
+    measured on (a thigh cluster with KAD for ``rigid``, the arms) gets the method's worst
+    measured group. NaN for a method never measured.
+    """
+    base = "rigid" if method == "rigid+spline" else method
+    group = marker_group(label)
+    rows = [v for (m, g), v in EXPECTED_RMS_MM.items() if m == base and g == group]
+    if not rows:  # a group the method was not measured on: its worst measured group
+        rows = [v for (m, _), v in EXPECTED_RMS_MM.items() if m == base]
+    if not rows or rate <= 0 or n_frames < 1:
+        return float("nan")
+    vals = np.max(np.asarray(rows, dtype=np.float64), axis=0)
+    lx = np.log(np.asarray(EXPECTED_SECONDS))
+    ly = np.log(np.maximum(vals, 1e-6))
+    x = math.log(n_frames / rate)
+    if x <= lx[0]:
+        y = ly[0] + (x - lx[0]) * (ly[1] - ly[0]) / (lx[1] - lx[0])
+    elif x >= lx[-1]:
+        y = ly[-1] + (x - lx[-1]) * (ly[-1] - ly[-2]) / (lx[-1] - lx[-2])
+    else:
+        y = float(np.interp(x, lx, ly))
+    return float(math.exp(y))
 
 
 def _sides(labels: Sequence[str]) -> tuple[tuple[str, ...], ...]:
@@ -103,6 +182,10 @@ class FillRecord:
         The markers the fill was built from.
     reason : str
         Why the gap stays missing (empty when filled).
+    weights : tuple of float
+        ``rigid+spline``: the weights of the rigid and the spline fill.
+    expected_mm : float
+        The fill's expected RMS error (mm, :func:`expected_error`); NaN when not filled.
     """
 
     marker: str
@@ -111,6 +194,8 @@ class FillRecord:
     method: str
     donors: tuple[str, ...] = ()
     reason: str = ""
+    weights: tuple[float, ...] = ()
+    expected_mm: float = float("nan")
 
     @property
     def n_frames(self) -> int:
@@ -125,7 +210,9 @@ class FillRecord:
         span = f"{self.marker} frames {self.first_frame}-{self.last_frame} ({self.n_frames})"
         if self.filled:
             via = f" from {', '.join(self.donors)}" if self.donors else ""
-            return f"filled {span}: {self.method}{via}"
+            w = (f" (weights {'/'.join(f'{x:.2f}' for x in self.weights)})"
+                 if self.weights else "")
+            return f"filled {span}: {self.method}{w}{via}"
         return f"not filled {span}: {self.reason}"
 
 
@@ -385,6 +472,93 @@ def rigid_fill(
     return np.asarray(gap_pred + sp(span.astype(np.float64)))
 
 
+FillFunction = Callable[
+    [Mapping[str, NDArray[np.float64]], Mapping[str, NDArray[np.bool_]], int, int],
+    "NDArray[np.float64] | str",
+]
+
+
+def leave_out_mse(
+    markers: Mapping[str, NDArray[np.float64]],
+    valid: Mapping[str, NDArray[np.bool_]],
+    target: str,
+    start: int,
+    stop: int,
+    donors: Sequence[str],
+    fill: FillFunction,
+) -> float:
+    """Mean squared 3D error (mm**2) of ``fill`` on the target's own samples next to a gap.
+
+    A gap of the same length is cut into ``target`` just before the gap (its after-side
+    context ending where the gap begins) and just after it, wherever those frames and
+    their ``n // 2 + 5`` context frames on each side are valid for ``target`` and every
+    donor; ``fill(markers, valid, start, stop)`` fills it from a window holding only those
+    frames, and the result is compared with the samples cut out.
+
+    Returns
+    -------
+    float
+        The mean over the pseudo-gaps filled, NaN when none could be cut.
+    """
+    n = stop - start
+    k = n // 2 + 5
+    total = len(valid[target])
+    errs = []
+    for p0 in (start - k - n, stop + k):
+        lo, hi = p0 - k, p0 + n + k
+        if lo < 0 or hi > total:
+            continue
+        if not all(valid[m][lo:hi].all() for m in (target, *donors)):
+            continue
+        sub = {m: markers[m][lo:hi] for m in (target, *donors)}
+        y = sub[target].copy()
+        y[k : k + n] = np.nan
+        sub[target] = y
+        sub_valid = {m: np.ones(hi - lo, dtype=bool) for m in sub}
+        sub_valid[target] = _valid(y)
+        vals = fill(sub, sub_valid, k, k + n)
+        if isinstance(vals, str):
+            continue
+        d = np.asarray(vals) - markers[target][p0 : p0 + n]
+        errs.append(float(np.mean(np.sum(d**2, axis=1))))
+    return float(np.mean(errs)) if errs else float("nan")
+
+
+def rigid_spline_blend(
+    markers: Mapping[str, NDArray[np.float64]],
+    valid: Mapping[str, NDArray[np.bool_]],
+    target: str,
+    donors: Sequence[str],
+    start: int,
+    stop: int,
+    rigid: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], float] | None:
+    """The rigid and spline fills of a gap averaged with inverse leave-out MSE weights.
+
+    Returns the blended values and the rigid fill's weight, or None when the spline cannot
+    fill the gap or either leave-out error cannot be measured (the rigid fill stands).
+    """
+    spline = spline_fill(markers[target], valid[target], start, stop)
+    if isinstance(spline, str):
+        return None
+
+    def by_spline(m: Mapping[str, NDArray[np.float64]], v: Mapping[str, NDArray[np.bool_]],
+                  a: int, b: int) -> NDArray[np.float64] | str:
+        return spline_fill(m[target], v[target], a, b)
+
+    def by_rigid(m: Mapping[str, NDArray[np.float64]], v: Mapping[str, NDArray[np.bool_]],
+                 a: int, b: int) -> NDArray[np.float64] | str:
+        return rigid_fill(m, target, donors, a, b)
+
+    e_rigid = leave_out_mse(markers, valid, target, start, stop, donors, by_rigid)
+    e_spline = leave_out_mse(markers, valid, target, start, stop, donors, by_spline)
+    if not (np.isfinite(e_rigid) and np.isfinite(e_spline)):
+        return None
+    w_r, w_s = 1.0 / max(e_rigid, 1e-12), 1.0 / max(e_spline, 1e-12)
+    w = w_r / (w_r + w_s)
+    return np.asarray(w * rigid + (1.0 - w) * spline), float(w)
+
+
 def fill_markers(
     markers: Mapping[str, NDArray[np.float64]],
     *,
@@ -393,6 +567,7 @@ def fill_markers(
     method: str = "auto",
     labels: Sequence[str] | None = None,
     first_frame: int = 1,
+    warn: bool = True,
 ) -> tuple[dict[str, NDArray[np.float64]], list[FillRecord]]:
     """Fill the gaps of marker trajectories.
 
@@ -409,6 +584,9 @@ def fill_markers(
         The markers to fill (default: :func:`physical_labels` of ``markers``).
     first_frame : int
         Capture frame number of the first sample (for the report).
+    warn : bool
+        Emit a :class:`~gaitangles.errors.FillWarning` for every gap filled whose
+        expected error (:func:`expected_error`) is above :data:`FILL_WARN_MM`.
 
     Returns
     -------
@@ -449,9 +627,25 @@ def fill_markers(
         for start, stop in gaps:
             rec = _fill_one(arrays, valid, lab, start, stop, new, max_gap, method,
                             auto_spline, first_frame)
+            if rec.filled:
+                rec = dataclasses.replace(
+                    rec, expected_mm=expected_error(rec.method, lab, rec.n_frames, rate))
+                if warn and rec.expected_mm > FILL_WARN_MM:
+                    warnings.warn(FillWarning(_risk_message(rec, rate)), stacklevel=2)
             report.append(rec)
         out[lab] = new
     return out, report
+
+
+def _risk_message(rec: FillRecord, rate: float) -> str:
+    via = f" from {', '.join(rec.donors)}" if rec.donors else ""
+    group = marker_group(rec.marker)
+    where = f"{group} markers" if group != "other" else "the worst marker group"
+    return (f"{rec.marker} frames {rec.first_frame}-{rec.last_frame} ({rec.n_frames}) "
+            f"filled by {rec.method}{via}: {rec.method} fills of {rec.n_frames / rate:.2f} s "
+            f"gaps of {where} were {rec.expected_mm:.1f} mm RMS off on the real trials of "
+            f"docs/validation-fill.md, above {FILL_WARN_MM:g} mm (about 0.5 deg on the "
+            "angles); check it, or fill shorter gaps only (--max-gap / --fill-gaps)")
 
 
 def _fill_one(
@@ -505,7 +699,14 @@ def _fill_one(
             if not edge and not (v[start - 1] and v[stop]):
                 reasons.append("rigid: no sample on either side")
                 continue
-            new[start:stop] = rigid_fill(arrays, lab, donors, start, stop)
+            vals = rigid_fill(arrays, lab, donors, start, stop)
+            if method == "auto" and not edge and n_gap <= 2 * auto_spline:
+                blend = rigid_spline_blend(arrays, valid, lab, donors, start, stop, vals)
+                if blend is not None:
+                    new[start:stop] = blend[0]
+                    return FillRecord(lab, f0, f1, "rigid+spline", donors,
+                                      weights=(blend[1], 1.0 - blend[1]))
+            new[start:stop] = vals
             return FillRecord(lab, f0, f1, "rigid", donors)
         if m == "pattern":
             donor, why = pattern_donor(arrays, valid, lab, start, stop)
@@ -523,12 +724,21 @@ def fill_trial(
     max_gap: int = 20,
     method: str = "auto",
     labels: Sequence[str] | None = None,
+    warn: bool = True,
 ) -> tuple[Trial, list[FillRecord]]:
-    """:func:`fill_markers` on a trial's markers; returns the new trial and the report."""
+    """:func:`fill_markers` on a trial's markers; returns the new trial and the report
+    (a :class:`~gaitangles.errors.FillWarning` per risky fill, naming the trial, unless
+    ``warn`` is False)."""
     filled, report = fill_markers(
         trial.markers, rate=trial.rate, max_gap=max_gap, method=method, labels=labels,
-        first_frame=trial.first_frame,
+        first_frame=trial.first_frame, warn=False,
     )
+    if warn:
+        where = trial.source or trial.name
+        for rec in report:
+            if rec.filled and rec.expected_mm > FILL_WARN_MM:
+                warnings.warn(FillWarning(f"{where}: {_risk_message(rec, trial.rate)}"),
+                              stacklevel=2)
     return trial.with_changes(markers=filled), report
 
 
@@ -542,4 +752,5 @@ def report_table(report: Sequence[FillRecord]) -> dict[str, list[object]]:
         "method": [r.method for r in report],
         "donors": [" ".join(r.donors) for r in report],
         "reason": [r.reason for r in report],
+        "expected_rms_mm": [round(r.expected_mm, 3) for r in report],  # NaN: not filled
     }
