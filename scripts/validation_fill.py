@@ -79,8 +79,12 @@ def gap_errors(
         yield float(np.sqrt(np.mean(np.sum(e**2, axis=1)))), rigid_ok
 
 
-def marker_table(shared: Path) -> dict[tuple[str, str, int], list[tuple[float, bool]]]:
-    """{(method, group, length): [(rms mm, rigid set exists), ...]} over the trials."""
+def marker_table(
+    shared: Path, per_trial: dict[tuple[str, str, int], list[float]] | None = None,
+) -> dict[tuple[str, str, int], list[tuple[float, bool]]]:
+    """{(method, group, length): [(rms mm, rigid set exists), ...]} over the trials;
+    ``per_trial`` (when given) gets {(trial, method, length): [rms mm]} of the gaps with a
+    rigid donor set."""
     table: dict[tuple[str, str, int], list[tuple[float, bool]]] = {}
     for rel in TRIALS:
         p = shared / rel
@@ -94,10 +98,81 @@ def marker_table(shared: Path) -> dict[tuple[str, str, int], list[tuple[float, b
                     continue
                 for length in LENGTHS:
                     for method in METHODS:
-                        table.setdefault((method, group, length), []).extend(
-                            gap_errors(m, t.rate, lab, length, method)
-                        )
+                        errs = list(gap_errors(m, t.rate, lab, length, method))
+                        table.setdefault((method, group, length), []).extend(errs)
+                        if per_trial is not None:
+                            per_trial.setdefault((rel, method, length), []).extend(
+                                e for e, ok in errs if ok)
     return table
+
+
+def _fill_function(how: str, lab: str, donors: tuple[str, ...]):  # type: ignore[no-untyped-def]
+    """``fill(markers, valid, start, stop)`` of one method, for ``leave_out_mse``."""
+    from gaitangles.preprocess import fill as F
+
+    def fn(mm, vv, a, b):  # type: ignore[no-untyped-def]
+        if how == "rigid":
+            return F.rigid_fill(mm, lab, donors, a, b)
+        if how == "pattern":
+            return F.pattern_fill(mm[lab], mm[donors[0]], a, b)
+        return F.spline_fill(mm[lab], vv[lab], a, b)
+
+    return fn
+
+
+def leave_out_quality(shared: Path, length: int = 20) -> dict[str, tuple[float, int]]:
+    """How well the leave-out error (the same fill on gaps cut next to the gap) predicts
+    a fill's true error: {method: (correlation of the logs, gaps)}: spline and pattern on
+    the thigh, shank and foot markers, rigid on the pelvis and head."""
+    from gaitangles.preprocess import fill as F
+
+    pairs: dict[str, list[tuple[float, float]]] = {}
+    for rel in TRIALS:
+        p = shared / rel
+        if not p.exists():
+            continue
+        t = read_trial(p)
+        m = {k: np.asarray(v) for k, v in t.markers.items()}
+        valid = {k: np.all(np.isfinite(v), axis=1) for k, v in m.items()}
+        for group, labels in GROUPS.items():
+            methods = ("rigid",) if group in ("pelvis", "head") else ("spline", "pattern")
+            for lab in labels:
+                if lab not in m:
+                    continue
+                for s in cuts(t.n_frames, length):
+                    if not valid[lab][s - 1 : s + length + 1].all():
+                        continue
+                    cut = dict(m)
+                    y = m[lab].copy()
+                    y[s : s + length] = np.nan
+                    cut[lab] = y
+                    vc = dict(valid)
+                    vc[lab] = np.all(np.isfinite(y), axis=1)
+                    for how in methods:
+                        if how == "rigid":
+                            donors, why = F.rigid_donors(cut, vc, lab, s, s + length)
+                            if why:
+                                continue
+                        elif how == "pattern":
+                            donor, _ = F.pattern_donor(cut, vc, lab, s, s + length)
+                            if donor is None:
+                                continue
+                            donors = (donor,)
+                        else:
+                            donors = ()
+                        fn = _fill_function(how, lab, donors)
+                        est = F.leave_out_mse(cut, vc, lab, s, s + length, donors, fn)
+                        got = fn(cut, vc, s, s + length)
+                        if isinstance(got, str) or not np.isfinite(est):
+                            continue
+                        err = float(np.mean(np.sum((got - m[lab][s : s + length]) ** 2,
+                                                   axis=1)))
+                        pairs.setdefault(how, []).append((err, est))
+    out = {}
+    for how, v in pairs.items():
+        a = np.log(np.maximum(np.asarray(v), 1e-12))
+        out[how] = (float(np.corrcoef(a[:, 0], a[:, 1])[0, 1]), len(v))
+    return out
 
 
 def _model(trial):  # type: ignore[no-untyped-def]
@@ -182,7 +257,8 @@ def _rms(vals: list[float]) -> float:
 
 
 def render(shared: Path) -> str:
-    table = marker_table(shared)
+    per_trial: dict[tuple[str, str, int], list[float]] = {}
+    table = marker_table(shared, per_trial)
     out = [
         "# Validation: gap filling and filtering",
         "",
@@ -231,12 +307,37 @@ def render(shared: Path) -> str:
         out.append(f"| auto, {n}-frame gaps with a rigid donor set (pelvis): 30 Nexus angles "
                    f"over the gap frames (RMS; max {worst:.2f} deg; {count} gaps) | 0.5 deg | "
                    f"{rms:.3f} deg | {'yes' if rms <= 0.5 else 'no'} |")
+    out += ["", "`auto` against `rigid` alone on the gaps with a rigid donor set, per trial "
+            "(RMS mm; `auto` blends rigid and spline up to 20 frames, see docs/preprocess.md):",
+            "", "| trial | " + " | ".join(f"{n} frames rigid / auto" for n in LENGTHS) + " |",
+            "|---|" + "---|" * len(LENGTHS)]
+    for rel in TRIALS:
+        cells = []
+        for n in LENGTHS:
+            a, b = per_trial.get((rel, "rigid", n), []), per_trial.get((rel, "auto", n), [])
+            cells.append(f"{_rms(a):.3f} / {_rms(b):.3f}" if a and b else "-")
+        out.append(f"| `{rel}` | " + " | ".join(cells) + " |")
     out += ["", "For information, every lower-body marker (most have no rigid donor set in "
             "the standard marker set, so `auto` uses the spline or the pattern fill):", "",
-            "| gap | 30 Nexus angles, RMS (deg) | max (deg) | gaps |", "|---|---|---|---|"]
+            "| gap | 30 Nexus angles, RMS (deg) | max (deg) | gaps | markers, auto RMS (mm) "
+            "| deg per mm |", "|---|---|---|---|---|---|"]
     for n in LENGTHS:
         rms, worst, count = angle_effect(shared, n)
-        out.append(f"| {n} frames | {rms:.3f} | {worst:.2f} | {count} |")
+        mk = _rms([e for g in ("pelvis", "thigh", "shank", "foot")
+                   for e, _ in table.get(("auto", g, n), [])])
+        out.append(f"| {n} frames | {rms:.3f} | {worst:.2f} | {count} | {mk:.3f} | "
+                   f"{rms / mk:.3f} |")
+    out += ["", "The ratio of the last column is the basis of the fill warning "
+            "(`FILL_WARN_MM` = 3 mm: where the angles pass 0.5 deg).", "",
+            "## Leave-out estimate of a fill's error",
+            "",
+            "The same fill run on 20-frame gaps cut into the marker's own samples just "
+            "before and after the gap, against the fill's true error (correlation of the "
+            "logs of the mean squared errors, over the gaps):", "",
+            "| method (markers) | correlation | gaps |", "|---|---|---|"]
+    for how, (r, count) in sorted(leave_out_quality(shared).items()):
+        where = "pelvis, head" if how == "rigid" else "thigh, shank, foot"
+        out.append(f"| {how} ({where}) | {r:.2f} | {count} |")
     out += [
         "",
         "## Filters against Vicon's processing: c3d.org sample03",
