@@ -167,6 +167,8 @@ def _clipped(x: NDArray[np.float64]) -> NDArray[np.bool_]:
     out = np.zeros(x.shape, dtype=bool)
     for j in range(x.shape[1]):
         col = x[:, j]
+        if not np.isfinite(col).any():
+            continue
         hi, lo = np.nanmax(col), np.nanmin(col)
         if hi == lo:
             continue
