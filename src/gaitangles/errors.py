@@ -28,6 +28,7 @@ __all__ = [
     "UnknownDefinitionError",
     "GaitAnglesWarning",
     "GapWarning",
+    "FillWarning",
     "StoredOutputsWarning",
     "DegenerateGeometryWarning",
     "DefaultParameterWarning",
@@ -145,6 +146,11 @@ class GaitAnglesWarning(UserWarning):
 
 class GapWarning(GaitAnglesWarning):
     """Some frames could not be computed because markers are missing."""
+
+
+class FillWarning(GaitAnglesWarning):
+    """A gap was filled by a method whose measured error at that gap length is large (the
+    message names the marker, frames, method and the expected error)."""
 
 
 class DegenerateGeometryWarning(GaitAnglesWarning):
