@@ -97,10 +97,82 @@ def _rel(entry: dict[str, Any]) -> float | None:
 MANUAL = {rel: plates for rel, plates, _ in FILES if plates}
 
 
-def pair_rows(data: Path) -> list[dict[str, Any]]:
-    """Kinetics from the physical-marker model on every static/dynamic pair with force
-    plates (tests/plugin_gait/pairs.py: the static calibrated, the dynamic's bones deleted
-    and rebuilt), against Vicon's stored kinetics."""
+#: Static/dynamic pairs for the kinetics beyond tests/plugin_gait/pairs.py (which the angle
+#: validation shares): each turning walk with its subject's static and the straight walk's
+#: settings (SOURCES.md), FunctionalWalk with its static (Workstation: ``Marker Diameter``
+#: 14 and foot flat stored in the static).
+EXTRA_PAIRS: dict[str, tuple[str, dict[str, float], dict[str, float]]] = {
+    **{
+        f"biomechZoo/{s}/Turn/{d}.c3d": (
+            f"biomechZoo/{s}/Static/{st}.c3d", {"MarkerDiameter": 14.0},
+            {"MarkerDiameter": 10.0, "LeftFootFlat": 1.0, "RightFootFlat": 1.0})
+        for s, st, d in (("HC002D", "HC002D02", "HC002D25"), ("HC030A", "HC030A01", "HC030A22"),
+                         ("HC039A", "HC039A01", "HC039A31"), ("HC040A", "HC040A04", "HC040A40"))
+    },
+    "BTKData/others/FunctionalWalk.c3d": (
+        "BTKData/others/FunctionalStatic.c3d", {"MarkerDiameter": 14.0},
+        {"LeftFootFlat": 1.0, "RightFootFlat": 1.0}),
+}
+
+#: Measured causes of the physical-marker rows that are not those of the bones' rows.
+PAIR_NOTES: dict[str, str] = {
+    "biomechZoo/HC040A/Straight/HC040A14.c3d":
+        "the static is not the one Nexus calibrated this walk on (docs/validation.md): our "
+        "static offsets, hence the foot axes, differ from Nexus's",
+    "biomechZoo/HC040A/Turn/HC040A40.c3d":
+        "the same static as HC040A14, not the one Nexus calibrated this subject's walks on "
+        "(docs/validation.md): our static offsets, hence the foot axes, differ from Nexus's",
+}
+
+
+def _static_for(rel: str) -> tuple[str | None, dict[str, float], dict[str, float]]:
+    """(static, settings, static-only settings) of a dynamic trial; no static: None."""
+    sys.path.insert(0, str(REPO / "tests" / "plugin_gait"))
+    import pairs
+
+    for pair in pairs.PAIRS:
+        if pair.dynamic == rel:
+            return pair.static, dict(pair.settings), dict(pair.static_settings)
+    if rel in EXTRA_PAIRS:
+        st, settings, static_settings = EXTRA_PAIRS[rel]
+        return st, dict(settings), dict(static_settings)
+    return None, {}, {}
+
+
+def _bone_differences(nexus: Any, ours: Any) -> tuple[float, float]:
+    """(max |joint centre| difference in mm, max segment axis difference in deg) of our
+    model's leg bones against Nexus's stored ones, both sides, frames both define."""
+    centre, axes = 0.0, 0.0
+    for side in "LR":
+        for point in ("TIO", "FEO", "FEP"):
+            a, b = nexus.get(side + point), ours.get(side + point)
+            if a is not None and b is not None:
+                d = np.linalg.norm(np.asarray(a) - np.asarray(b), axis=1)
+                if np.isfinite(d).any():
+                    centre = max(centre, float(np.nanmax(d)))
+        for seg in ("FO", "TI", "FE"):
+            for k in "ALP":
+                names = (side + seg + "O", side + seg + k)
+                if not all(n in nexus and n in ours for n in names):
+                    continue
+                u = np.asarray(nexus[names[1]]) - np.asarray(nexus[names[0]])
+                v = np.asarray(ours[names[1]]) - np.asarray(ours[names[0]])
+                with np.errstate(invalid="ignore"):
+                    c = np.einsum("ni,ni->n", u, v) / (
+                        np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+                    d = np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+                if np.isfinite(d).any():
+                    axes = max(axes, float(np.nanmax(d)))
+    return centre, axes
+
+
+def pair_rows(data: Path, bones: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """Kinetics from the physical-marker model on every file of the bones' table: the
+    dynamic's virtual markers (bones) and Vicon outputs deleted and rebuilt by our model,
+    calibrated on the matching static (tests/plugin_gait/pairs.py, :data:`EXTRA_PAIRS`), or,
+    where the data has no static, with the subject parameters stored in the dynamic's
+    PROCESSING; against Vicon's stored kinetics. ``bones``: the rows of :func:`build`, to
+    say per file whether the figures are those of the bones."""
     sys.path.insert(0, str(REPO / "tests" / "plugin_gait"))
     import pairs
 
@@ -109,28 +181,76 @@ def pair_rows(data: Path) -> list[dict[str, Any]]:
     from gaitangles.kinetics.reference import vicon_kinetics
     from gaitangles.plugin_gait import apply_model, calibrate_with_sources
 
+    by_file = {r["file"]: r for r in bones or []}
     rows = []
-    for pair in pairs.PAIRS:
-        if not (data / pair.static).exists() or not (data / pair.dynamic).exists():
+    for rel, plates, _ in FILES:
+        if not (data / rel).exists():
             continue
-        td = ga.read_trial(data / pair.dynamic, analogs=True)
+        static, settings, static_settings = _static_for(rel)
+        if static is not None and not (data / static).exists():
+            continue
+        td = ga.read_trial(data / rel, analogs=True)
         reference = vicon_kinetics(td)
         if not td.force_plates or not reference:
             continue
-        ts_full = ga.read_trial(data / pair.static, analogs=True)
-        kad = [f"{s}KNE" for s in "LR"
-               if all(f"{s}{k}" in ts_full.markers for k in ("KAX", "KD1", "KD2"))]
-        ts = ts_full.without(list(pairs.VIRTUAL) + kad, outputs=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            subj = calibrate_with_sources(cli={**pair.settings, **pair.static_settings},
-                                          static=ts, dynamic=td)
-            subj.update(pair.settings)
-            model = apply_model(td.without(list(pairs.VIRTUAL)), subj)
-            result = compute_kinetics(model, plates=MANUAL.get(pair.dynamic))
-        worst, _, _, _ = _figures(model, result, reference)
-        rows.append({"pair": pair.name, "dynamic": pair.dynamic, "worst": worst})
+            if static is not None:
+                ts_full = ga.read_trial(data / static)
+                kad = [f"{s}KNE" for s in "LR"
+                       if all(f"{s}{k}" in ts_full.markers for k in ("KAX", "KD1", "KD2"))]
+                ts = ts_full.without(list(pairs.VIRTUAL) + kad, outputs=True)
+                subj = calibrate_with_sources(cli={**settings, **static_settings},
+                                              static=ts, dynamic=td)
+                subj.update(settings)
+            else:
+                subj = calibrate_with_sources(cli=settings, dynamic=td)
+            bare = td.without(list(pairs.VIRTUAL), outputs=True)
+            model = apply_model(bare, subj)
+            result = compute_kinetics(model, plates=plates)
+        worst, interior, where, vicon_only = _figures(model, result, reference)
+        centre, axes = _bone_differences(td.markers, model.markers)
+        row = {
+            "file": rel,
+            "static": static,
+            "plates": plates or "auto",
+            "worst": worst,
+            "interior": interior,
+            "where": where,
+            "vicon_only": vicon_only,
+            "bones_mm": centre,
+            "bones_deg": axes,
+        }
+        row["causes"] = pair_causes(row, by_file.get(rel))
+        rows.append(row)
     return rows
+
+
+def pair_causes(row: dict[str, Any], bones: dict[str, Any] | None) -> list[str]:
+    """Why a physical-marker row is above the goal: the bones' own cause where its figures
+    are those of the bones (within 25 % or 5e-4 of the range), else the measured difference
+    of our model's bones from Nexus's."""
+    above = [f for f, v in row["worst"].items() if v is not None and v > GOAL]
+    if not above:
+        return []
+    out = ["above the goal: " + ", ".join(
+        f"{SHORT[f]} {row['worst'][f]:.1e} at {row['where'].get(f, '?')}" for f in above)]
+    worse = [f for f in above if bones is None or bones["worst"].get(f) is None
+             or row["worst"][f] > max(1.25 * bones["worst"][f], bones["worst"][f] + 5e-4)]
+    same = [f for f in above if f not in worse]
+    if same:
+        out.append(f"{', '.join(SHORT[f] for f in same)} as from Nexus's bones (the cause "
+                   "given in the table above)")
+    if worse:
+        vs = ", ".join(
+            f"{SHORT[f]} {row['worst'][f]:.1e} against {fmt(bones['worst'].get(f))}"
+            if bones else SHORT[f] for f in worse)
+        note = PAIR_NOTES.get(row["file"])
+        out.append(
+            f"worse than from the bones ({vs}): our model's leg bones differ from Nexus's "
+            f"by up to {row['bones_mm']:.1e} mm (joint centres) and {row['bones_deg']:.1e} deg "
+            "(segment axes), differentiated twice" + (f"; {note}" if note else ""))
+    return out
 
 
 def _figures(trial: Any, result: Any, reference: dict[str, Any]) -> tuple[dict, dict, dict, int]:
@@ -301,19 +421,34 @@ def pairs_markdown(pairs: list[dict[str, Any]]) -> list[str]:
         "",
         "## From the physical markers (no Nexus bones)",
         "",
-        "Each static/dynamic pair of tests/plugin_gait/pairs.py: the static calibrated, the "
-        "dynamic's bones deleted and rebuilt by our model, then kinetics (same plates by hand "
-        "as above). The foot length, which the model's bones do not carry, is estimated from "
-        "the heel and toe markers (`kinetics.dynamics.foot_length`).",
+        "Every file above, its virtual markers (Nexus's bones) and Vicon outputs deleted and "
+        "rebuilt by our Plug-in Gait model from the physical markers, calibrated on the "
+        "matching static (the pairs of tests/plugin_gait/pairs.py, the turning walks with "
+        "their subject's static, FunctionalWalk with FunctionalStatic); where the data has "
+        "no static, with the subject parameters stored in the dynamic's PROCESSING. Then "
+        "kinetics (same plates by hand as above), same figures. The foot length, which the "
+        "model's bones do not carry, is estimated from the heel and toe markers "
+        "(`kinetics.dynamics.foot_length`). `bones`: the largest difference of our model's "
+        "joint centres (mm) and segment axes (deg) from Nexus's stored bones.",
         "",
-        "| pair | dynamic | " + " | ".join(SHORT[f] for f in FAMILIES) + " |",
-        "|---|---|" + "---|" * len(FAMILIES),
+        "| file | static | " + " | ".join(SHORT[f] for f in FAMILIES)
+        + " | bones mm / deg | status |",
+        "|---|---|" + "---|" * len(FAMILIES) + "---|---|",
     ]
     for r in pairs:
         cells = " | ".join(fmt(r["worst"][f]) for f in FAMILIES)
-        lines.append(f"| {r['pair']} | {r['dynamic']} | {cells} |")
+        static = Path(r["static"]).name if r["static"] else "none (PROCESSING)"
+        lines.append(f"| {r['file']} | {static} | {cells} | "
+                     f"{r['bones_mm']:.1e} / {r['bones_deg']:.1e} | {status(r)} |")
+    lines += ["", "### Causes, physical markers", ""]
+    for r in pairs:
+        text = "; ".join(r["causes"]) or "at the goal"
+        lines.append(f"- **{r['file']}**: {text}.")
+    n_goal = sum(1 for r in pairs if status(r) == "goal")
+    n_acc = sum(1 for r in pairs if status(r) == "accepted")
+    lines += ["", f"{len(pairs)} files from the physical markers; {n_goal} at the goal, "
+              f"{n_acc} within the acceptance only, {len(pairs) - n_goal - n_acc} above it."]
     return lines
-
 
 
 def _summary(lines: list[str], rows: list[dict[str, Any]]) -> str:
@@ -344,7 +479,7 @@ def main() -> int:
         print(f"{args.data}: not found; pass --data", file=sys.stderr)
         return 1
     rows = build(args.data)
-    pairs = pair_rows(args.data)
+    pairs = pair_rows(args.data, rows)
     (REPO / "docs" / "validation-kinetics.json").write_text(
         json.dumps({"files": rows, "pairs": pairs}, indent=1) + "\n")
     (REPO / "docs" / "validation-kinetics.md").write_text(markdown(rows, pairs))

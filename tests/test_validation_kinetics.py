@@ -26,7 +26,7 @@ def test_kinetics_table_reproduces() -> None:
     stored_all = json.loads((REPO / "docs" / "validation-kinetics.json").read_text())
     stored = stored_all["files"]
     rows = mod.build(SHARED_DATA)
-    pairs = mod.pair_rows(SHARED_DATA)
+    pairs = mod.pair_rows(SHARED_DATA, rows)
     assert [r["file"] for r in rows] == [r["file"] for r in stored]
     for new, old in zip(rows, stored, strict=True):
         for fam in mod.FAMILIES:
@@ -36,13 +36,19 @@ def test_kinetics_table_reproduces() -> None:
                 assert a == pytest.approx(b, rel=1e-6, abs=1e-12), (new["file"], fam)
         assert new["contacts"] == old["contacts"]
         assert new["causes"] == old["causes"]
-    assert [p["pair"] for p in pairs] == [p["pair"] for p in stored_all["pairs"]]
+    # the physical-marker path covers every file of the bones' table
+    assert [p["file"] for p in pairs] == [r["file"] for r in rows]
+    assert [p["file"] for p in pairs] == [p["file"] for p in stored_all["pairs"]]
     for new, old in zip(pairs, stored_all["pairs"], strict=True):
         for fam in mod.FAMILIES:
             a, b = new["worst"][fam], old["worst"][fam]
-            assert (a is None) == (b is None), (new["pair"], fam)
+            assert (a is None) == (b is None), (new["file"], fam)
             if a is not None:
-                assert a == pytest.approx(b, rel=1e-6, abs=1e-12), (new["pair"], fam)
+                assert a == pytest.approx(b, rel=1e-6, abs=1e-12), (new["file"], fam)
+        assert new["static"] == old["static"]
+        assert new["bones_mm"] == pytest.approx(old["bones_mm"], rel=1e-6, abs=1e-9)
+        assert new["bones_deg"] == pytest.approx(old["bones_deg"], rel=1e-6, abs=1e-9)
+        assert new["causes"] == old["causes"]
     md = (REPO / "docs" / "validation-kinetics.md").read_text()
     assert md == mod.markdown(rows, pairs)
 
@@ -58,12 +64,12 @@ def test_ground_reaction_at_the_float32_floor_everywhere() -> None:
     pairs = json.loads((REPO / "docs" / "validation-kinetics.json").read_text())["pairs"]
     assert len(pairs) >= 10
     for p in pairs:
-        assert p["worst"]["GroundReactionForce"] <= 1e-6, p["pair"]
+        assert p["worst"]["GroundReactionForce"] <= 1e-6, p["file"]
 
 
 def test_every_file_above_the_goal_names_a_cause() -> None:
-    stored = json.loads((REPO / "docs" / "validation-kinetics.json").read_text())["files"]
-    for r in stored:
+    stored = json.loads((REPO / "docs" / "validation-kinetics.json").read_text())
+    for r in stored["files"] + stored["pairs"]:
         if any(v is not None and v > 1e-3 for v in r["worst"].values()):
             assert r["causes"], r["file"]
 

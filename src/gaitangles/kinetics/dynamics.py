@@ -164,18 +164,21 @@ def segment_frame(markers: Mapping[str, Array], bone: str) -> Array:
 
 
 def foot_length(markers: Mapping[str, Array], side: str, marker_diameter: float) -> Array:
-    """Nexus's foot bone scale estimated from the heel and toe markers, shape (n,), mm.
+    """Nexus's foot bone scale from the heel and toe markers, shape (n,), mm.
 
-    Nexus's foot scale is not |AJC - TOE| (the physical-marker model's); measured on the
-    stored bones it is the heel-to-toe distance along the foot's z axis less half a marker
-    diameter, within 0.03-1.2 mm (test_small, PiG_Motion-FlatFoot-Full, HC002D06). The
-    median over the trial is used on every frame.
+    Nexus's foot scale is not |AJC - TOE| (the physical-marker model's) but one value per
+    trial: the mean over the trial's frames of |HEE - TOE| less half a marker diameter
+    (measured on the stored bones of the 22 files of docs/validation-kinetics.md: within
+    1e-4 mm on every one; the median of the heel-to-toe distance along the foot's z axis,
+    tried first, misses by up to 4.3 mm). The same value is used on every frame.
     """
-    R = segment_frame(markers, f"{side}FO")
-    heel_toe = np.asarray(markers[f"{side}HEE"]) - np.asarray(markers[f"{side}TOE"])
-    d = np.einsum("ni,ni->n", heel_toe, R[:, :, 2])
-    value = float(np.nanmedian(d)) - marker_diameter / 2.0
-    return np.full(R.shape[0], value)
+    heel_toe = np.asarray(markers[f"{side}HEE"], dtype=np.float64) - np.asarray(
+        markers[f"{side}TOE"], dtype=np.float64)
+    d = np.linalg.norm(heel_toe, axis=1)
+    with np.errstate(invalid="ignore"):
+        value = float(np.nanmean(d)) - marker_diameter / 2.0 if np.isfinite(d).any() \
+            else float("nan")
+    return np.full(heel_toe.shape[0], value)
 
 
 def leg_geometry(markers: Mapping[str, Array], side: str,
