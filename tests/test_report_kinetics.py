@@ -19,7 +19,12 @@ from test_report import assert_report_picture  # noqa: E402
 from gaitangles.cli import main  # noqa: E402
 from gaitangles.io import read_trial  # noqa: E402
 from gaitangles.kinetics import KineticsWarning, NoForcePlatesError, parse_plates  # noqa: E402
-from gaitangles.plotting import KINETIC_PANELS, SIDE_COLOURS, plot_kinetics  # noqa: E402
+from gaitangles.plotting import (  # noqa: E402
+    FORE_AFT_GRF,
+    KINETIC_PANELS,
+    SIDE_COLOURS,
+    plot_kinetics,
+)
 from gaitangles.report import kinematics_data  # noqa: E402
 
 SMALL = "gaitalytics/test_small.c3d"
@@ -60,7 +65,12 @@ def _cycles_means(tmp_path: Path) -> dict[tuple[str, str], np.ndarray]:
             for p in panels:
                 if p is None:
                     continue
-                x = np.array([np.nan if v is None else v for v in rows[p[0]]], dtype=float)
+                col = p[0]
+                if col == FORE_AFT_GRF:  # test_small walks along +X: 100 GRF_x / g
+                    x = np.array([np.nan if v is None else v
+                                  for v in rows["GroundReactionForceX"]]) * 100.0 / 9.81
+                else:
+                    x = np.array([np.nan if v is None else v for v in rows[col]], dtype=float)
                 x = x[sel].reshape(n, 101)  # cycle-major, as cycle_table writes them
                 with warnings.catch_warnings():  # all-NaN percents (GRF in swing)
                     warnings.simplefilter("ignore", RuntimeWarning)
@@ -88,6 +98,104 @@ def test_kinetics_page_curves_are_the_cycle_means(tmp_path: Path) -> None:
     assert axes["AnkleMomentX"].get_ylabel() == "Dors \u2212   N.mm/kg   Plan +"
     assert axes["HipPower"].get_ylabel() == "Abs \u2212   W/kg   Gen +"
     assert axes["NormalisedGRFZ"].get_ylabel() == "Down \u2212   % BW   Up +"
+    assert axes[FORE_AFT_GRF].get_ylabel() == "Post \u2212   % BW   Ant +"
+
+
+def _turned(trial, quarter_turns: int):  # type: ignore[no-untyped-def]
+    """The trial turned about the lab's vertical by ``quarter_turns`` x 90 deg: every
+    point and the plates' corners (lab coordinates) turned; the analog channels and
+    ORIGIN are in plate coordinates and stay. A walk along +X becomes one along +Y (1),
+    -X (2), -Y (3)."""
+    a = np.pi / 2 * quarter_turns
+    c, s = round(np.cos(a)), round(np.sin(a))
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    markers = {k: np.asarray(v) @ rot.T for k, v in trial.markers.items()}
+    plates = tuple(dataclasses.replace(p, corners=np.asarray(p.corners) @ rot.T)
+                   for p in trial.force_plates)
+    return dataclasses.replace(trial, markers=markers, force_plates=plates)
+
+
+def _mean_curve(table, col: str, side: str) -> np.ndarray:  # type: ignore[no-untyped-def]
+    sel = np.asarray(table["side"]).astype(str) == side
+    x = np.asarray(table[col], dtype=float)[sel].reshape(-1, 101)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.asarray(np.nanmean(x, axis=0))
+
+
+@pytest.mark.parametrize(("turns", "direction"), [(1, (0, 1)), (2, (-1, 0)), (3, (0, -1))])
+def test_fore_aft_grf_follows_the_walking_direction(turns: int, direction: tuple) -> None:
+    """The fore-aft panel is the GRF along the progression direction: test_small (+X)
+    turned to walk along +Y, -X or -Y draws the same fore-aft curves (1e-6 % BW, the
+    float rounding of the turned corners), and so the same braking then propulsion;
+    Nexus's NormalisedGRFX, which the panel plotted before, is that curve along +-X
+    and its negative along +-Y (a +Y walker's braking was drawn as "Ant +")."""
+    from gaitangles.kinetics import progression_direction
+
+    t = read_trial(shared_file(SMALL), analogs=True)
+    turned = _turned(t, turns)
+    assert tuple(progression_direction(turned)[:2]) == direction
+    base = kinematics_data([t], kinetics=True)[0].table
+    new = kinematics_data([turned], kinetics=True)[0].table
+    axes = _panel_axes(plot_kinetics(new))
+    for side in "LR":
+        want = _mean_curve(base, FORE_AFT_GRF, side)
+        got = _side_line(axes[FORE_AFT_GRF], side)
+        assert got is not None
+        ok = np.isfinite(want)
+        assert ok.sum() > 50 and np.array_equal(ok, np.isfinite(got))
+        np.testing.assert_allclose(got[ok], want[ok], rtol=0, atol=1e-6)
+        # along +X the panel is Nexus's NormalisedGRFX; along +-Y its negative
+        nexus_x = _mean_curve(new, "NormalisedGRFX", side)
+        sign = -1.0 if direction[1] else 1.0
+        np.testing.assert_allclose(nexus_x[ok], sign * got[ok], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(_mean_curve(base, "NormalisedGRFX", "L")[ok],
+                               _mean_curve(base, FORE_AFT_GRF, "L")[ok], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("rel", "direction"), [
+    ("BTKData/PiG/PiG_Motion3_FF.c3d", (0, 1)),          # a real walk along +Y
+    ("BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d", (-1, 0)),  # a real walk along -X
+])
+def test_fore_aft_grf_brakes_then_propels_on_real_walks(rel: str, direction: tuple) -> None:
+    """On Nexus's own walks along +Y and -X the fore-aft panel shows what every walk
+    does: braking (posterior, < -3 % BW) over the loading response (2-12 % of the cycle)
+    and propulsion (anterior, > +5 % BW) before foot off (45-55 %). On the +Y walk
+    Nexus's NormalisedGRFX is the opposite (> +3 % BW while braking)."""
+    from gaitangles.kinetics import progression_direction
+
+    t = read_trial(shared_file(rel), analogs=True)
+    assert tuple(progression_direction(t)[:2]) == direction
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", KineticsWarning)
+        table = kinematics_data([t], kinetics=True)[0].table
+    axes = _panel_axes(plot_kinetics(table))
+    drawn = 0
+    for side in "LR":
+        got = _side_line(axes[FORE_AFT_GRF], side)
+        if got is None:
+            continue  # FlatFoot-Hole: no right foot on a plate
+        drawn += 1
+        assert np.nanmean(got[2:12]) < -3.0, (side, np.nanmean(got[2:12]))
+        assert np.nanmean(got[45:55]) > 5.0, (side, np.nanmean(got[45:55]))
+        nexus_early = np.nanmean(_mean_curve(table, "NormalisedGRFX", side)[2:12])
+        assert (nexus_early > 3.0) if direction[1] else (nexus_early < -3.0)
+    assert drawn >= 1
+
+
+def test_plot_kinetics_of_a_cycles_table_takes_the_direction() -> None:
+    """A table without ForeAftGRF (one trial's cycles --kinetics table) gets its fore-aft
+    panel from ``forward``; without it the panel is empty."""
+    t = read_trial(shared_file(SMALL), analogs=True)
+    table = dict(kinematics_data([t], kinetics=True)[0].table)
+    want = _mean_curve(table, FORE_AFT_GRF, "R")
+    bare = {k: v for k, v in table.items() if k != FORE_AFT_GRF}
+    got = _side_line(_panel_axes(plot_kinetics(bare, forward=(1.0, 0.0, 0.0)))[FORE_AFT_GRF],
+                     "R")
+    assert got is not None
+    ok = np.isfinite(want)
+    np.testing.assert_allclose(got[ok], want[ok], rtol=0, atol=1e-12)
+    assert _side_line(_panel_axes(plot_kinetics(bare))[FORE_AFT_GRF], "R") is None
 
 
 def test_report_kinetics_html_pdf_png(tmp_path: Path) -> None:

@@ -24,7 +24,8 @@ from .errors import InvalidFileError
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["SIDE_COLOURS", "PANELS", "KINETIC_PANELS", "plot_kinematics", "plot_kinetics",
+__all__ = ["SIDE_COLOURS", "PANELS", "KINETIC_PANELS", "FORE_AFT_GRF", "add_fore_aft",
+           "plot_kinematics", "plot_kinetics",
            "read_normative", "page_rows", "plot_map", "draw_spatiotemporal", "MAP_LABELS"]
 
 #: Vicon's convention: left red, right green.
@@ -66,7 +67,10 @@ PLANES = ("Sagittal", "Frontal", "Transverse")
 #: unit, y step). Columns of a cycle table with ``kinetics``: moments in N.mm/kg (Nexus's
 #: internal moments: the signs of the sagittal and frontal words are those of the stance
 #: pattern, e.g. the ankle plantarflexor moment of push-off is positive), powers in W/kg,
-#: the ground reaction normalised by the progression direction in % body weight.
+#: the ground reaction in % body weight: vertical (NormalisedGRFZ) and fore-aft along the
+#: progression direction, + anterior (``ForeAftGRF``, added by the report from the lab GRF:
+#: Nexus's NormalisedGRFX is minus the fore-aft force for a walk along +-Y).
+FORE_AFT_GRF = "ForeAftGRF"
 KINETIC_PANELS: dict[str, tuple[tuple[Any, ...] | None, ...]] = {
     "hip": (
         ("HipMomentX", "Hip Moment", ("Ext", "Flex"), (-1000.0, 1000.0), "N.mm/kg", 500),
@@ -93,7 +97,7 @@ KINETIC_PANELS: dict[str, tuple[tuple[Any, ...] | None, ...]] = {
     ),
     "grf": (
         ("NormalisedGRFZ", "Vertical GRF", ("Up", "Down"), (0.0, 120.0), "% BW", 20),
-        ("NormalisedGRFX", "Fore-aft GRF", ("Ant", "Post"), (-30.0, 30.0), "% BW", 10),
+        (FORE_AFT_GRF, "Fore-aft GRF", ("Ant", "Post"), (-30.0, 30.0), "% BW", 10),
         None,
         None,
     ),
@@ -367,28 +371,51 @@ def plot_kinematics(
     return fig
 
 
+def add_fore_aft(table: dict[str, Any], forward: Any) -> None:
+    """Add :data:`FORE_AFT_GRF` to a cycle table with the kinetic columns: the ground
+    reaction along ``forward`` (the trial's progression direction, (3,),
+    :func:`gaitangles.kinetics.progression_direction`) in % body weight, + anterior
+    (:func:`gaitangles.kinetics.fore_aft_grf` of ``GroundReactionForceX/Y/Z``)."""
+    from .kinetics import fore_aft_grf
+
+    if "GroundReactionForceX" not in table:
+        return
+    grf = np.stack([np.asarray(table[f"GroundReactionForce{c}"], dtype=float)
+                    for c in "XYZ"], axis=-1)
+    table[FORE_AFT_GRF] = fore_aft_grf(grf, np.asarray(forward, dtype=float))
+
+
 def plot_kinetics(table: Mapping[str, Any], *,
                   title: str | None = "Lower-limb kinetics (Plug-in Gait)",
-                  notes: Sequence[str] = ()) -> Figure:
+                  notes: Sequence[str] = (), forward: Any = None) -> Figure:
     """Draw the standard kinetics page: :func:`plot_kinematics` with :data:`KINETIC_PANELS`.
 
     Parameters
     ----------
     table : mapping or DataFrame
         A cycle table with the kinetic columns
-        (:func:`gaitangles.cycles.add_kinetic_columns`).
+        (:func:`gaitangles.cycles.add_kinetic_columns`) and :data:`FORE_AFT_GRF`
+        (:func:`gaitangles.report.kinematics_data` adds it per trial).
     title : str, optional
     notes : sequence of str
         Lines printed in the empty panels beside the ground reaction.
+    forward : array_like, shape (3,), optional
+        The progression direction, for a table without :data:`FORE_AFT_GRF` (one trial's
+        ``cycles --kinetics`` table): the fore-aft panel is computed with it. Without
+        either, the fore-aft panel is empty.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
+    if FORE_AFT_GRF not in table and forward is not None:
+        table = dict(table)
+        add_fore_aft(table, forward)
     return plot_kinematics(
         table, title=title, notes=notes, panels=KINETIC_PANELS, column_heads=KINETIC_HEADS,
         footer="Left red, right green (Vicon's colours). Internal moments N.mm/kg, powers "
-        "W/kg, GRF % body weight; the sign shown on each axis is positive.")
+        "W/kg, GRF % body weight (fore-aft along the walking direction); the sign shown on "
+        "each axis is positive.")
 
 
 def _trials_line(table: Mapping[str, Any]) -> str:

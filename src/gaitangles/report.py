@@ -230,6 +230,18 @@ def _add_kinetics(table: dict[str, Any], trial: Trial, cycles: Any, plates: Any)
             f"{trial.name}: no valid {'left' if s == 'L' else 'right'} foot contact on a "
             "force plate: that side's curves are left out of the kinetics page"),
             stacklevel=3)
+    _add_fore_aft(table, trial)
+
+
+def _add_fore_aft(table: dict[str, Any], trial: Trial) -> None:
+    """``ForeAftGRF``: the cycle-normalised ground reaction along the trial's progression
+    direction, % body weight, + forward (anterior) - what the fore-aft panel plots.
+    Nexus's ``NormalisedGRFX`` is that only walking along +-X (along +-Y it is its
+    negative); this is the projection the kinematics page's progression frame uses."""
+    from .kinetics import progression_direction
+    from .plotting import add_fore_aft
+
+    add_fore_aft(table, progression_direction(trial))
 
 
 def subject_of(trial: Trial) -> str | None:

@@ -28,6 +28,8 @@ __all__ = [
     "compute_kinetics",
     "kinetic_columns",
     "parse_plates",
+    "progression_direction",
+    "fore_aft_grf",
     "NoForcePlatesError",
     "NoContactError",
     "KineticsWarning",
@@ -320,18 +322,48 @@ def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
     return foot_length(m, side, diameter)
 
 
+def progression_direction(trial: Trial) -> NDArray[np.float64]:
+    """The trial's forward lab axis (+-X or +-Y, shape (3,)): Plug-in Gait's progression
+    frame, the one the pelvis and foot progression angles use
+    (:func:`gaitangles.plugin_gait.nexus.progression_axis`, from the pelvis bones when the
+    trial has them)."""
+    from ..plugin_gait.nexus import progression_axis
+    from .dynamics import segment_frame
+
+    pelvis = (segment_frame(trial.markers, "PEL")
+              if all(f"PEL{k}" in trial.markers for k in "OALP") else None)
+    return np.asarray(progression_axis(trial.markers, pelvis), dtype=np.float64)
+
+
+def fore_aft_grf(grf: NDArray[np.float64], forward: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The fore-aft ground reaction in % body weight, positive forward (anterior).
+
+    Parameters
+    ----------
+    grf : ndarray, shape (n, 3) or (..., 3)
+        ``GroundReactionForce`` in the lab, N/kg (Nexus's unit: force / Bodymass).
+    forward : ndarray, shape (3,)
+        The progression direction (:func:`progression_direction`).
+
+    Returns
+    -------
+    ndarray, shape (n,) or (...)
+        ``100 * (grf . forward) / g``. Walking along +-X this is Nexus's
+        ``NormalisedGRFX``; along +-Y Nexus's ``NormalisedGRFX`` is its negative
+        (:func:`_normalised_grf`), so that column is no fore-aft force there.
+    """
+    f = np.asarray(forward, dtype=np.float64)
+    g = np.asarray(grf, dtype=np.float64)
+    return np.asarray((g[..., 0] * f[0] + g[..., 1] * f[1]) / GRAVITY * 100.0)
+
+
 def _normalised_grf(trial: Trial, force: NDArray[np.float64], side: str) -> NDArray[np.float64]:
     """The GRF turned about the vertical by the progression axis's angle, the left side's
     lateral component mirrored: what Nexus stores as NormalisedGRF (measured on every
     file: walking along +X it is (Fx, Fy) right and (Fx, -Fy) left, along -X both are
     negated, along +Y it is (-Fy, Fx) right - a turn by +90 deg, the inverse of the
     progression frame's own coordinates, which only shows on the +-Y walks)."""
-    from ..plugin_gait.nexus import progression_axis
-    from .dynamics import segment_frame
-
-    pelvis = (segment_frame(trial.markers, "PEL")
-              if all(f"PEL{k}" in trial.markers for k in "OALP") else None)
-    fwd = progression_axis(trial.markers, pelvis)
+    fwd = progression_direction(trial)
     c, s = float(fwd[0]), float(fwd[1])
     out = np.stack([c * force[:, 0] - s * force[:, 1], s * force[:, 0] + c * force[:, 1],
                     force[:, 2]], axis=1)
