@@ -262,12 +262,46 @@ def test_saturated_channel_is_left_out() -> None:
 
 
 def test_missing_analog_channel() -> None:
+    """A plate naming a channel the file lacks: one message naming the file, the plate,
+    the channels and the fix."""
     from dataclasses import replace
 
     t = read_trial(shared_file(SMALL), analogs=True)
     bad = replace(t.force_plates[0], channels=(1, 2, 3, 4, 5, 99))
-    with pytest.raises(InvalidFileError, match="channels"):
+    with pytest.raises(InvalidFileError, match=r"test_small\.c3d: force plate 1: .*channels"
+                       r".*re-export"):
         compute_kinetics(t.with_changes(force_plates=(bad,) + t.force_plates[1:]))
+    assert t.analogs is not None
+    with pytest.raises(InvalidFileError, match=r"test_small\.c3d: .*the file has 0"):
+        compute_kinetics(t.with_changes(analogs=np.zeros((t.analogs.shape[0], 0))))
+
+
+def test_missing_analog_samples() -> None:
+    """NaN analog samples (not recorded or deleted): on some frames of a plate, a warning
+    naming the plate and the frames, those frames empty; a whole plate, a warning and the
+    plate left out; every plate, NoForcePlatesError naming the fix."""
+    t = read_trial(shared_file(SMALL), analogs=True)
+    assert t.analogs is not None
+    base = compute_kinetics(t).outputs["LGroundReactionForce"]
+    a = np.array(t.analogs)
+    a[1200:1300, 6:12] = np.nan  # plate 2 (the left foot), analog samples 1200-1299
+    with pytest.warns(KineticsWarning, match=r"force plate 2 has missing analog samples "
+                      r"\(NaN\) on 11 frame\(s\), 369-379"):
+        r = compute_kinetics(t.with_changes(analogs=a))
+    grf = r.outputs["LGroundReactionForce"]
+    gone = np.isnan(grf[:, 2]) & np.isfinite(base[:, 2])
+    assert gone.sum() == 11 and (r.frames[gone] == np.arange(369, 380)).all()
+    knee = r.outputs["LKneeMoment"][:, 0]
+    assert np.isnan(knee[gone]).all()
+    a = np.array(t.analogs)
+    a[:, 6:12] = np.nan
+    with pytest.warns(KineticsWarning) as rec:  # and: no valid left foot contact
+        r = compute_kinetics(t.with_changes(analogs=a))
+    assert any("force plate 2's analog channels are empty" in str(w.message) for w in rec)
+    assert np.isnan(r.outputs["LGroundReactionForce"]).all()
+    with pytest.raises(NoForcePlatesError, match=r"test_small\.c3d: the analog channels of "
+                       r"every force plate are empty.*re-export"):
+        compute_kinetics(t.with_changes(analogs=np.full_like(t.analogs, np.nan)))
 
 
 # --- the command -------------------------------------------------------------------------
@@ -296,12 +330,18 @@ def test_kinetics_command_columns_and_empty_cells(tmp_path: Path) -> None:
 def test_kinetics_command_errors() -> None:
     p = _run("kinetics", str(shared_file("pyCGM/Sample_2/RoboStatic.c3d")))
     assert p.returncode == 1 and p.stderr.count("\n") == 1 and "no force plates" in p.stderr
+    # a Nexus CSV has no analog channels: the message says to use the trial's C3D
+    p = _run("kinetics", str(shared_file("pyCGM/Test_Files/Movement_trial.csv")))
+    assert p.returncode == 1 and p.stderr.count("\n") == 1, p.stderr
+    assert "Movement_trial.csv" in p.stderr and "C3D" in p.stderr
+    assert "Traceback" not in p.stderr
     p = _run("kinetics", str(shared_file("c3d.org/sample23/Vicon_analysis.c3d")))
     assert p.returncode == 1 and "--body-mass KG" in p.stderr
     p = _run("kinetics", str(shared_file(SMALL)), "--plates", "1=Q")
     assert p.returncode == 2 and "--plates" in p.stderr
     p = _run("kinetics", str(shared_file(SMALL)), "--plates", "1=-,2=-,3=-,4=-")
     assert p.returncode == 1 and "no valid foot contact" in p.stderr
+    assert p.stderr.count("\n") == 1 and "--plates 1=L,2=R" in p.stderr
 
 
 def test_info_json_pinned() -> None:

@@ -15,7 +15,12 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import GaitAnglesWarning, MissingMarkerError, MissingParameterError
+from ..errors import (
+    GaitAnglesWarning,
+    InvalidFileError,
+    MissingMarkerError,
+    MissingParameterError,
+)
 from ..trial import Trial
 from .assign import Contact, assign_contacts, parse_plates
 from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
@@ -154,6 +159,12 @@ def compute_kinetics(
             "read_trial(path, analogs=True) to compute kinetics"
         )
     if not trial.force_plates or trial.analogs is None or trial.analog_rate <= 0:
+        if trial.fmt != "c3d":
+            raise NoForcePlatesError(
+                f"{where}: no force plates: a {trial.fmt.upper()} file carries no analog "
+                "channels; compute kinetics from the trial's C3D (with its FORCE_PLATFORM "
+                "group and analogs)"
+            )
         raise NoForcePlatesError(
             f"{where}: no force plates (FORCE_PLATFORM group or analog channels absent); "
             "kinetics need a trial recorded with force plates"
@@ -164,8 +175,6 @@ def compute_kinetics(
     if plates:
         unknown = sorted(k for k in plates if not 1 <= int(k) <= len(trial.force_plates))
         if unknown:
-            from ..errors import InvalidFileError
-
             raise InvalidFileError(
                 f"{where}: plates={plates!r} names plate {unknown[0]}, but the file has "
                 f"{len(trial.force_plates)} force plate(s), numbered 1-"
@@ -177,8 +186,12 @@ def compute_kinetics(
             f"{where}: no Plug-in Gait leg bones (LFOO..RFEP); compute them from the "
             "physical markers with model='plugingait' or a static trial"
         )
-    reactions = plate_reactions(trial.force_plates, trial.analogs, trial.analog_rate,
-                                trial.rate, trial.n_frames)
+    try:
+        reactions = plate_reactions(trial.force_plates, trial.analogs, trial.analog_rate,
+                                    trial.rate, trial.n_frames)
+    except InvalidFileError as exc:
+        raise InvalidFileError(f"{where}: {exc}") from None
+    _check_missing_samples(where, reactions, trial.first_frame)
     n = trial.n_frames
     sides = [s for s in "LR" if not any(m.startswith(s) for m in missing)]
     geo = {s: leg_geometry(trial.markers, s, _model_foot_scale(trial, s)) for s in sides}
@@ -215,6 +228,35 @@ def compute_kinetics(
             "for 3+ samples): those frames are left empty"), stacklevel=2)
     return KineticsResult(outputs=outputs, contacts=contacts, reactions=reactions,
                           frames=trial.frames, times=trial.times)
+
+
+def _check_missing_samples(where: str, reactions: list[PlateReaction],
+                           first_frame: int) -> None:
+    """Missing analog samples (NaN: not recorded, or deleted) of the plates' channels:
+    every plate empty raises; one plate empty, or some of its frames, warns (those frames
+    have no ground reaction)."""
+    if not reactions:
+        return
+    empty = [r for r in reactions if np.isnan(r.force).all()]
+    if len(empty) == len(reactions):
+        raise NoForcePlatesError(
+            f"{where}: the analog channels of every force plate are empty (NaN: not "
+            "recorded or deleted); kinetics need the plates' analog samples: re-export the "
+            "trial from Nexus with its analog data"
+        )
+    for r in empty:
+        warnings.warn(KineticsWarning(
+            f"{where}: force plate {r.plate.number}'s analog channels are empty (NaN): the "
+            "plate is left out (re-export the trial with its analog data)"), stacklevel=3)
+    for r in reactions:
+        bad = np.isnan(r.force).any(axis=1)
+        if r in empty or not bad.any():
+            continue
+        idx = np.flatnonzero(bad)
+        warnings.warn(KineticsWarning(
+            f"{where}: force plate {r.plate.number} has missing analog samples (NaN) on "
+            f"{idx.size} frame(s), {idx[0] + first_frame}-{idx[-1] + first_frame}: their "
+            "ground reaction and that foot's joint kinetics are left empty"), stacklevel=3)
 
 
 def _side_kinetics(
