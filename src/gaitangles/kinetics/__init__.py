@@ -230,7 +230,7 @@ def compute_kinetics(
                           frames=trial.frames, times=trial.times)
 
 
-def _check_missing_samples(where: str, reactions: list[PlateReaction],
+def _check_missing_samples(where: object, reactions: list[PlateReaction],
                            first_frame: int) -> None:
     """Missing analog samples (NaN: not recorded, or deleted) of the plates' channels:
     every plate empty raises; one plate empty, or some of its frames, warns (those frames
