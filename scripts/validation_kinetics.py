@@ -291,8 +291,25 @@ def _figures(trial: Any, result: Any, reference: dict[str, Any]) -> tuple[dict, 
     return worst, interior, where, vicon_only
 
 
+def _side_figure(result: Any, reference: dict[str, Any], name: str) -> float | None:
+    """max |ours - Vicon| / Vicon's range of one side's output over its components."""
+    if name not in reference:
+        return None
+    best: float | None = None
+    for k in ((2,) if name.endswith("Power") else (0, 1, 2)):
+        a, b = result.outputs[name][:, k], reference[name][:, k]
+        both = np.isfinite(a) & np.isfinite(b)
+        finite = b[np.isfinite(b)]
+        rng = float(finite.max() - finite.min()) if finite.size else 0.0
+        if both.any() and rng > RANGE_FLOOR:
+            v = float(np.abs(a[both] - b[both]).max() / rng)
+            best = v if best is None else max(best, v)
+    return best
+
+
 def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
-    """The figures of one file (see the module docstring)."""
+    """The figures of one file (see the module docstring), with the five-point
+    accelerations (the default) and, to compare, the quintic-spline ones."""
     import gaitangles as ga
     from gaitangles.kinetics import compute_kinetics
     from gaitangles.kinetics.reference import vicon_kinetics
@@ -301,8 +318,10 @@ def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = compute_kinetics(trial, plates=plates)
+        spline = compute_kinetics(trial, plates=plates, acceleration="quintic-spline")
     reference = vicon_kinetics(trial)
     worst, interior, where, vicon_only = _figures(trial, result, reference)
+    worst_spline = _figures(trial, spline, reference)[0]
     return {
         "file": rel,
         "software": trial.software,
@@ -312,30 +331,65 @@ def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
         "interior": interior,
         "where": where,
         "vicon_only": vicon_only,
+        "worst_spline": worst_spline,
+        "ankle_force": {side: [_side_figure(result, reference, side + "AnkleForce"),
+                               _side_figure(spline, reference, side + "AnkleForce")]
+                        for side in "LR"},
     }
 
 
 #: Measured causes of the files whose differences are not at the goal (see docs/kinetics.md).
 NOTES: dict[str, str] = {
     "BTKData/others/FunctionalWalk.c3d":
-        "Vicon Workstation 5.2.9: even the ankle force, a force equation with the exact "
-        "GRF, is off in the interior of the trial, with every differentiation tried; "
-        "Workstation's Plug-in Gait kinetics differ from Nexus's in a way not found",
+        "Vicon Workstation 5.2.9: the ground reaction is exact (4e-8) and the ankle moment "
+        "about the foot's long axis (no inertial term) too, so not the plates, CoP or "
+        "threshold; the right ankle force, a force equation with the exact GRF, is off by "
+        "0.37 with the five-point differences and 5.5e-5 with the quintic spline: "
+        "Workstation differentiates the right foot's stored trajectory with a quintic "
+        "spline. The left foot misses with both (7.1e-2 / 0.57, on every frame of the "
+        "trial): its stored bones are not the trajectories Workstation differentiated",
     "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d":
-        "the largest differences sit on the right foot's first and last frames of the "
-        "trial and at heel strike, where they alternate in sign frame to frame: Nexus's "
-        "internal trajectories there differ from the stored (float32) bones by more than "
-        "their rounding (not reproduced)",
+        "the largest differences sit on the trial's first 3 and last 5 defined frames "
+        "(152-154, 454-458), alternating in sign, where no plate is loaded (GRF empty), so "
+        "not the CoP, threshold or analog-to-frame mapping (the GRF is exact on every "
+        "frame, the ankle moment about the foot's axis to 1e-6); the right ankle force goes "
+        "from 0.17 to 7.3e-5 with the quintic spline, ends included (Nexus 1.4 "
+        "differentiated the right foot with a quintic spline); the left one misses only "
+        "on those end frames with the spline (3.4e-2 there, 1e-3 inside): consistent with "
+        "Nexus's spline running over more frames than the file holds (a cropped export), "
+        "not verifiable here",
     "BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d":
-        "as PiG_Motion-FlatFoot-Full: differences concentrated at heel strikes and the "
-        "trial's ends",
+        "as PiG_Motion-FlatFoot-Full: GRF exact, differences at heel strikes and the "
+        "trial's ends; the left ankle force goes from 2.7e-2 to 9.5e-5 with the quintic "
+        "spline, the right one gets worse (0.14 to 0.62, in runs of frames 229-273 and "
+        "352-458): the right foot's stored bones are not the trajectories Nexus "
+        "differentiated there (re-processed after the kinetics, not verifiable here)",
     "BTKData/PiG/PiG_Motion-FlatFoot-One.c3d":
-        "as PiG_Motion-FlatFoot-Full: differences concentrated at the trial's ends",
+        "as PiG_Motion-FlatFoot-Hole: GRF exact; neither foot's ankle force is "
+        "reproduced by the five-point differences or the quintic spline (sections of "
+        "frames 422-592 miss with both)",
     "openma-data/plugingait/PiGKad_Motion.c3d":
         "the differences sit on the frames around each foot's contact onset and end, "
         "alternating in sign frame to frame (the ankle centre's stored trajectory is jerky "
-        "there: 5.7, 2.8, 8.5, 8.1 mm per frame); the same subject's PiGKad_Motion_FootFlat "
-        "and PiGKadMed_Motion reach the goal",
+        "there: 5.7, 2.8, 8.5, 8.1 mm per frame); the GRF and the ankle moment about the "
+        "foot's axis are exact there, so not the CoP or threshold; the quintic spline is "
+        "off on every frame (ankle force 0.4): the stored bones are not what Nexus "
+        "differentiated (its PiGKad_Motion_FootFlat and PiGKadMed_Motion, same subject "
+        "and session, reach the goal)",
+    "openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d":
+        "Nexus 1.7: the hip force's 1.9e-2 is spread over the trial; with the quintic "
+        "spline every output reaches the goal (4.6e-4): Nexus 1.7 differentiated these "
+        "centres of mass with a quintic spline. The spline is not the default: it takes "
+        "HC002D06 and HC030A05 (Nexus 1.8.4, at the goal with the five-point differences) "
+        "above the goal and the files whose stored bones are not what Nexus "
+        "differentiated (FlatFoot-Hole, FunctionalWalk, PiGKad_Motion) far above",
+    "biomechZoo/HC040A/Turn/HC040A40.c3d":
+        "Nexus 1.8.1: as PiG_Motion4, the quintic spline takes every output to the goal "
+        "(4.9e-4)",
+    "biomechZoo/HC039A/Turn/HC039A31.c3d":
+        "Nexus 1.8.4: the quintic spline brings the hip force within the acceptance "
+        "(every output 4.3e-3), not to the goal; on the same Nexus version HC002D06, "
+        "HC030A05 and HC030A22 are closer with the five-point differences",
 }
 
 
@@ -357,9 +411,20 @@ def causes(row: dict[str, Any]) -> list[str]:
                "ends)" if all((row["interior"][f] or 0) > GOAL for f in above) else
                "mostly at the trial's first/last frames, where the twice-differentiated stored "
                "bones depart from Nexus's internal trajectories")
+    af = row["ankle_force"]
+    out.append(
+        "ankle force (a force equation with the exact GRF) five-point / quintic-spline "
+        "accelerations: " + ", ".join(f"{side} {fmt(af[side][0])} / {fmt(af[side][1])}"
+                                      for side in "LR")
+        + f"; every output with the quintic spline: {fmt(_max(row['worst_spline']))}")
     if row["vicon_only"]:
         out.append(f"{row['vicon_only']} values Vicon defines are empty here (see contacts)")
     return out
+
+
+def _max(worst: dict[str, float | None]) -> float | None:
+    vals = [v for v in worst.values() if v is not None]
+    return max(vals) if vals else None
 
 
 def build(data: Path) -> list[dict[str, Any]]:
@@ -395,15 +460,20 @@ def markdown(rows: list[dict[str, Any]], pairs: list[dict[str, Any]] | None = No
         "output family, the largest |ours - Vicon| over both sides, the three components "
         "(powers: Z) and the frames both define, **relative to Vicon's range of that output "
         "over the trial**. Our kinetics are computed from Nexus's stored bones. Acceptance "
-        f"{ACCEPT:g}, goal {GOAL:g} (float32 floor).",
+        f"{ACCEPT:g}, goal {GOAL:g} (float32 floor). Last column: the largest of the row's "
+        "figures when the centres of mass are differentiated with the natural quintic "
+        "spline through them (`compute_kinetics(acceleration='quintic-spline')`) instead "
+        "of the five-point differences (the default and the row's figures).",
         "",
-        "| file | plates | " + " | ".join(SHORT[f] for f in FAMILIES) + " | status |",
-        "|---|---|" + "---|" * len(FAMILIES) + "---|",
+        "| file | plates | " + " | ".join(SHORT[f] for f in FAMILIES)
+        + " | status | all, quintic spline |",
+        "|---|---|" + "---|" * len(FAMILIES) + "---|---|",
     ]
     lines = list(head)
     for r in rows:
         cells = " | ".join(fmt(r["worst"][f]) for f in FAMILIES)
-        lines.append(f"| {r['file']} | {r['plates']} | {cells} | {status(r)} |")
+        lines.append(f"| {r['file']} | {r['plates']} | {cells} | {status(r)} | "
+                     f"{fmt(_max(r['worst_spline']))} |")
     lines += ["", "## Causes, per file", ""]
     for r in rows:
         text = "; ".join(([r["note"]] if r["note"] else []) + r["causes"]) or "at the goal"

@@ -125,6 +125,42 @@ def test_angular_velocity_of_a_known_rotation() -> None:
             np.testing.assert_allclose(wp[i], R[i] @ local, atol=1e-9)
 
 
+def test_spline_second_derivative() -> None:
+    """The natural quintic spline's second derivative: exact on a parabola (natural end
+    conditions hold), 1e-6 of the amplitude inside on a 1 Hz sine at 100 Hz, each run of
+    finite frames fitted alone (a NaN gap stays NaN, a run under 6 frames too)."""
+    from gaitangles.kinetics.dynamics import spline_second_derivative
+
+    rate = 100.0
+    t = np.arange(300) / rate
+    x = np.stack([3.0 * t**2 - t + 2.0, np.sin(2 * np.pi * t), np.zeros_like(t)], axis=1)
+    d2 = spline_second_derivative(x, rate)
+    np.testing.assert_allclose(d2[:, 0], 6.0, atol=1e-6)
+    want = -(2 * np.pi) ** 2 * np.sin(2 * np.pi * t)
+    assert np.abs(d2[20:-20, 1] - want[20:-20]).max() < 1e-6 * (2 * np.pi) ** 2
+    gap = x.copy()
+    gap[100:103] = np.nan
+    gap[296:298] = np.nan  # leaves a 2-frame run at the end: too short
+    d2g = spline_second_derivative(gap, rate)
+    assert np.isnan(d2g[100:103]).all() and np.isnan(d2g[296:]).all()
+    np.testing.assert_allclose(d2g[:100, 0], 6.0, atol=1e-6)
+    np.testing.assert_allclose(d2g[103:296, 0], 6.0, atol=1e-6)
+
+
+def test_acceleration_option() -> None:
+    """compute_kinetics(acceleration=...): the quintic spline changes the joint forces
+    (not the ground reaction); an unknown name is a ValueError naming the choices."""
+    t = read_trial(shared_file(SMALL), analogs=True)
+    a = compute_kinetics(t)
+    b = compute_kinetics(t, acceleration="quintic-spline")
+    np.testing.assert_array_equal(a.outputs["LGroundReactionForce"],
+                                  b.outputs["LGroundReactionForce"])
+    d = np.nanmax(np.abs(a.outputs["LAnkleForce"] - b.outputs["LAnkleForce"]))
+    assert 1e-6 < d < 0.1  # N/kg: the two differentiations agree closely on test_small
+    with pytest.raises(ValueError, match="five-point"):
+        compute_kinetics(t, acceleration="spline")
+
+
 def test_derivatives_of_polynomials() -> None:
     """x = t^3: the five-point derivative is exact (3 t^2), the three-point one is
     3 t^2 + h^2."""

@@ -36,6 +36,15 @@ def test_kinetics_table_reproduces() -> None:
                 assert a == pytest.approx(b, rel=1e-6, abs=1e-12), (new["file"], fam)
         assert new["contacts"] == old["contacts"]
         assert new["causes"] == old["causes"]
+        for fam in mod.FAMILIES:  # the quintic-spline column
+            a, b = new["worst_spline"][fam], old["worst_spline"][fam]
+            assert (a is None) == (b is None), (new["file"], fam)
+            if a is not None:
+                assert a == pytest.approx(b, rel=1e-6, abs=1e-12), (new["file"], fam)
+        for side in "LR":
+            for a, b in zip(new["ankle_force"][side], old["ankle_force"][side], strict=True):
+                assert (a is None) == (b is None) and (
+                    a is None or a == pytest.approx(b, rel=1e-6, abs=1e-12)), new["file"]
     # the physical-marker path covers every file of the bones' table
     assert [p["file"] for p in pairs] == [r["file"] for r in rows]
     assert [p["file"] for p in pairs] == [p["file"] for p in stored_all["pairs"]]
@@ -65,6 +74,29 @@ def test_ground_reaction_at_the_float32_floor_everywhere() -> None:
     assert len(pairs) >= 10
     for p in pairs:
         assert p["worst"]["GroundReactionForce"] <= 1e-6, p["file"]
+
+
+def test_quintic_spline_findings() -> None:
+    """The docs' claims about the quintic-spline accelerations, on the stored figures:
+    they take PiG_Motion4 and HC040A40 (five-point: above the acceptance) to the goal and
+    the right ankle force of PiG_Motion-FlatFoot-Full and FunctionalWalk (0.17, 0.37) to
+    1e-4, but HC002D06 and HC030A05 from the goal to above it."""
+    rows = {r["file"]: r for r in
+            json.loads((REPO / "docs" / "validation-kinetics.json").read_text())["files"]}
+
+    def worst(r: dict, key: str) -> float:
+        return max(v for v in r[key].values() if v is not None)
+
+    for rel in ("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d",
+                "biomechZoo/HC040A/Turn/HC040A40.c3d"):
+        assert worst(rows[rel], "worst") > 1e-2, rel
+        assert worst(rows[rel], "worst_spline") <= 1e-3, rel
+    for rel in ("BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d", "BTKData/others/FunctionalWalk.c3d"):
+        five, spline = rows[rel]["ankle_force"]["R"]
+        assert five > 0.1 and spline < 1e-4, rel
+    for rel in ("biomechZoo/HC002D/Straight/HC002D06.c3d",
+                "biomechZoo/HC030A/Straight/HC030A05.c3d"):
+        assert worst(rows[rel], "worst") <= 1e-3 < worst(rows[rel], "worst_spline"), rel
 
 
 def test_every_file_above_the_goal_names_a_cause() -> None:

@@ -123,6 +123,7 @@ def compute_kinetics(
     *,
     plates: Mapping[int, str | None] | str | None = None,
     body_mass: float | None = None,
+    acceleration: str = "five-point",
 ) -> KineticsResult:
     """Plug-in Gait kinetics of a trial, as Nexus computes them.
 
@@ -135,6 +136,10 @@ def compute_kinetics(
         string; plates not named are assigned automatically.
     body_mass : float, optional
         kg; default PROCESSING:Bodymass.
+    acceleration : {"five-point", "quintic-spline"}
+        How the segments' centres of mass are differentiated twice
+        (:func:`gaitangles.kinetics.dynamics.solve_segment`); the default reproduces
+        Nexus 2 and most files (docs/validation-kinetics.md compares both).
 
     Returns
     -------
@@ -152,6 +157,10 @@ def compute_kinetics(
         No plate holds a valid contact of either foot.
     """
     where = trial.source or trial.name
+    from .dynamics import ACCELERATIONS
+
+    if acceleration not in ACCELERATIONS:
+        raise ValueError(f"acceleration={acceleration!r}: use one of {ACCELERATIONS}")
     if trial.fmt == "c3d" and trial.analogs is None and trial.parameters.get(
             "FORCE_PLATFORM", {}).get("USED") not in (None, 0, [0], (0,)):
         raise NoForcePlatesError(
@@ -209,7 +218,7 @@ def compute_kinetics(
         for name in KINETIC_OUTPUTS + KINETIC_POWERS:
             outputs[side + name] = nan3.copy()
     for side in sides:
-        _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs)
+        _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration)
     for side in "LR":
         if side in sides and not per_side[side]:
             warnings.warn(KineticsWarning(
@@ -266,6 +275,7 @@ def _side_kinetics(
     on: list[tuple[PlateReaction, NDArray[np.bool_]]],
     bm: float,
     outputs: dict[str, NDArray[np.float64]],
+    acceleration: str = "five-point",
 ) -> None:
     n = trial.n_frames
     force = np.zeros((n, 3))
@@ -288,14 +298,14 @@ def _side_kinetics(
     ms, _, ks = DEMPSTER["shank"]
     mt, _, kt = DEMPSTER["thigh"]
     fa, ma, w_foot = solve_segment(g["R_foot"], g["c_foot"], g["L_foot"], g["ajc"], mf * bm,
-                                   kf, rate, force, moment)
+                                   kf, rate, force, moment, acceleration)
     # the shank carries minus the ankle's load, about the lab origin
     fk, mk, w_shank = solve_segment(g["R_shank"], g["c_shank"], g["L_shank"], g["kjc"],
                                     ms * bm, ks, rate, -fa,
-                                    -(ma + np.cross(g["ajc"], fa)))
+                                    -(ma + np.cross(g["ajc"], fa)), acceleration)
     fh, mh, w_thigh = solve_segment(g["R_thigh"], g["c_thigh"], g["L_thigh"], g["hjc"],
                                     mt * bm, kt, rate, -fk,
-                                    -(mk + np.cross(g["kjc"], fk)))
+                                    -(mk + np.cross(g["kjc"], fk)), acceleration)
     w_pelvis = _pelvis_omega(trial, rate)
     unknown = _stance_without_plate(trial, side, defined)
 

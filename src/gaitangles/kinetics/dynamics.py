@@ -42,6 +42,8 @@ __all__ = [
     "derivative",
     "central_derivative",
     "second_derivative",
+    "spline_second_derivative",
+    "ACCELERATIONS",
     "angular_velocity",
     "angular_velocity_pig",
     "segment_frame",
@@ -114,6 +116,44 @@ def second_derivative(x: Array, rate: float) -> Array:
     if x.shape[0] >= 5:
         out[2:-2] = (-x[4:] + 16.0 * x[3:-1] - 30.0 * x[2:-2] + 16.0 * x[1:-3]
                      - x[:-4]) * (rate * rate / 12.0)
+    return out
+
+
+#: How the centres of mass are differentiated twice (``solve_segment(acceleration=...)``).
+ACCELERATIONS = ("five-point", "quintic-spline")
+
+
+def spline_second_derivative(x: Array, rate: float) -> Array:
+    """Second derivative along axis 0 of the natural quintic spline through the samples.
+
+    The interpolating quintic spline (knots at the samples, 3rd and 4th derivatives zero at
+    both ends: Woltring's quintic with no smoothing), fitted to each run of finite rows
+    separately; runs shorter than 6 rows and NaN rows give NaN.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, k)
+    rate : float
+        Samples per second.
+
+    Returns
+    -------
+    ndarray, shape (n, k)
+        Per second squared.
+    """
+    from scipy.interpolate import make_interp_spline
+
+    y = np.asarray(x, dtype=np.float64)
+    out = np.full_like(y, np.nan)
+    ok = np.isfinite(y).all(axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+    zero = np.zeros(y.shape[1])
+    natural = ([(3, zero), (4, zero)], [(3, zero), (4, zero)])
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        if b - a < 6:
+            continue
+        t = np.arange(a, b, dtype=np.float64) / rate
+        out[a:b] = make_interp_spline(t, y[a:b], k=5, bc_type=natural)(t, 2)
     return out
 
 
@@ -234,6 +274,7 @@ def solve_segment(
     rate: float,
     f_dist: Array,
     m_dist_origin: Array,
+    acceleration: str = "five-point",
 ) -> tuple[Array, Array, Array]:
     """Newton-Euler for one segment: the proximal joint's force and moment.
 
@@ -252,6 +293,12 @@ def solve_segment(
         the segment below).
     m_dist_origin : ndarray, shape (n, 3), N.mm
         Its moment about the lab origin.
+    acceleration : {"five-point", "quintic-spline"}
+        The centre of mass's acceleration: the five-point central difference applied
+        twice (Nexus 2's figures, the default), or the second derivative of the natural
+        quintic spline through it (:func:`spline_second_derivative`; closer to Nexus on
+        files whose stored bones are the trajectories Nexus differentiated, see
+        docs/kinetics.md).
 
     Returns
     -------
@@ -265,7 +312,12 @@ def solve_segment(
     g = np.array([0.0, 0.0, -GRAVITY])
     # Nexus differentiates twice (velocity, then acceleration), five points each: the
     # result is defined from the fifth frame to the fifth-last, as Nexus's outputs are
-    acc = derivative(derivative(com, rate), rate) / 1000.0  # m/s^2
+    if acceleration == "quintic-spline":
+        acc = spline_second_derivative(com, rate) / 1000.0  # m/s^2
+    elif acceleration == "five-point":
+        acc = derivative(derivative(com, rate), rate) / 1000.0  # m/s^2
+    else:
+        raise ValueError(f"acceleration={acceleration!r}: use one of {ACCELERATIONS}")
     force = mass * acc - mass * g - f_dist
     omega = angular_velocity_pig(R, rate, 2)
     alpha = central_derivative(omega, rate, 2)
