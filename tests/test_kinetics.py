@@ -125,6 +125,42 @@ def test_angular_velocity_of_a_known_rotation() -> None:
             np.testing.assert_allclose(wp[i], R[i] @ local, atol=1e-9)
 
 
+def test_spline_second_derivative() -> None:
+    """The natural quintic spline's second derivative: exact on a parabola (natural end
+    conditions hold), 1e-6 of the amplitude inside on a 1 Hz sine at 100 Hz, each run of
+    finite frames fitted alone (a NaN gap stays NaN, a run under 6 frames too)."""
+    from gaitangles.kinetics.dynamics import spline_second_derivative
+
+    rate = 100.0
+    t = np.arange(300) / rate
+    x = np.stack([3.0 * t**2 - t + 2.0, np.sin(2 * np.pi * t), np.zeros_like(t)], axis=1)
+    d2 = spline_second_derivative(x, rate)
+    np.testing.assert_allclose(d2[:, 0], 6.0, atol=1e-6)
+    want = -(2 * np.pi) ** 2 * np.sin(2 * np.pi * t)
+    assert np.abs(d2[20:-20, 1] - want[20:-20]).max() < 1e-6 * (2 * np.pi) ** 2
+    gap = x.copy()
+    gap[100:103] = np.nan
+    gap[296:298] = np.nan  # leaves a 2-frame run at the end: too short
+    d2g = spline_second_derivative(gap, rate)
+    assert np.isnan(d2g[100:103]).all() and np.isnan(d2g[296:]).all()
+    np.testing.assert_allclose(d2g[:100, 0], 6.0, atol=1e-6)
+    np.testing.assert_allclose(d2g[103:296, 0], 6.0, atol=1e-6)
+
+
+def test_acceleration_option() -> None:
+    """compute_kinetics(acceleration=...): the quintic spline changes the joint forces
+    (not the ground reaction); an unknown name is a ValueError naming the choices."""
+    t = read_trial(shared_file(SMALL), analogs=True)
+    a = compute_kinetics(t)
+    b = compute_kinetics(t, acceleration="quintic-spline")
+    np.testing.assert_array_equal(a.outputs["LGroundReactionForce"],
+                                  b.outputs["LGroundReactionForce"])
+    d = np.nanmax(np.abs(a.outputs["LAnkleForce"] - b.outputs["LAnkleForce"]))
+    assert 1e-6 < d < 0.1  # N/kg: the two differentiations agree closely on test_small
+    with pytest.raises(ValueError, match="five-point"):
+        compute_kinetics(t, acceleration="spline")
+
+
 def test_derivatives_of_polynomials() -> None:
     """x = t^3: the five-point derivative is exact (3 t^2), the three-point one is
     3 t^2 + h^2."""
@@ -262,12 +298,46 @@ def test_saturated_channel_is_left_out() -> None:
 
 
 def test_missing_analog_channel() -> None:
+    """A plate naming a channel the file lacks: one message naming the file, the plate,
+    the channels and the fix."""
     from dataclasses import replace
 
     t = read_trial(shared_file(SMALL), analogs=True)
     bad = replace(t.force_plates[0], channels=(1, 2, 3, 4, 5, 99))
-    with pytest.raises(InvalidFileError, match="channels"):
+    with pytest.raises(InvalidFileError, match=r"test_small\.c3d: force plate 1: .*channels"
+                       r".*re-export"):
         compute_kinetics(t.with_changes(force_plates=(bad,) + t.force_plates[1:]))
+    assert t.analogs is not None
+    with pytest.raises(InvalidFileError, match=r"test_small\.c3d: .*the file has 0"):
+        compute_kinetics(t.with_changes(analogs=np.zeros((t.analogs.shape[0], 0))))
+
+
+def test_missing_analog_samples() -> None:
+    """NaN analog samples (not recorded or deleted): on some frames of a plate, a warning
+    naming the plate and the frames, those frames empty; a whole plate, a warning and the
+    plate left out; every plate, NoForcePlatesError naming the fix."""
+    t = read_trial(shared_file(SMALL), analogs=True)
+    assert t.analogs is not None
+    base = compute_kinetics(t).outputs["LGroundReactionForce"]
+    a = np.array(t.analogs)
+    a[1200:1300, 6:12] = np.nan  # plate 2 (the left foot), analog samples 1200-1299
+    with pytest.warns(KineticsWarning, match=r"force plate 2 has missing analog samples "
+                      r"\(NaN\) on 11 frame\(s\), 369-379"):
+        r = compute_kinetics(t.with_changes(analogs=a))
+    grf = r.outputs["LGroundReactionForce"]
+    gone = np.isnan(grf[:, 2]) & np.isfinite(base[:, 2])
+    assert gone.sum() == 11 and (r.frames[gone] == np.arange(369, 380)).all()
+    knee = r.outputs["LKneeMoment"][:, 0]
+    assert np.isnan(knee[gone]).all()
+    a = np.array(t.analogs)
+    a[:, 6:12] = np.nan
+    with pytest.warns(KineticsWarning) as rec:  # and: no valid left foot contact
+        r = compute_kinetics(t.with_changes(analogs=a))
+    assert any("force plate 2's analog channels are empty" in str(w.message) for w in rec)
+    assert np.isnan(r.outputs["LGroundReactionForce"]).all()
+    with pytest.raises(NoForcePlatesError, match=r"test_small\.c3d: the analog channels of "
+                       r"every force plate are empty.*re-export"):
+        compute_kinetics(t.with_changes(analogs=np.full_like(t.analogs, np.nan)))
 
 
 # --- the command -------------------------------------------------------------------------
@@ -296,12 +366,18 @@ def test_kinetics_command_columns_and_empty_cells(tmp_path: Path) -> None:
 def test_kinetics_command_errors() -> None:
     p = _run("kinetics", str(shared_file("pyCGM/Sample_2/RoboStatic.c3d")))
     assert p.returncode == 1 and p.stderr.count("\n") == 1 and "no force plates" in p.stderr
+    # a Nexus CSV has no analog channels: the message says to use the trial's C3D
+    p = _run("kinetics", str(shared_file("pyCGM/Test_Files/Movement_trial.csv")))
+    assert p.returncode == 1 and p.stderr.count("\n") == 1, p.stderr
+    assert "Movement_trial.csv" in p.stderr and "C3D" in p.stderr
+    assert "Traceback" not in p.stderr
     p = _run("kinetics", str(shared_file("c3d.org/sample23/Vicon_analysis.c3d")))
     assert p.returncode == 1 and "--body-mass KG" in p.stderr
     p = _run("kinetics", str(shared_file(SMALL)), "--plates", "1=Q")
     assert p.returncode == 2 and "--plates" in p.stderr
     p = _run("kinetics", str(shared_file(SMALL)), "--plates", "1=-,2=-,3=-,4=-")
     assert p.returncode == 1 and "no valid foot contact" in p.stderr
+    assert p.stderr.count("\n") == 1 and "--plates 1=L,2=R" in p.stderr
 
 
 def test_info_json_pinned() -> None:
@@ -349,6 +425,27 @@ def test_kinetics_command_from_the_physical_markers(tmp_path: Path) -> None:
     ok = np.isfinite(ours) & np.isfinite(ref)
     assert ok.sum() > 100
     assert np.abs(ours[ok] - ref[ok]).max() <= 1e-2 * np.ptp(ref[ok])
+
+
+@pytest.mark.parametrize(("rel", "diameter"), [
+    ("gaitalytics/test_small.c3d", 14.0), ("BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d", 16.0),
+    ("pyCGM/Test_Files/Movement_trial.c3d", 14.0),
+    ("biomechZoo/HC040A/Straight/HC040A14.c3d", 14.0),
+])
+def test_foot_length_is_nexus_foot_scale(rel: str, diameter: float) -> None:
+    """dynamics.foot_length (the mean over the trial of |HEE - TOE| less half a marker
+    diameter) equals the scale of Nexus's stored foot bone |FOP - FOO| to 1e-3 mm
+    (measured 8e-5 mm on all 22 files; the former median of the heel-to-toe distance along
+    the foot's z missed by 0.2-4.3 mm on these four). Marker diameters of SOURCES.md
+    (HC040A14: 14, measured on Nexus's bones, its PROCESSING says 10)."""
+    from gaitangles.kinetics.dynamics import foot_length
+
+    t = read_trial(shared_file(rel))
+    for side in "LR":
+        nexus = np.linalg.norm(t.markers[side + "FOP"] - t.markers[side + "FOO"], axis=1)
+        ours = foot_length(t.markers, side, diameter)
+        ok = np.isfinite(nexus)
+        assert np.abs(ours[ok] - nexus[ok]).max() < 1e-3, (rel, side)
 
 
 def test_goal_files_reach_the_goal_on_every_output() -> None:

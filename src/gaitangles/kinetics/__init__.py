@@ -15,7 +15,12 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import GaitAnglesWarning, MissingMarkerError, MissingParameterError
+from ..errors import (
+    GaitAnglesWarning,
+    InvalidFileError,
+    MissingMarkerError,
+    MissingParameterError,
+)
 from ..trial import Trial
 from .assign import Contact, assign_contacts, parse_plates
 from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
@@ -28,6 +33,8 @@ __all__ = [
     "compute_kinetics",
     "kinetic_columns",
     "parse_plates",
+    "progression_direction",
+    "fore_aft_grf",
     "NoForcePlatesError",
     "NoContactError",
     "KineticsWarning",
@@ -110,6 +117,7 @@ def compute_kinetics(
     *,
     plates: Mapping[int, str | None] | str | None = None,
     body_mass: float | None = None,
+    acceleration: str = "five-point",
 ) -> KineticsResult:
     """Plug-in Gait kinetics of a trial, as Nexus computes them.
 
@@ -122,6 +130,10 @@ def compute_kinetics(
         string; plates not named are assigned automatically.
     body_mass : float, optional
         kg; default PROCESSING:Bodymass.
+    acceleration : {"five-point", "quintic-spline"}
+        How the segments' centres of mass are differentiated twice
+        (:func:`gaitangles.kinetics.dynamics.solve_segment`); the default reproduces
+        Nexus 2 and most files (docs/validation-kinetics.md compares both).
 
     Returns
     -------
@@ -139,6 +151,10 @@ def compute_kinetics(
         No plate holds a valid contact of either foot.
     """
     where = trial.source or trial.name
+    from .dynamics import ACCELERATIONS
+
+    if acceleration not in ACCELERATIONS:
+        raise ValueError(f"acceleration={acceleration!r}: use one of {ACCELERATIONS}")
     if trial.fmt == "c3d" and trial.analogs is None and trial.parameters.get(
             "FORCE_PLATFORM", {}).get("USED") not in (None, 0, [0], (0,)):
         raise NoForcePlatesError(
@@ -146,6 +162,12 @@ def compute_kinetics(
             "read_trial(path, analogs=True) to compute kinetics"
         )
     if not trial.force_plates or trial.analogs is None or trial.analog_rate <= 0:
+        if trial.fmt != "c3d":
+            raise NoForcePlatesError(
+                f"{where}: no force plates: a {trial.fmt.upper()} file carries no analog "
+                "channels; compute kinetics from the trial's C3D (with its FORCE_PLATFORM "
+                "group and analogs)"
+            )
         raise NoForcePlatesError(
             f"{where}: no force plates (FORCE_PLATFORM group or analog channels absent); "
             "kinetics need a trial recorded with force plates"
@@ -156,8 +178,6 @@ def compute_kinetics(
     if plates:
         unknown = sorted(k for k in plates if not 1 <= int(k) <= len(trial.force_plates))
         if unknown:
-            from ..errors import InvalidFileError
-
             raise InvalidFileError(
                 f"{where}: plates={plates!r} names plate {unknown[0]}, but the file has "
                 f"{len(trial.force_plates)} force plate(s), numbered 1-"
@@ -169,8 +189,12 @@ def compute_kinetics(
             f"{where}: no Plug-in Gait leg bones (LFOO..RFEP); compute them from the "
             "physical markers with model='plugingait' or a static trial"
         )
-    reactions = plate_reactions(trial.force_plates, trial.analogs, trial.analog_rate,
-                                trial.rate, trial.n_frames)
+    try:
+        reactions = plate_reactions(trial.force_plates, trial.analogs, trial.analog_rate,
+                                    trial.rate, trial.n_frames)
+    except InvalidFileError as exc:
+        raise InvalidFileError(f"{where}: {exc}") from None
+    _check_missing_samples(where, reactions, trial.first_frame)
     n = trial.n_frames
     sides = [s for s in "LR" if not any(m.startswith(s) for m in missing)]
     geo = {s: leg_geometry(trial.markers, s, _model_foot_scale(trial, s)) for s in sides}
@@ -188,7 +212,7 @@ def compute_kinetics(
         for name in KINETIC_OUTPUTS + KINETIC_POWERS:
             outputs[side + name] = nan3.copy()
     for side in sides:
-        _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs)
+        _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration)
     for side in "LR":
         if side in sides and not per_side[side]:
             warnings.warn(KineticsWarning(
@@ -209,6 +233,35 @@ def compute_kinetics(
                           frames=trial.frames, times=trial.times)
 
 
+def _check_missing_samples(where: object, reactions: list[PlateReaction],
+                           first_frame: int) -> None:
+    """Missing analog samples (NaN: not recorded, or deleted) of the plates' channels:
+    every plate empty raises; one plate empty, or some of its frames, warns (those frames
+    have no ground reaction)."""
+    if not reactions:
+        return
+    empty = [r for r in reactions if np.isnan(r.force).all()]
+    if len(empty) == len(reactions):
+        raise NoForcePlatesError(
+            f"{where}: the analog channels of every force plate are empty (NaN: not "
+            "recorded or deleted); kinetics need the plates' analog samples: re-export the "
+            "trial from Nexus with its analog data"
+        )
+    for r in empty:
+        warnings.warn(KineticsWarning(
+            f"{where}: force plate {r.plate.number}'s analog channels are empty (NaN): the "
+            "plate is left out (re-export the trial with its analog data)"), stacklevel=3)
+    for r in reactions:
+        bad = np.isnan(r.force).any(axis=1)
+        if r in empty or not bad.any():
+            continue
+        idx = np.flatnonzero(bad)
+        warnings.warn(KineticsWarning(
+            f"{where}: force plate {r.plate.number} has missing analog samples (NaN) on "
+            f"{idx.size} frame(s), {idx[0] + first_frame}-{idx[-1] + first_frame}: their "
+            "ground reaction and that foot's joint kinetics are left empty"), stacklevel=3)
+
+
 def _side_kinetics(
     trial: Trial,
     side: str,
@@ -216,6 +269,7 @@ def _side_kinetics(
     on: list[tuple[PlateReaction, NDArray[np.bool_]]],
     bm: float,
     outputs: dict[str, NDArray[np.float64]],
+    acceleration: str = "five-point",
 ) -> None:
     n = trial.n_frames
     force = np.zeros((n, 3))
@@ -238,14 +292,14 @@ def _side_kinetics(
     ms, _, ks = DEMPSTER["shank"]
     mt, _, kt = DEMPSTER["thigh"]
     fa, ma, w_foot = solve_segment(g["R_foot"], g["c_foot"], g["L_foot"], g["ajc"], mf * bm,
-                                   kf, rate, force, moment)
+                                   kf, rate, force, moment, acceleration)
     # the shank carries minus the ankle's load, about the lab origin
     fk, mk, w_shank = solve_segment(g["R_shank"], g["c_shank"], g["L_shank"], g["kjc"],
                                     ms * bm, ks, rate, -fa,
-                                    -(ma + np.cross(g["ajc"], fa)))
+                                    -(ma + np.cross(g["ajc"], fa)), acceleration)
     fh, mh, w_thigh = solve_segment(g["R_thigh"], g["c_thigh"], g["L_thigh"], g["hjc"],
                                     mt * bm, kt, rate, -fk,
-                                    -(mk + np.cross(g["kjc"], fk)))
+                                    -(mk + np.cross(g["kjc"], fk)), acceleration)
     w_pelvis = _pelvis_omega(trial, rate)
     unknown = _stance_without_plate(trial, side, defined)
 
@@ -314,18 +368,48 @@ def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
     return foot_length(m, side, diameter)
 
 
+def progression_direction(trial: Trial) -> NDArray[np.float64]:
+    """The trial's forward lab axis (+-X or +-Y, shape (3,)): Plug-in Gait's progression
+    frame, the one the pelvis and foot progression angles use
+    (:func:`gaitangles.plugin_gait.nexus.progression_axis`, from the pelvis bones when the
+    trial has them)."""
+    from ..plugin_gait.nexus import progression_axis
+    from .dynamics import segment_frame
+
+    pelvis = (segment_frame(trial.markers, "PEL")
+              if all(f"PEL{k}" in trial.markers for k in "OALP") else None)
+    return np.asarray(progression_axis(trial.markers, pelvis), dtype=np.float64)
+
+
+def fore_aft_grf(grf: NDArray[np.float64], forward: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The fore-aft ground reaction in % body weight, positive forward (anterior).
+
+    Parameters
+    ----------
+    grf : ndarray, shape (n, 3) or (..., 3)
+        ``GroundReactionForce`` in the lab, N/kg (Nexus's unit: force / Bodymass).
+    forward : ndarray, shape (3,)
+        The progression direction (:func:`progression_direction`).
+
+    Returns
+    -------
+    ndarray, shape (n,) or (...)
+        ``100 * (grf . forward) / g``. Walking along +-X this is Nexus's
+        ``NormalisedGRFX``; along +-Y Nexus's ``NormalisedGRFX`` is its negative
+        (:func:`_normalised_grf`), so that column is no fore-aft force there.
+    """
+    f = np.asarray(forward, dtype=np.float64)
+    g = np.asarray(grf, dtype=np.float64)
+    return np.asarray((g[..., 0] * f[0] + g[..., 1] * f[1]) / GRAVITY * 100.0)
+
+
 def _normalised_grf(trial: Trial, force: NDArray[np.float64], side: str) -> NDArray[np.float64]:
     """The GRF turned about the vertical by the progression axis's angle, the left side's
     lateral component mirrored: what Nexus stores as NormalisedGRF (measured on every
     file: walking along +X it is (Fx, Fy) right and (Fx, -Fy) left, along -X both are
     negated, along +Y it is (-Fy, Fx) right - a turn by +90 deg, the inverse of the
     progression frame's own coordinates, which only shows on the +-Y walks)."""
-    from ..plugin_gait.nexus import progression_axis
-    from .dynamics import segment_frame
-
-    pelvis = (segment_frame(trial.markers, "PEL")
-              if all(f"PEL{k}" in trial.markers for k in "OALP") else None)
-    fwd = progression_axis(trial.markers, pelvis)
+    fwd = progression_direction(trial)
     c, s = float(fwd[0]), float(fwd[1])
     out = np.stack([c * force[:, 0] - s * force[:, 1], s * force[:, 0] + c * force[:, 1],
                     force[:, 2]], axis=1)
