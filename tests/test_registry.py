@@ -68,7 +68,8 @@ def test_plot_panels_and_scores_name_registered_cycle_columns() -> None:
     from gaitangles.plotting import KINETIC_PANELS, MAP_LABELS, PANELS
     from gaitangles.scores import GPS_VARIABLES
 
-    known = {c for f in (*registry.angle_families(), registry.KINETICS)
+    known = {c for f in (*registry.angle_families(), registry.KINETICS,
+                           registry.DERIVED_KINETICS)
              for c in f.cycle_columns()}
     drawn = {p[0] for panels in (PANELS, KINETIC_PANELS) for row in panels.values()
              for p in row if p is not None} | set(MAP_LABELS) | set(GPS_VARIABLES)

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import registry
 from .cycles import N_POINTS, summary_table
 from .errors import InvalidFileError
 
@@ -70,7 +71,7 @@ PLANES = ("Sagittal", "Frontal", "Transverse")
 #: the ground reaction in % body weight: vertical (NormalisedGRFZ) and fore-aft along the
 #: progression direction, + anterior (``ForeAftGRF``, added by the report from the lab GRF:
 #: Nexus's NormalisedGRFX is minus the fore-aft force for a walk along +-Y).
-FORE_AFT_GRF = "ForeAftGRF"
+FORE_AFT_GRF = registry.DERIVED_KINETICS.cycle_columns()[0]
 KINETIC_PANELS: dict[str, tuple[tuple[Any, ...] | None, ...]] = {
     "hip": (
         ("HipMomentX", "Hip Moment", ("Ext", "Flex"), (-1000.0, 1000.0), "N.mm/kg", 500),

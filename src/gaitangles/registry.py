@@ -40,6 +40,7 @@ __all__ = [
     "JOINT_ANGLES",
     "PELVIS_FOOT",
     "KINETICS",
+    "DERIVED_KINETICS",
     "SIDES",
     "BUILTIN_NAMES",
     "register",
@@ -158,6 +159,15 @@ KINETICS = OutputFamily(
     tuple(Variable(o, (f"{o}X", f"{o}Y", f"{o}Z")) for o in KINETIC_OUTPUTS)
     + tuple(Variable(p, ("", "", p)) for p in KINETIC_POWERS),
     unit="N/kg, N.mm/kg, W/kg",
+)
+
+#: Outputs the kinetics page derives from the kinetics: the ground reaction along the
+#: trial's progression direction, % body weight, + anterior (``ForeAftGRF``, computed by
+#: :func:`gaitangles.kinetics.fore_aft_grf`; Vicon stores no such output, so compare skips it).
+DERIVED_KINETICS = OutputFamily(
+    "derived kinetics",
+    (Variable("ForeAftGRF", ("", "", "ForeAftGRF")),),
+    unit="% BW",
 )
 
 #: Families that are not produced by an angle definition (searched by :func:`label_columns`).
