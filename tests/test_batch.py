@@ -210,14 +210,14 @@ def test_resume_after_a_real_kill(tmp_path: Path, example_c3d: Path) -> None:
 def test_definition_mismatch(archive: Path, tmp_path: Path) -> None:
     out = tmp_path / "ds"
     run_batch([archive / GOOD[0]], out, workers=1)
-    with pytest.raises(DatasetMismatchError, match="--definition seed"):
+    with pytest.raises(DatasetMismatchError, match="definition=.seed."):
         run_batch([archive / GOOD[0]], out, workers=1, definition="nexus")
-    with pytest.raises(DatasetMismatchError, match="without --cycles"):
+    with pytest.raises(DatasetMismatchError, match="without cycles=True"):
         run_batch([archive / GOOD[0]], out, workers=1, cycles=True)
     # a dataset made with cycles is not resumed without them (new trials would lack them)
     with_cycles = tmp_path / "dsc"
     run_batch([archive / GOOD[0]], with_cycles, workers=1, cycles=True)
-    with pytest.raises(DatasetMismatchError, match="processed with --cycles"):
+    with pytest.raises(DatasetMismatchError, match="processed with cycles=True"):
         run_batch([archive / GOOD[0]], with_cycles, workers=1)
 
 

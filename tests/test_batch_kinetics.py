@@ -55,7 +55,7 @@ def test_batch_kinetics_table(tmp_path: Path) -> None:
     assert again.skipped == 3
     plain = tmp_path / "plain"
     run_batch([small], plain, workers=1)
-    with pytest.raises(DatasetMismatchError, match="--kinetics"):
+    with pytest.raises(DatasetMismatchError, match="kinetics=True"):
         run_batch([small], plain, workers=1, kinetics=True)
 
 

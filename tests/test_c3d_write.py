@@ -210,7 +210,7 @@ def test_vicon_outputs_never_overwritten_by_default(tmp_path: Path) -> None:
     out = tmp_path / "out.c3d"
     out.write_bytes(b"keep me")
     angles = {"LHipAngles": np.zeros((337, 3))}
-    with pytest.raises(OutputExistsError, match="never overwritten.*--prefix.*--overwrite"):
+    with pytest.raises(OutputExistsError, match="never overwritten.*prefix=.*overwrite=True"):
         write_c3d_with_outputs(src, out, angles)
     assert out.read_bytes() == b"keep me"
     assert _run("angles", str(src), "-o", str(out)) == 1

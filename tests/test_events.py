@@ -214,7 +214,7 @@ def test_detection_survives_gaps(example_c3d: Path) -> None:
 
 def test_detection_needs_the_markers(example_c3d: Path) -> None:
     t = read(example_c3d).without({"LTOE", "SACR", "LPSI", "RPSI"})
-    with pytest.raises(MissingMarkerError, match="LTOE.*--events FILE|SACR/PSIS.*LTOE"):
+    with pytest.raises(MissingMarkerError, match="LTOE.*events_file=FILE|SACR/PSIS.*LTOE"):
         detect_events(t)
 
 

@@ -258,7 +258,7 @@ def test_truncated_data_refused_then_allowed(tmp_path: Path) -> None:
     layout = check_c3d_layout(src)
     keep = (layout.data_start_block - 1) * 512 + 200 * layout.frame_bytes + 100
     p = _mutated(tmp_path, lambda r: r.__delitem__(slice(keep, None)))
-    with pytest.raises(TruncatedFileError, match="only 200 complete frames.*--allow-truncated"):
+    with pytest.raises(TruncatedFileError, match="only 200 complete frames.*allow_truncated=True"):
         read_c3d(p)
     with pytest.warns(gaitangles.errors.GaitAnglesWarning, match="frames 925-1017 are missing"):
         t = read_c3d(p, allow_truncated=True)
@@ -547,7 +547,7 @@ def test_several_subjects(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     for reader in READERS.values():
         with pytest.warns(gaitangles.errors.GaitAnglesWarning,
                           match=r"2 subjects \(A22, B77\); reading A22, the first.*"
-                                "--subject-prefix B77"):
+                                "subject_prefix=.B77."):
             t = reader(p)
         assert t.subject_name == "A22" and t.subjects == ("A22", "B77")
         b = reader(p, subject_prefix="B77")

@@ -80,7 +80,7 @@ def test_max_gap_and_no_donor_stay_missing():
     m = {"LTHI": x.copy()}
     m["LTHI"][40:70] = np.nan
     out, rep = fill_markers(m, rate=100, max_gap=20)
-    assert not rep[0].filled and "longer than --max-gap 20" in rep[0].reason
+    assert not rep[0].filled and "longer than max_gap=20" in rep[0].reason
     assert np.isnan(out["LTHI"][40:70]).all()
     out, rep = fill_markers(m, rate=100, max_gap=40, method="pattern")
     assert not rep[0].filled and "no donor" in rep[0].reason

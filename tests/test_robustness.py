@@ -152,9 +152,9 @@ def test_cli_warns_about_frames_without_a_value(
 ) -> None:
     t, _ = base
     gappy = _with(t, "RANK", np.arange(10, 30))
-    import gaitangles.commands.angles as angles_cmd
+    import gaitangles.io  # the library's analyse() reads the input
 
-    monkeypatch.setattr(angles_cmd, "read_trial", lambda *a, **k: gappy)
+    monkeypatch.setattr(gaitangles.io, "read_trial", lambda *a, **k: gappy)
     assert main(["angles", "--example"]) == 0
     err = capsys.readouterr().err
     assert "gaitangles: warning:" in err

@@ -117,8 +117,8 @@ def test_marker_diameter_default_warns() -> None:
 def test_missing_parameter_names_it_and_its_sources() -> None:
     legs = dict(LEGS, MarkerDiameter=14.0)
     del legs["RAnkleWidth"]
-    with pytest.raises(MissingParameterError, match=r"RAnkleWidth.*--subject RightAnkleWidth="
-                       r".*--vsk.*--mp"):
+    with pytest.raises(MissingParameterError,
+                       match=r"RAnkleWidth.*subject=\{'RightAnkleWidth': VALUE\}.*vsk=.*mp="):
         resolve_subject(cli=legs)
     with pytest.raises(KeyError):  # also the natural built-in
         resolve_subject(cli=legs)

@@ -279,7 +279,7 @@ def _preprocess(trial: Any, fill_gaps: int | None, filter_spec: str | None) -> A
         if report:
             warnings.warn(GapWarning(
                 f"{trial.source}: filled {sum(r.filled for r in report)} of {len(report)} "
-                f"marker gaps (--fill-gaps {fill_gaps})"), stacklevel=2)
+                f"marker gaps (fill_gaps={fill_gaps})"), stacklevel=2)
     if filter_spec is not None:
         trial = filter_trial(trial, parse_filter(filter_spec), labels=labels)
     return trial
@@ -967,12 +967,12 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
         made = meta.get(META_DEFINITION, b"").decode()
         if made != definition:
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials computed with --definition {made or '?'}, not "
-                f"{definition}; use another output folder or the same definition"
+                f"{out_dir}: holds trials computed with definition='{made or '?'}', not "
+                f"'{definition}'; use another output folder or the same definition"
             )
         if cycles and meta.get(META_CYCLES) != b"1":
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed without --cycles; use another output "
+                f"{out_dir}: holds trials processed without cycles=True; use another output "
                 "folder for a dataset with cycles"
             )
         if cycles or meta.get(META_CYCLES) == b"1":
@@ -991,22 +991,22 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
         # the other way round too: new trials would be left out of gait_params/ (cycles/)
         if not gait_params and (meta.get(META_GAIT_PARAMS) == b"1" or part.name in gp_names):
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed with --gait-params; resume with "
-                "--gait-params, or use another output folder"
+                f"{out_dir}: holds trials processed with gait_params=True; resume with "
+                "gait_params=True, or use another output folder"
             )
         if not cycles and meta.get(META_CYCLES) == b"1":
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed with --cycles; resume with --cycles, or "
+                f"{out_dir}: holds trials processed with cycles=True; resume with cycles=True, or "
                 "use another output folder"
             )
         if gait_params and part.name not in gp_names:
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed without gait parameters (--gait-params); use "
-                "another output folder for a dataset with gait parameters"
+                f"{out_dir}: holds trials processed without gait parameters "
+                "(gait_params=True); use another output folder for a dataset with gait parameters"
             )
         if kinetics and part.name not in kin_names:
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed without kinetics (--kinetics); use "
+                f"{out_dir}: holds trials processed without kinetics (kinetics=True); use "
                 "another output folder for a dataset with kinetics"
             )
         listed.append((part, trials))
@@ -1304,7 +1304,7 @@ def _import_dask() -> Any:
         import dask.distributed as dd
     except ImportError as exc:
         raise MissingDependencyError(
-            "--scheduler needs Dask: pip install 'gaitangles[dask]' "
+            "scheduler= needs Dask: pip install 'gaitangles[dask]' "
             f"(dask.distributed could not be imported: {exc})"
         ) from exc
     return dd

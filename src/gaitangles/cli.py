@@ -68,7 +68,10 @@ def _warning_line(message, category, filename, lineno, file=None, line=None):  #
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
-    print(f"gaitangles: warning: {' '.join(str(message).split())}", file=sys.stderr)
+    from .commands._shared import flag_words  # the library names parameters, we say flags
+
+    print(f"gaitangles: warning: {flag_words(' '.join(str(message).split()))}",
+          file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -97,8 +100,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         hints = [args._hints[k] for k in getattr(exc, "hint_params", ()) if k in args._hints]
         extra = "; " + "; ".join(hints) if hints else ""
-        print(f"gaitangles: error: {_one_line(exc)}{extra}", file=sys.stderr)
-        return int(getattr(exc, "exit_code", 1))
+        from .commands._shared import exit_code, flag_words
+
+        print(f"gaitangles: error: {flag_words(_one_line(exc))}{extra}", file=sys.stderr)
+        return exit_code(exc)
     except Exception as exc:  # never a traceback for bad input
         if debug:
             raise

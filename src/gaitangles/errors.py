@@ -14,6 +14,8 @@ __all__ = [
     "UnsupportedFormatError",
     "MissingMarkerError",
     "MissingParameterError",
+    "SubjectValueError",
+    "SubjectUsageError",
     "EventError",
     "ShapeError",
     "OutputExistsError",
@@ -82,6 +84,15 @@ class MissingParameterError(GaitAnglesError, KeyError):
 
     def __str__(self) -> str:
         return str(self.args[0]) if self.args else ""
+
+
+class SubjectValueError(InvalidFileError):
+    """A subject value that cannot be right (a length in metres where mm are meant)."""
+
+
+class SubjectUsageError(InvalidFileError):
+    """A malformed ``NAME=VALUE`` subject value (``subject=[...]``; on the command line,
+    ``--subject``: a usage error, exit code 2)."""
 
 
 class EventError(GaitAnglesError, ValueError):

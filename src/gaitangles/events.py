@@ -317,7 +317,7 @@ def progression_signals(
     if missing:
         raise MissingMarkerError(
             f"{trial.source or trial.name}: cannot detect gait events: markers "
-            f"{', '.join(missing)} are missing; give the events with --events FILE "
+            f"{', '.join(missing)} are missing; give the events with events_file=FILE "
             "(columns side,event,frame)"
         )
     asis = _fill_gaps(0.5 * (m["LASI"] + m["RASI"]), max_gap)
@@ -572,8 +572,8 @@ def check_events(trial: Trial, events: Sequence[Event], source: str) -> None:
     for s in "LR":
         if sum(1 for e in events if e.side == s and e.label == "Foot Strike") >= 2:
             return
-    fix = ("give the events with --events FILE (a standing trial has no gait cycle)"
-           if source.startswith("detected") else "use --detect-events or --events FILE")
+    fix = ("give the events with events_file=FILE (a standing trial has no gait cycle)"
+           if source.startswith("detected") else "use detect=True or events_file=FILE")
     raise EventError(
         f"{trial.source or trial.name}: no complete gait cycle ({source}: "
         f"{len(events)} foot events within the exported frames; a cycle needs two foot "

@@ -62,8 +62,8 @@ def _missing_error(trial: Trial, missing: dict[str, str]) -> MissingMarkerError:
     from .plugin_gait.model import PHYSICAL_MARKERS
 
     if any(k in trial.markers for k in PHYSICAL_MARKERS):
-        fix = ("these Plug-in Gait virtual markers come from Nexus, or pass --static "
-               "STATIC.c3d to compute them from the physical markers")
+        fix = ("these Plug-in Gait virtual markers come from Nexus, or pass "
+               "static=STATIC.c3d to compute them from the physical markers")
     else:  # nothing to compute them from: asking for a static would be a dead end
         fix = ("the trial holds no physical marker to compute them from; export the trial "
                "again from Nexus with them")
@@ -209,7 +209,7 @@ def warn_seed_torsion(trial: Trial, definition: str) -> None:
         f"{trial.source or trial.name}: tibial torsion {sides}: with the seed definition the "
         f"{TORSION_NOTE} (seed = Nexus's knee rotation + torsion), which can turn an "
         "internal knee rotation into an external one; the nexus definition "
-        "(--definition nexus) gives the knee rotation Nexus writes"), stacklevel=2)
+        "(definition='nexus') gives the knee rotation Nexus writes"), stacklevel=2)
 
 
 def angle_table(

@@ -86,12 +86,12 @@ def plan_sessions(
         dynamic = [f for f in members if f not in statics]
         if not statics:
             fail(members, "NoStaticError",
-                 f"{folder}: no trial matches --static-glob '{static_glob}'; this folder "
+                 f"{folder}: no trial matches static_glob='{static_glob}'; this folder "
                  "has no static to calibrate the model on (name it, or widen the pattern)")
             continue
         if len(statics) > 1:
             fail(members, "AmbiguousStaticError",
-                 f"{folder}: --static-glob '{static_glob}' matches {len(statics)} files "
+                 f"{folder}: static_glob='{static_glob}' matches {len(statics)} files "
                  f"({', '.join(s.name for s in statics)}); make the pattern match one static")
             continue
         vsk = None
@@ -99,7 +99,7 @@ def plan_sessions(
             vsks = sorted(p for p in folder.iterdir() if p.is_file() and _matches(p, vsk_glob))
             if len(vsks) > 1:
                 fail(dynamic, "AmbiguousVskError",
-                     f"{folder}: --vsk-glob '{vsk_glob}' matches {len(vsks)} files "
+                     f"{folder}: vsk_glob='{vsk_glob}' matches {len(vsks)} files "
                      f"({', '.join(v.name for v in vsks)}); make the pattern match one VSK")
                 continue
             vsk = vsks[0] if vsks else None

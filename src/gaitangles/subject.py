@@ -32,7 +32,13 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from .errors import DefaultParameterWarning, InvalidFileError, MissingParameterError
+from .errors import (  # noqa: F401 - SubjectUsageError, SubjectValueError re-exported
+    DefaultParameterWarning,
+    InvalidFileError,
+    MissingParameterError,
+    SubjectUsageError,
+    SubjectValueError,
+)
 
 __all__ = [
     "ANGLE_PARAMETERS",
@@ -105,13 +111,13 @@ def missing_parameter_error(name: str, value: object = None) -> MissingParameter
     where = _WHERE.get(name, "the subject's measurements")
     return MissingParameterError(
         f"subject parameter '{name}' is needed by the Plug-in Gait model and no source gives "
-        f"it{got}; it comes from {where}: pass --subject {vsk}=VALUE, a VSK file (--vsk, "
-        f"parameter {vsk}), an MP file (--mp, ${name}), a subject file (--subject-file), or "
+        f"it{got}; it comes from {where}: pass subject={{'{vsk}': VALUE}}, a VSK file (vsk=, "
+        f"parameter {vsk}), an MP file (mp=, ${name}), a subject file (subject_file=), or "
         "a static/dynamic C3D whose PROCESSING group holds it"
     )
 
 
-#: Names ``--subject`` accepts (PROCESSING spelling; VSK spellings map onto them).
+#: Names ``subject=`` (``--subject``) accepts (PROCESSING spelling; VSK spellings map onto them).
 KNOWN_PARAMETERS: frozenset[str] = frozenset(MODEL_PARAMETERS) | ANGLE_PARAMETERS | frozenset(
     s + n for s in "LR" for n in ("HindFootFlat", "UseFloorFF", "ElbowWidth", "WristWidth",
                                   "HandThickness", "ShoulderOffset")
@@ -134,10 +140,6 @@ PLAUSIBLE_MM: dict[str, tuple[float, float]] = {
     "InterAsisDistance": (80.0, 500.0),
     "MarkerDiameter": (3.0, 50.0),
 }
-
-
-class SubjectValueError(InvalidFileError):
-    """A subject value that cannot be right (a length in metres where mm are meant)."""
 
 
 def check_plausible(name: str, value: float, source: str) -> None:
@@ -168,7 +170,8 @@ def check_plausible(name: str, value: float, source: str) -> None:
 
 
 def parse_assignments(items: Iterable[str]) -> dict[str, float]:
-    """Parse ``NAME=VALUE`` strings (CLI ``--subject``), values as stored (radians, mm).
+    """Parse ``NAME=VALUE`` strings (``subject=[...]``, the CLI's ``--subject``), values as
+    stored (radians, mm).
 
     Raises
     ------
@@ -183,20 +186,21 @@ def parse_assignments(items: Iterable[str]) -> dict[str, float]:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
             raise SubjectUsageError(
-                f"--subject {item!r}: expected NAME=VALUE, e.g. --subject LeftLegLength=920"
+                f"subject value {item!r}: expected NAME=VALUE, e.g. "
+                "subject={'LeftLegLength': 920}"
             )
         try:
             v = float(value)
         except ValueError:
             raise SubjectUsageError(
-                f"--subject {item!r}: the value {value!r} is not a number"
+                f"subject value {item!r}: the value {value!r} is not a number"
             ) from None
         key = canonical_name(name)
         if key not in KNOWN_PARAMETERS:
             close = difflib.get_close_matches(key, sorted(KNOWN_PARAMETERS), n=1, cutoff=0.6)
             hint = f"; did you mean '{_vsk_name(close[0])}'?" if close else ""
             raise SubjectUsageError(
-                f"--subject {item!r}: '{name.strip()}' is not a Plug-in Gait subject parameter"
+                f"subject value {item!r}: '{name.strip()}' is not a Plug-in Gait subject parameter"
                 f"{hint} (VSK names such as LeftLegLength, or PROCESSING names such as "
                 "LLegLength)"
             )
@@ -208,12 +212,6 @@ def _vsk_name(name: str) -> str:
     if name[:1] in "LR" and name[1:2].isupper():
         return ("Left" if name[0] == "L" else "Right") + name[1:]
     return name
-
-
-class SubjectUsageError(InvalidFileError):
-    """A malformed ``--subject`` option (a usage error: exit code 2)."""
-
-    exit_code = 2
 
 
 def read_vsk(path: str | os.PathLike[str]) -> dict[str, float]:
@@ -377,7 +375,8 @@ def resolve_subject(
     Parameters
     ----------
     cli : mapping or iterable of ``"NAME=VALUE"``, optional
-        ``--subject`` values (any spelling, units as PROCESSING: mm, radians).
+        ``subject=`` values (the CLI's ``--subject``; any spelling, units as PROCESSING:
+        mm, radians).
     vsk, mp, subject_file : path or mapping, optional
         A VSK file, an MP file (degrees, converted), a ``gaitangles calibrate`` JSON.
     static, dynamic : Trial or mapping, optional
@@ -411,7 +410,7 @@ def resolve_subject(
         _load(mp, read_mp),
     ]
     processing = [_processing(static), _processing(dynamic)]
-    names = ["--subject", _source_name(subject_file, "the subject file"),
+    names = ["subject=", _source_name(subject_file, "the subject file"),
              _source_name(vsk, "the VSK"), _source_name(mp, "the MP file"),
              _source_name(static, "the static trial", processing=True),
              _source_name(dynamic, "the dynamic trial", processing=True)]
@@ -429,7 +428,7 @@ def resolve_subject(
         warnings.warn(
             DefaultParameterWarning(
                 "MarkerDiameter is not given by any source; using Nexus's default of "
-                f"{DEFAULT_MARKER_DIAMETER:g} mm (set it with --subject MarkerDiameter=VALUE)"
+                f"{DEFAULT_MARKER_DIAMETER:g} mm (set it with subject={{'MarkerDiameter': VALUE}})"
             ),
             stacklevel=2,
         )

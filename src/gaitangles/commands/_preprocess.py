@@ -10,13 +10,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ..trial import Trial
-from ._shared import positive_int
+from ._shared import flag_words, positive_int
+
+if TYPE_CHECKING:
+    from ..preprocess.fill import FillRecord
 
 __all__ = ["add_fill_options", "add_filter_option", "filter_type", "gap_frames",
-           "preprocess", "check_filter_rate"]
+           "preprocess", "check_filter_rate", "check_fill_flags", "fill_kwargs", "report_fill"]
 
 
 def filter_type(text: str):  # type: ignore[no-untyped-def]
@@ -70,6 +75,38 @@ def check_filter_rate(trial: Trial, args: argparse.Namespace) -> None:
         raise UsageError(str(exc)) from None
 
 
+def check_fill_flags(args: argparse.Namespace) -> None:
+    """``--fill-report`` without ``--fill-gaps`` is a usage error (before any work)."""
+    if getattr(args, "fill_report", None) is not None and getattr(args, "fill_gaps", None) is None:
+        from ._shared import UsageError
+
+        raise UsageError("--fill-report needs --fill-gaps FRAMES (there is nothing to report)")
+
+
+def fill_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The gap-filling and filter keywords of :func:`gaitangles.analysis.analyse`."""
+    return {"fill_gaps": getattr(args, "fill_gaps", None),
+            "fill_method": getattr(args, "fill_method", "auto") or "auto",
+            "filter": getattr(args, "filter", None)}
+
+
+def report_fill(trial: Trial, report: Sequence[FillRecord], args: argparse.Namespace) -> None:
+    """Say what was filled (one stderr line per gap) and write ``--fill-report``."""
+    if getattr(args, "fill_gaps", None) is None:
+        return
+    name = trial.source or trial.name
+    for rec in report:
+        print(f"gaitangles: fill: {name}: {flag_words(rec.line())}", file=sys.stderr)
+    n_ok = sum(r.filled for r in report)
+    print(f"gaitangles: fill: {name}: {n_ok} of {len(report)} gaps filled", file=sys.stderr)
+    report_path = getattr(args, "fill_report", None)
+    if report_path is not None:
+        from ..io.writers import write_table
+        from ..preprocess.fill import report_table
+
+        write_table(report_table(report), report_path)
+
+
 def preprocess(
     trial: Trial,
     args: argparse.Namespace,
@@ -99,7 +136,7 @@ def preprocess(
         filled, report = fill_trial(trial, max_gap=gaps, method=how)
         name = trial.source or trial.name
         for rec in report:
-            print(f"gaitangles: fill: {name}: {rec.line()}", file=sys.stderr)
+            print(f"gaitangles: fill: {name}: {flag_words(rec.line())}", file=sys.stderr)
         n_ok = sum(r.filled for r in report)
         print(f"gaitangles: fill: {name}: {n_ok} of {len(report)} gaps filled",
               file=sys.stderr)

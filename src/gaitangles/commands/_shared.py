@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import os
+import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -12,7 +14,8 @@ from ..errors import GaitAnglesError
 from ..trial import Trial
 
 __all__ = ["add_input", "add_definition", "check_output_suffix", "check_files", "file_identity",
-           "UsageError", "warn_seed_torsion", "subject_kwargs"]
+           "UsageError", "warn_seed_torsion", "subject_kwargs", "PARAMETER_FLAGS", "flag_words",
+           "exit_code"]
 
 
 def add_input(p: argparse.ArgumentParser, *, example: bool = True) -> None:
@@ -60,6 +63,16 @@ class UsageError(GaitAnglesError, ValueError):
     """The command line itself is wrong (exit code 2, like argparse's own errors)."""
 
     exit_code = 2
+
+
+def exit_code(exc: BaseException) -> int:
+    """The exit code of an error: 2 for a wrong command line (a :class:`UsageError`, a
+    malformed ``--subject``), else the exception's ``exit_code`` or 1 (bad data)."""
+    from ..errors import FilterSpecError, SubjectUsageError
+
+    if isinstance(exc, SubjectUsageError | FilterSpecError):  # what the flag said is wrong
+        return 2
+    return int(getattr(exc, "exit_code", 1))
 
 
 def add_definition(p: argparse.ArgumentParser, default: str = "seed") -> None:
@@ -214,3 +227,54 @@ def positive_int(what: str) -> Callable[[str], int]:
         return n
 
     return parse
+
+
+#: The command-line option of each library parameter a message may name (``name=VALUE``).
+PARAMETER_FLAGS: dict[str, str] = {
+    "allow_truncated": "--allow-truncated",
+    "model": "--model",
+    "static": "--static",
+    "vsk": "--vsk",
+    "mp": "--mp",
+    "subject_file": "--subject-file",
+    "definition": "--definition",
+    "subject_prefix": "--subject-prefix",
+    "engine": "--engine",
+    "prefix": "--prefix",
+    "overwrite": "--overwrite-outputs",
+    "events_file": "--events",
+    "detect": "--detect-events",
+    "fill_gaps": "--fill-gaps",
+    "max_gap": "--max-gap",
+    "cycles": "--cycles",
+    "gait_params": "--gait-params",
+    "kinetics": "--kinetics",
+    "static_glob": "--static-glob",
+    "vsk_glob": "--vsk-glob",
+    "scheduler": "--scheduler",
+}
+
+@functools.lru_cache(maxsize=1)
+def _param_pattern() -> re.Pattern[str]:
+    names = "|".join(sorted(PARAMETER_FLAGS, key=len, reverse=True))
+    return re.compile(
+        rf"(?<![\w.\-'\"])({names}|subject)=(\{{[^}}]*\}}|True|'[^']*'|\w+(?:\.\w+)*)?")
+
+
+def flag_words(text: str) -> str:
+    """A library message in the command line's words: ``allow_truncated=True`` becomes
+    ``--allow-truncated``, ``static=STATIC.c3d`` ``--static STATIC.c3d``, ``model='nexus'``
+    ``--model nexus``, ``subject={'LFootFlat': 1}`` ``--subject LFootFlat=1``."""
+    def one(m: re.Match[str]) -> str:
+        name, value = m.group(1), m.group(2)
+        if name == "subject":
+            if value and value.startswith("{"):
+                pairs = re.findall(r"'([^']+)':\s*([^,}]+)", value)
+                return " ".join(f"--subject {k}={v.strip()}" for k, v in pairs)
+            return "--subject" + (f" {value.strip(chr(39))}" if value else "")
+        flag = PARAMETER_FLAGS[name]
+        if not value or value == "True":
+            return flag
+        return f"{flag} {value.strip(chr(39))}"
+
+    return _param_pattern().sub(one, text)

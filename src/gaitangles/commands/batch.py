@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._shared import add_definition, positive_int
+from ._shared import add_definition, flag_words, positive_int
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -122,9 +122,9 @@ def run(args: argparse.Namespace) -> int:
     for o in result.outcomes:  # cycles left out, trials without kinetics: said per trial
         for w in o.warnings:
             if CYCLES_LEFT_OUT in w or (args.kinetics and w.startswith("no kinetics rows")):
-                print(f"gaitangles: warning: {o.trial}: {' '.join(w.split())}"
-                      if not w.startswith(o.trial) else
-                      f"gaitangles: warning: {' '.join(w.split())}", file=sys.stderr)
+                line = flag_words(" ".join(w.split()))
+                print(f"gaitangles: warning: {o.trial}: {line}" if not w.startswith(o.trial)
+                      else f"gaitangles: warning: {line}", file=sys.stderr)
     from ..pipeline import TORSION_NOTE
 
     twisted = sum(1 for o in result.outcomes if any(TORSION_NOTE in w for w in o.warnings))
@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"gaitangles: error: {len(failed)} file(s) failed, listed in "
             f"{result.out_dir / 'errors.csv'} (first: {first.error_type}: "
-            f"{first.message})",
+            f"{flag_words(first.message)})",
             file=sys.stderr,
         )
         return 1

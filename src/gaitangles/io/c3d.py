@@ -166,7 +166,7 @@ def read_c3d(
         raise UnsupportedFormatError(
             f"{path}: the trial holds {layout.n_frames} frames, more than the "
             f"{HEADER_MAX_FRAMES} the C3D library ezc3d reads; read it with engine='fast' "
-            "(what the commands use; for batch: --engine fast)"
+            "(what the commands use)"
         )
     layout.warn()
     n_read = frames_to_read(path, layout, allow_truncated)
@@ -271,8 +271,8 @@ def assemble_trial(
         warnings.warn(
             GaitAnglesWarning(
                 f"{path}: the labels carry {len(subjects)} subjects ({', '.join(subjects)}); "
-                f"reading {subjects[0]}, the first; choose another with subject_prefix= "
-                f"(command line: --subject-prefix {subjects[1]})"
+                f"reading {subjects[0]}, the first; choose another with "
+                f"subject_prefix='{subjects[1]}'"
             ),
             stacklevel=3,
         )

@@ -789,7 +789,7 @@ def frames_to_read(path: Path, layout: C3DLayout, allow_truncated: bool) -> int:
         raise TruncatedFileError(
             f"{path}: truncated C3D: {n} frames declared but only {complete} complete "
             f"frames in the file ({layout.file_size} of {layout.expected_size} bytes); copy "
-            "it again, or use the complete frames with 'gaitangles angles --allow-truncated'"
+            "it again, or read the complete frames with allow_truncated=True"
         )
     if complete == 0:
         raise TruncatedFileError(

@@ -380,9 +380,9 @@ def _write_back(
         what = "Vicon's outputs are" if angles else "points already in the file are"
         raise OutputExistsError(
             f"{target}: {source.name} already holds {', '.join(sorted(clash))}; {what} "
-            "never overwritten: pass --prefix (e.g. --prefix ga writes "
+            "never overwritten: pass prefix= (e.g. prefix='ga' writes "
             f"{labels[0].replace(prefix + names[0], 'ga' + names[0])}) or "
-            "--overwrite-outputs"
+            "overwrite=True"
         )
 
     values = np.stack([np.asarray(outputs[k], dtype=np.float64) for k in names], axis=1)

@@ -274,7 +274,7 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
         if not both.any():
             raise MissingMarkerError(
                 f"{static.name}: no frame has both LASI and RASI; the inter-ASIS distance "
-                "cannot be measured (give it with --subject InterAsisDistance=VALUE)"
+                "cannot be measured (give it with subject={'InterAsisDistance': VALUE})"
             )
         # Nexus: the distance between the mean ASIS positions (checked to 2e-4 mm)
         out["InterAsisDistance"] = float(
@@ -365,7 +365,12 @@ def _check_foot_flat(
         f"{static.source or static.name}: the static's own stored foot offsets (PROCESSING "
         f"StaticPlantFlex, StaticRotOff) match the other foot-flat option ({'; '.join(parts)})"
         f": was it processed with that option? Set the subject parameter(s) {fix} "
-        f"(--subject {fix.replace(', ', ' --subject ')})"), stacklevel=3)
+        f"(subject={{{', '.join(_quoted(fix))}}})"), stacklevel=3)
+
+
+def _quoted(assignments: str) -> list[str]:
+    """``"LFootFlat=1, RFootFlat=1"`` -> ``["'LFootFlat': 1", "'RFootFlat': 1"]``."""
+    return [f"'{k}': {v}" for k, _, v in (a.partition("=") for a in assignments.split(", "))]
 
 
 def calibrate_with_sources(

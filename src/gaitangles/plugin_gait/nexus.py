@@ -375,7 +375,7 @@ def nexus_angles(
             f"{trial.source or trial.name}: cannot build the "
             f"{', '.join(missing)} segment(s) for the nexus definition: missing "
             f"{'; '.join(need)}; process the trial with Plug-in Gait in Nexus or pass "
-            "--static STATIC.c3d to compute the virtual markers"
+            "static=STATIC.c3d to compute the virtual markers"
         )
     return nexus_angles_from_markers(
         trial.markers,

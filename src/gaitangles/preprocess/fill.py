@@ -475,7 +475,7 @@ def _fill_one(
         return FillRecord(lab, f0, f1, "", (), reason)
 
     if n_gap > max_gap:
-        return missing(f"longer than --max-gap {max_gap}")
+        return missing(f"longer than max_gap={max_gap}")
     edge = start == 0 or stop == len(x)
     reasons: list[str] = []
     if method == "auto":
