@@ -5,12 +5,19 @@
 >>> angles = ga.seed_angles(trial.markers)
 >>> angles["LKneeAngles"].shape[1]
 3
+
+One call does what ``gaitangles angles`` does (the model, subject and static included)::
+
+    >>> res = ga.analyse(ga.example_path(), "nexus")
+    >>> res.angles["LPelvisAngles"].shape
+    (337, 3)
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from .analysis import Results, analyse, prepare
 from .angles import ANGLE_COLUMNS, JOINT_OUTPUTS, joint_angles, seed_angles
 from .errors import GaitAnglesError
 from .io import read_c3d, read_nexus_csv, read_trial
@@ -22,10 +29,13 @@ __all__ = [
     "ANGLE_COLUMNS",
     "JOINT_OUTPUTS",
     "Event",
+    "Results",
+    "analyse",
     "GaitAnglesError",
     "Trial",
     "example_path",
     "joint_angles",
+    "prepare",
     "read_c3d",
     "read_nexus_csv",
     "read_trial",

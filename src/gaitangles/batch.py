@@ -573,10 +573,10 @@ def _compute_chunk(
                               gait_params, kinetics)
                 if fill_gaps is not None or filter_spec is not None:
                     trial = _preprocess(trial, fill_gaps, filter_spec)
-                if session is not None:
-                    from .plugin_gait import apply_model
+                if session is not None:  # the library call of every command (--model)
+                    from .analysis import prepare
 
-                    trial = apply_model(trial, session[0])
+                    trial = prepare(trial, model="plugingait", subject=session[0]).trial
                 if definition == "seed":  # the chunk's seed angles skip compute_angles
                     refuse_duplicate_labels(trial, SEED_MARKER_SET)
                 if definition == "seed" and missing_seed_markers(trial.markers):
