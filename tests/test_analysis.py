@@ -288,3 +288,32 @@ def test_the_import_check_sees_relative_imports() -> None:
     assert "gaitangles.analysis" in names and "gaitangles.commands._model" in names
     assert "gaitangles.analysis.prepare" in _imports(SRC / "batch.py")
     assert "gaitangles.commands._shared" in _imports(SRC / "cli.py")
+
+
+@pytest.mark.reference
+def test_batch_session_equals_analyse_with_the_static(tmp_path: Path) -> None:
+    """batch's sessions (a folder's static calibrates its trials) make the same library
+    call as ``analyse(..., model='plugingait', static=STATIC)``: the same numbers."""
+    import shutil
+
+    import pandas as pd
+
+    from gaitangles.sessions import run_sessions
+
+    folder = tmp_path / "archive" / "S1"
+    folder.mkdir(parents=True)
+    for name in ("PiG_Calibration3_FF.c3d", "PiG_Motion3_FF.c3d"):
+        shutil.copy(shared_file(f"BTKData/PiG/{name}"), folder)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_sessions([folder.parent], tmp_path / "ds", static_glob="*Calibration*",
+                              workers=1, definition="nexus", progress=False)
+    assert [o.status for o in result.outcomes] == ["ok"]
+    frames = pd.read_parquet(tmp_path / "ds" / "frames")
+    lib = _quiet_analyse(folder / "PiG_Motion3_FF.c3d", "nexus", model="plugingait",
+                         static=folder / "PiG_Calibration3_FF.c3d").to_dataframe()
+    angle_columns = [c for c in lib.columns if c not in ("frame", "time")]
+    assert len(angle_columns) == 30 and set(angle_columns) <= set(frames.columns)
+    for col in angle_columns:
+        np.testing.assert_array_equal(frames[col].to_numpy(float), lib[col].to_numpy(),
+                                      err_msg=col)
