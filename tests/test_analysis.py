@@ -317,3 +317,26 @@ def test_batch_session_equals_analyse_with_the_static(tmp_path: Path) -> None:
     for col in angle_columns:
         np.testing.assert_array_equal(frames[col].to_numpy(float), lib[col].to_numpy(),
                                       err_msg=col)
+
+
+@pytest.mark.reference
+def test_angles_descends_into_the_library_once(tmp_path: Path) -> None:
+    """scripts/layer_trace.py on ``angles DYNAMIC --static S --model plugingait``: the
+    computation (read, static, subject, model, angles) is one library call; the other
+    descents are the output's checks and writes (docs/architecture.md gives the figures)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "gaitangles_layer_trace", SRC.parents[1] / "scripts" / "layer_trace.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    got = module.trace(["angles", str(shared_file(DYNAMIC)), "--static",
+                        str(shared_file(STATIC)), "--definition", "nexus", "--model",
+                        "plugingait", "-o", str(tmp_path / "a.csv")])
+    assert got["code"] == 0
+    callees = [down for _, down in got["descents"]]
+    assert callees == ["gaitangles.io.writers.check_output_path",
+                       "gaitangles.analysis.analyse", "gaitangles.analysis.table",
+                       "gaitangles.io.writers.write_table"]
+    assert "gaitangles.plugin_gait.model" in got["modules"]  # the model did run
