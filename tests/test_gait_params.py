@@ -284,14 +284,14 @@ def test_batch_gait_params_table(tmp_path) -> None:
     # resuming with the flag on a dataset made without it is refused
     plain = tmp_path / "plain"
     run_batch([files[0]], plain, workers=1)
-    with pytest.raises(DatasetMismatchError, match="--gait-params"):
+    with pytest.raises(DatasetMismatchError, match="gait_params=True"):
         run_batch([files[0]], plain, workers=1, gait_params=True)
     again = run_batch([src], out, workers=1, gait_params=True)
     assert again.skipped == 3
     # and resuming without it on a dataset made with it (new trials would be left out of
     # gait_params/, and a later --gait-params run refused for good)
     (src / "extra.c3d").symlink_to(shared_file("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d"))
-    with pytest.raises(DatasetMismatchError, match="processed with --gait-params"):
+    with pytest.raises(DatasetMismatchError, match="processed with gait_params=True"):
         run_batch([src], out, workers=1)
     assert run_batch([src], out, workers=1, gait_params=True).skipped == 3
     assert pd.read_parquet(out / "gait_params")["trial"].nunique() == 3  # the static has none

@@ -41,7 +41,7 @@ if TYPE_CHECKING:
 
 __all__ = ["analyse", "prepare", "Results", "Prepared", "Model", "MODELS", "needs_model",
            "has_physical_markers", "any_physical_marker", "virtual_only_error",
-           "resolve_model_subject", "gap_causes", "BONES"]
+           "resolve_model_subject", "gap_causes", "gap_message", "BONES"]
 
 #: What ``model`` may be: ``"auto"`` (the trial's Nexus bones when it has them, else the
 #: Plug-in Gait model), ``"bones"`` (never the model), ``"plugingait"`` (always the model).
@@ -375,7 +375,7 @@ def prepare(
     values, subject_file = _split_subject(subject, subject_file)  # a typo fails early
     given = [name for name, v in (("static", static), ("vsk", vsk), ("mp", mp),
                                   ("subject_file", subject_file), ("subject", values))
-             if v is not None and not (isinstance(v, Mapping) and not v and name == "subject")]
+             if v is not None and not (isinstance(v, Mapping) and not v)]
     if not needs_model(trial, model, asked=bool(given)):
         if given:
             from .errors import GaitAnglesWarning

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .angles import wrap_deg
-from .errors import GaitAnglesError
+from .errors import GaitAnglesError, NoViconOutputsError
 from .pipeline import Definition, compute_angles
 from .plugin_gait.nexus import NEXUS_OUTPUTS, vicon_outputs
 from .trial import Trial
@@ -23,10 +23,6 @@ __all__ = [
 ]
 
 COMPONENTS = ("X", "Y", "Z")
-
-
-class NoViconOutputsError(GaitAnglesError, LookupError):
-    """The file stores none of Vicon's lower-limb angle outputs."""
 
 
 def difference_stats(

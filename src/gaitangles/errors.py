@@ -17,6 +17,7 @@ __all__ = [
     "SubjectValueError",
     "SubjectUsageError",
     "EventError",
+    "NoViconOutputsError",
     "ShapeError",
     "OutputExistsError",
     "MissingDependencyError",
@@ -97,6 +98,10 @@ class SubjectUsageError(InvalidFileError):
 
 class EventError(GaitAnglesError, ValueError):
     """Gait events are missing or inconsistent."""
+
+
+class NoViconOutputsError(GaitAnglesError, LookupError):
+    """The file stores none of Vicon's lower-limb angle outputs."""
 
 
 class ShapeError(GaitAnglesError, ValueError):
