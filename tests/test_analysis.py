@@ -340,3 +340,34 @@ def test_angles_descends_into_the_library_once(tmp_path: Path) -> None:
                        "gaitangles.analysis.analyse", "gaitangles.analysis.table",
                        "gaitangles.io.writers.write_table"]
     assert "gaitangles.plugin_gait.model" in got["modules"]  # the model did run
+
+
+@pytest.mark.reference
+@pytest.mark.parametrize("definition", ["seed", "nexus"])
+def test_batch_equals_analyse_on_the_bones(definition: str, tmp_path: Path) -> None:
+    """batch's chunked angles (the seed's one call over a chunk) are analyse()'s."""
+    import shutil
+
+    import pandas as pd
+
+    from gaitangles.batch import run_batch
+
+    folder = tmp_path / "archive"
+    folder.mkdir()
+    names = ["gaitalytics/test_small.c3d", "BTKData/PiG/PiG_Motion3_FF.c3d"]
+    for name in names:
+        shutil.copy(shared_file(name), folder)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_batch([folder], tmp_path / "ds", workers=1, definition=definition,
+                           progress=False)
+    assert [o.status for o in result.outcomes] == ["ok", "ok"]
+    frames = pd.read_parquet(tmp_path / "ds" / "frames")
+    for name in names:
+        file = folder / Path(name).name
+        lib = _quiet_analyse(file, definition).to_dataframe()
+        rows = frames[frames["trial"] == file.name].sort_values("frame")
+        assert len(rows) == len(lib)
+        for col in (c for c in lib.columns if c not in ("frame", "time")):
+            np.testing.assert_array_equal(rows[col].to_numpy(float), lib[col].to_numpy(),
+                                          err_msg=f"{name} {col}")
