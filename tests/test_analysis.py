@@ -371,3 +371,15 @@ def test_batch_equals_analyse_on_the_bones(definition: str, tmp_path: Path) -> N
         for col in (c for c in lib.columns if c not in ("frame", "time")):
             np.testing.assert_array_equal(rows[col].to_numpy(float), lib[col].to_numpy(),
                                           err_msg=f"{name} {col}")
+
+
+def test_warnings_before_an_error_are_still_said() -> None:
+    """A trial without subject values: the default marker diameter is warned about, then
+    the missing leg length is an error naming subject= (not --subject)."""
+    from gaitangles.errors import DefaultParameterWarning, MissingParameterError
+
+    bare = ga.read_trial(ga.example_path()).with_changes(subject={})
+    with pytest.warns(DefaultParameterWarning, match="MarkerDiameter"), \
+            pytest.raises(MissingParameterError) as exc:
+        ga.analyse(bare, "nexus", model="plugingait")
+    assert "subject={'" in str(exc.value) and "--" not in str(exc.value)

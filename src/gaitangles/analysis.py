@@ -41,7 +41,7 @@ if TYPE_CHECKING:
 
 __all__ = ["analyse", "prepare", "Results", "Prepared", "Model", "MODELS", "needs_model",
            "has_physical_markers", "any_physical_marker", "virtual_only_error",
-           "resolve_model_subject", "gap_causes", "gap_message", "BONES"]
+           "resolve_model_subject", "prepared_trial", "gap_causes", "gap_message", "BONES"]
 
 #: What ``model`` may be: ``"auto"`` (the trial's Nexus bones when it has them, else the
 #: Plug-in Gait model), ``"bones"`` (never the model), ``"plugingait"`` (always the model).
@@ -406,6 +406,17 @@ def prepare(
     return Prepared(apply_model(trial, out, static=own), True, out, sources, static_trial)
 
 
+def prepared_trial(trial: Trial, definition: str = "seed", **model: Any) -> Trial:
+    """:func:`prepare`'s trial, with the seed definition's torsion warning
+    (:func:`gaitangles.pipeline.warn_seed_torsion`): what :func:`analyse` computes the
+    angles on. ``model``: the keywords of :func:`prepare` (``model``, ``static``...)."""
+    from .pipeline import warn_seed_torsion
+
+    out = prepare(trial, definition=definition, **model).trial
+    warn_seed_torsion(out, definition)
+    return out
+
+
 def _same_file(a: PathLike | None, b: PathLike | None) -> bool:
     if a is None or b is None:
         return False
@@ -456,6 +467,7 @@ def analyse(
     fill_method: str = "auto",
     filter: FilterSpec | str | None = None,  # noqa: A002 - the CLI's --filter
     analogs: bool = False,
+    gap_warning: bool = True,
 ) -> Results:
     """The joint angles of a trial, as ``gaitangles angles`` computes them.
 
@@ -478,6 +490,10 @@ def analyse(
         ``"woltring:MSE"`` or ``"butterworth:HZ"``: smooth the markers after filling.
     analogs : bool
         Also read the analog channels and force plates (for the kinetics).
+    gap_warning : bool
+        Warn (:class:`~gaitangles.errors.GapWarning`) about frames without a value
+        (``Results.gaps`` holds them either way; ``gaitangles cycles`` flags gappy cycles
+        instead).
 
     Returns
     -------
@@ -496,18 +512,21 @@ def analyse(
     TorsionWarning
         With the seed definition, a tibial torsion above 1 deg.
     """
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            res = _analyse(trial, definition, model=model, static=static, subject=subject,
-                           subject_file=subject_file, vsk=vsk, mp=mp,
-                           allow_truncated=allow_truncated, subject_prefix=subject_prefix,
-                           fill_gaps=fill_gaps, fill_method=fill_method, filter=filter,
-                           analogs=analogs)
-        finally:
-            seen = list(caught)
-    for w in seen:  # the caller's filters decide what is shown (or raised)
-        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    seen: list[warnings.WarningMessage] = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                res = _analyse(trial, definition, model=model, static=static,
+                               subject=subject, subject_file=subject_file, vsk=vsk, mp=mp,
+                               allow_truncated=allow_truncated, subject_prefix=subject_prefix,
+                               fill_gaps=fill_gaps, fill_method=fill_method, filter=filter,
+                               analogs=analogs, gap_warning=gap_warning)
+            finally:
+                seen = list(caught)
+    finally:  # also when it failed: what was warned before the error is said
+        for w in seen:  # the caller's filters decide what is shown (or raised)
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return Results(**{**res, "warnings": tuple(w.message for w in seen  # type: ignore[misc]
                                                    if isinstance(w.message, Warning))})
 
@@ -518,7 +537,8 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
              vsk: PathLike | Mapping[str, float] | None,
              mp: PathLike | Mapping[str, float] | None, allow_truncated: bool,
              subject_prefix: str | None, fill_gaps: int | None, fill_method: str,
-             filter: FilterSpec | str | None, analogs: bool) -> dict[str, Any]:  # noqa: A002
+             filter: FilterSpec | str | None, analogs: bool,  # noqa: A002
+             gap_warning: bool) -> dict[str, Any]:
     from .pipeline import compute_angles, warn_seed_torsion
 
     if definition not in ("seed", "nexus"):
@@ -550,7 +570,7 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
     warn_seed_torsion(prep.trial, definition)
     angles = compute_angles(prep.trial, definition)  # type: ignore[arg-type]
     gaps = gap_causes(prep.trial, angles, definition)
-    if gaps:
+    if gaps and gap_warning:
         from .errors import GapWarning
 
         where = prep.trial.source or prep.trial.name

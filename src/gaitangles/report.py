@@ -69,6 +69,7 @@ def kinematics_data(
     events_files: Sequence[str | os.PathLike[str] | None] | None = None,
     angles: Sequence[Mapping[str, NDArray[np.float64]] | None] | None = None,
     prepare: Any = None,
+    model: Mapping[str, Any] | None = None,
     skip_without_cycles: bool = False,
     gait_params: bool = False,
     found_events: Sequence[tuple[Sequence[Any], str] | None] | None = None,
@@ -90,7 +91,11 @@ def kinematics_data(
     angles : sequence of mapping or None, optional
         Angles to use instead of computing them (e.g. Vicon's stored ``trial.outputs``).
     prepare : callable, optional
-        ``prepare(trial) -> trial`` applied before the angles (model options of the CLI).
+        ``prepare(trial) -> trial`` applied before the angles.
+    model : mapping, optional
+        The keywords of :func:`gaitangles.analysis.prepare` (``model``, ``static``,
+        ``subject``, ``subject_file``, ``vsk``, ``mp``): the model step of
+        :func:`gaitangles.analyse`, run on each trial before its angles.
     skip_without_cycles : bool
         Leave out, with a warning, a trial that has no complete gait cycle (a static among
         walks) instead of failing; it still fails when no trial has one.
@@ -165,6 +170,10 @@ def kinematics_data(
         if given is None:
             if prepare is not None:
                 trial = prepare(trial)
+            if model is not None:
+                from .analysis import prepared_trial
+
+                trial = prepared_trial(trial, definition, **model)
             given = compute_angles(trial, definition)
         table = cycle_table(trial, given, cycles)
         if kinetics:

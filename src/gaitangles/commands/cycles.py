@@ -6,13 +6,13 @@ import argparse
 import warnings
 from pathlib import Path
 
+from ..analysis import analyse
 from ..cycles import add_kinetic_columns, cycle_table, gait_cycles, summary_table
 from ..errors import EventError, GapWarning
 from ..events import check_events, gait_events
 from ..io import read_trial
 from ..io.writers import write_table
-from ..pipeline import compute_angles
-from ._model import add_model_options, prepare_trial
+from ._model import add_model_options, model_kwargs
 from ._shared import (
     add_definition,
     add_input,
@@ -20,7 +20,6 @@ from ._shared import (
     check_output_suffix,
     resolve_input,
     subject_kwargs,
-    warn_seed_torsion,
 )
 
 
@@ -89,10 +88,9 @@ def run(args: argparse.Namespace) -> int:
             f"{path}: no plausible gait cycle ({source}): every cycle failed the event "
             "checks (see the warning); correct the events, or give them with --events FILE"
         )
-    trial = prepare_trial(trial, args)
-    warn_seed_torsion(trial, args.definition)
-    angles = compute_angles(trial, args.definition)
-    table = cycle_table(trial, angles, cycles)
+    res = analyse(trial, args.definition, gap_warning=False, **model_kwargs(args))
+    trial = res.trial
+    table = cycle_table(trial, res.angles, cycles)
     if getattr(args, "kinetics", False):
         add_kinetic_columns(table, trial, cycles, args.plates)
     flags = zip(table["side"], table["cycle"], table["gaps"], strict=True)

@@ -8,14 +8,12 @@ from pathlib import Path
 
 from ..errors import GapWarning
 from ..report import REPORT_SUFFIXES, kinematics_data, kinetics_png_path, write_report
-from ..trial import Trial
-from ._model import add_model_options, prepare_trial
+from ._model import add_model_options, model_kwargs
 from ._shared import (
     UsageError,
     add_definition,
     check_files,
     check_output_suffix,
-    warn_seed_torsion,
 )
 from .cycles import add_event_options
 
@@ -127,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         definition=args.definition,
         detect_events=args.detect_events,
         events_files=[args.events] * len(inputs) if args.events is not None else None,
-        prepare=lambda t: _prepare(t, args),
+        model=model_kwargs(args),
         skip_without_cycles=len(inputs) > 1,
         gait_params=True,
         kinetics=args.kinetics,
@@ -141,9 +139,3 @@ def run(args: argparse.Namespace) -> int:
     write_report(data, args.output, normative=args.normative, definition=args.definition,
                  title=args.title, dpi=args.dpi, kinetics=args.kinetics)
     return 0
-
-
-def _prepare(trial: Trial, args: argparse.Namespace) -> Trial:
-    trial = prepare_trial(trial, args)
-    warn_seed_torsion(trial, args.definition)
-    return trial

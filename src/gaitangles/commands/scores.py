@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..trial import Trial
-from ._model import add_model_options, prepare_trial
+from ._model import add_model_options, model_kwargs
 from ._shared import UsageError, check_files, check_output_suffix
 
 #: This command's option for each library parameter an error names (``hint_params``).
@@ -146,7 +146,7 @@ def gait_cycle_data(trials: Sequence[Trial], args: argparse.Namespace) -> tuple[
                          f"none of the {len(trials)} trials has a complete gait cycle"
                          + ("" if args.detect_events else "; use --detect-events"))
     data = kinematics_data(kept, definition="nexus", found_events=found,
-                           prepare=lambda t: prepare_trial(t, args))
+                           model=model_kwargs(args))
     turning = {}
     for d, t, cycles in zip(data, kept, accepted, strict=True):
         d.table = select_cycles(d.table, [(c.side, c.index) for c in cycles])
