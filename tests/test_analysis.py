@@ -383,3 +383,20 @@ def test_warnings_before_an_error_are_still_said() -> None:
             pytest.raises(MissingParameterError) as exc:
         ga.analyse(bare, "nexus", model="plugingait")
     assert "subject={'" in str(exc.value) and "--" not in str(exc.value)
+
+
+def test_exception_classes_live_in_errors_py() -> None:
+    """Every public exception and warning class of the library is defined in errors.py
+    (commands/ may define the CLI's own UsageError; private subclasses that only add a
+    built-in base, like io's _NotFound, may stay beside their use). kinetics/ keeps its
+    three classes until its own rework moves them (issue 11 item 4; not this change)."""
+    found = []
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC)
+        if rel.name == "errors.py" or rel.parts[0] in ("commands", "kinetics"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.ClassDef) and not node.name.startswith("_")
+                    and node.name.endswith(("Error", "Warning"))):
+                found.append(f"{rel}: {node.name}")
+    assert not found, found

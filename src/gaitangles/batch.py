@@ -53,6 +53,7 @@ from .angles import ANGLE_COLUMNS, SEED_MARKERS
 from .errors import (
     BadPartWarning,
     DatasetBusyError,
+    DatasetMismatchError,
     GaitAnglesError,
     GapWarning,
     MissingDependencyError,
@@ -91,10 +92,6 @@ TRIAL_COST_BYTES = 2**20
 DATASET_META = "dataset.json"
 #: Where damaged or duplicate parts are moved to (outside the tables' folders).
 BAD_PARTS = "bad-parts"
-
-
-class DatasetMismatchError(GaitAnglesError, ValueError):
-    """The output folder holds a dataset made with other settings."""
 
 
 @dataclasses.dataclass(frozen=True)

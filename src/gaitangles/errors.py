@@ -24,6 +24,7 @@ __all__ = [
     "OutputError",
     "OutputWriteError",
     "DatasetBusyError",
+    "DatasetMismatchError",
     "WorkerDiedError",
     "SchedulerUnreachableError",
     "FilterSpecError",
@@ -127,6 +128,10 @@ class OutputWriteError(OutputError):
 
 class DatasetBusyError(GaitAnglesError, RuntimeError):
     """Another batch run is writing the same dataset folder."""
+
+
+class DatasetMismatchError(GaitAnglesError, ValueError):
+    """The output folder holds a dataset made with other settings."""
 
 
 class WorkerDiedError(GaitAnglesError, RuntimeError):
