@@ -53,6 +53,7 @@ from .angles import ANGLE_COLUMNS
 from .errors import (
     BadPartWarning,
     DatasetBusyError,
+    DatasetMismatchError,
     GaitAnglesError,
     GapWarning,
     MissingDependencyError,
@@ -91,10 +92,6 @@ TRIAL_COST_BYTES = 2**20
 DATASET_META = "dataset.json"
 #: Where damaged or duplicate parts are moved to (outside the tables' folders).
 BAD_PARTS = "bad-parts"
-
-
-class DatasetMismatchError(GaitAnglesError, ValueError):
-    """The output folder holds a dataset made with other settings."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -270,7 +267,7 @@ def _preprocess(trial: Any, fill_gaps: int | None, filter_spec: str | None) -> A
         if report:
             warnings.warn(GapWarning(
                 f"{trial.source}: filled {sum(r.filled for r in report)} of {len(report)} "
-                f"marker gaps (--fill-gaps {fill_gaps})"), stacklevel=2)
+                f"marker gaps (fill_gaps={fill_gaps})"), stacklevel=2)
     if filter_spec is not None:
         trial = filter_trial(trial, parse_filter(filter_spec), labels=labels)
     return trial
@@ -550,10 +547,10 @@ def _compute_chunk(
                               every_label=session is not None)
                 if fill_gaps is not None or filter_spec is not None:
                     trial = _preprocess(trial, fill_gaps, filter_spec)
-                if session is not None:
-                    from .plugin_gait import apply_model
+                if session is not None:  # the library call of every command (--model)
+                    from .analysis import prepare
 
-                    trial = apply_model(trial, session[0])
+                    trial = prepare(trial, model="plugingait", subject=session[0]).trial
                 if d.compute_many is not None:  # the chunk's angles skip compute_angles
                     refuse_duplicate_labels(trial, d.markers)
                     if any(m not in trial.markers for m in d.markers):
@@ -946,12 +943,12 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
         made = meta.get(META_DEFINITION, b"").decode()
         if made != definition:
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials computed with --definition {made or '?'}, not "
-                f"{definition}; use another output folder or the same definition"
+                f"{out_dir}: holds trials computed with definition='{made or '?'}', not "
+                f"'{definition}'; use another output folder or the same definition"
             )
         if cycles and meta.get(META_CYCLES) != b"1":
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed without --cycles; use another output "
+                f"{out_dir}: holds trials processed without cycles=True; use another output "
                 "folder for a dataset with cycles"
             )
         if cycles or meta.get(META_CYCLES) == b"1":
@@ -970,22 +967,22 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
         # the other way round too: new trials would be left out of gait_params/ (cycles/)
         if not gait_params and (meta.get(META_GAIT_PARAMS) == b"1" or part.name in gp_names):
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed with --gait-params; resume with "
-                "--gait-params, or use another output folder"
+                f"{out_dir}: holds trials processed with gait_params=True; resume with "
+                "gait_params=True, or use another output folder"
             )
         if not cycles and meta.get(META_CYCLES) == b"1":
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed with --cycles; resume with --cycles, or "
+                f"{out_dir}: holds trials processed with cycles=True; resume with cycles=True, or "
                 "use another output folder"
             )
         if gait_params and part.name not in gp_names:
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed without gait parameters (--gait-params); use "
-                "another output folder for a dataset with gait parameters"
+                f"{out_dir}: holds trials processed without gait parameters "
+                "(gait_params=True); use another output folder for a dataset with gait parameters"
             )
         if kinetics and part.name not in kin_names:
             raise DatasetMismatchError(
-                f"{out_dir}: holds trials processed without kinetics (--kinetics); use "
+                f"{out_dir}: holds trials processed without kinetics (kinetics=True); use "
                 "another output folder for a dataset with kinetics"
             )
         listed.append((part, trials))
@@ -1286,7 +1283,7 @@ def _import_dask() -> Any:
         import dask.distributed as dd
     except ImportError as exc:
         raise MissingDependencyError(
-            "--scheduler needs Dask: pip install 'gaitangles[dask]' "
+            "scheduler= needs Dask: pip install 'gaitangles[dask]' "
             f"(dask.distributed could not be imported: {exc})"
         ) from exc
     return dd

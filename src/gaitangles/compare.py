@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .angles import wrap_deg
-from .errors import GaitAnglesError
+from .errors import GaitAnglesError, NoViconOutputsError
 from .pipeline import Definition, compute_angles
 from .plugin_gait.nexus import NEXUS_OUTPUTS, vicon_outputs
 from .registry import definition_names, get_definition
@@ -24,10 +24,6 @@ __all__ = [
 ]
 
 COMPONENTS = ("X", "Y", "Z")
-
-
-class NoViconOutputsError(GaitAnglesError, LookupError):
-    """The file stores none of Vicon's lower-limb angle outputs."""
 
 
 def difference_stats(

@@ -14,13 +14,17 @@ __all__ = [
     "UnsupportedFormatError",
     "MissingMarkerError",
     "MissingParameterError",
+    "SubjectValueError",
+    "SubjectUsageError",
     "EventError",
+    "NoViconOutputsError",
     "ShapeError",
     "OutputExistsError",
     "MissingDependencyError",
     "OutputError",
     "OutputWriteError",
     "DatasetBusyError",
+    "DatasetMismatchError",
     "WorkerDiedError",
     "SchedulerUnreachableError",
     "FilterSpecError",
@@ -87,8 +91,21 @@ class MissingParameterError(GaitAnglesError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
+class SubjectValueError(InvalidFileError):
+    """A subject value that cannot be right (a length in metres where mm are meant)."""
+
+
+class SubjectUsageError(InvalidFileError):
+    """A malformed ``NAME=VALUE`` subject value (``subject=[...]``; on the command line,
+    ``--subject``: a usage error, exit code 2)."""
+
+
 class EventError(GaitAnglesError, ValueError):
     """Gait events are missing or inconsistent."""
+
+
+class NoViconOutputsError(GaitAnglesError, LookupError):
+    """The file stores none of Vicon's lower-limb angle outputs."""
 
 
 class ShapeError(GaitAnglesError, ValueError):
@@ -114,6 +131,10 @@ class OutputWriteError(OutputError):
 
 class DatasetBusyError(GaitAnglesError, RuntimeError):
     """Another batch run is writing the same dataset folder."""
+
+
+class DatasetMismatchError(GaitAnglesError, ValueError):
+    """The output folder holds a dataset made with other settings."""
 
 
 class WorkerDiedError(GaitAnglesError, RuntimeError):

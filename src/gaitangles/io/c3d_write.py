@@ -441,9 +441,9 @@ def _clash_error(
     what = "Vicon's outputs are" if angles else "points already in the file are"
     return OutputExistsError(
         f"{target}: {source.name} already holds {', '.join(sorted(clash))}; {what} "
-        "never overwritten: pass --prefix (e.g. --prefix ga writes "
+        "never overwritten: pass prefix= (e.g. prefix='ga' writes "
         f"{labels[0].replace(prefix + names[0], 'ga' + names[0])}) or "
-        "--overwrite-outputs"
+        "overwrite=True"
     )
 
 
