@@ -87,6 +87,13 @@ CHUNK_BYTES = 64 * 2**20
 #: The fixed cost of one trial (open, parameters, angles' per-call overheads), expressed
 #: in bytes of a long trial's data, for balancing chunks (measured: ~3 ms ~ 1.5 MB).
 TRIAL_COST_BYTES = 2**20
+#: Key of a part holding one frame range of a split trial: ``{"start", "stop", "frames"}``.
+META_RANGE = b"gaitangles.range"
+#: A trial larger than this (or than a chunk's share of the work) is split into frame
+#: ranges computed as separate tasks (when every output is a function of each frame
+#: alone); pieces are never smaller than PIECE_MIN_BYTES, nor more than MAX_PIECES.
+PIECE_MIN_BYTES = 8 * 2**20
+MAX_PIECES = 64
 #: The file in the dataset folder recording the root the trial names are relative to.
 DATASET_META = "dataset.json"
 #: Where damaged or duplicate parts are moved to (outside the tables' folders).
@@ -395,7 +402,8 @@ def _arrow_column(data: NDArray[Any]) -> Any:
 
 
 def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
-              trials: list[str], cycles: bool, gait_params: bool = False) -> Any:
+              trials: list[str], cycles: bool, gait_params: bool = False,
+              extra_meta: dict[bytes, bytes] | None = None) -> Any:
     import pyarrow as pa
 
     arrays = {}
@@ -410,7 +418,7 @@ def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
         arrays[col] = _arrow_column(data)
     meta = {META_TRIALS: json.dumps(trials).encode(), META_DEFINITION: definition.encode(),
             META_CYCLES: b"1" if cycles else b"0", META_ROWS: str(sum(lengths)).encode(),
-            META_GAIT_PARAMS: b"1" if gait_params else b"0"}
+            META_GAIT_PARAMS: b"1" if gait_params else b"0", **(extra_meta or {})}
     return pa.table(arrays).replace_schema_metadata(meta)
 
 
@@ -538,12 +546,16 @@ def _compute_chunk(
     filter_spec: str | None = None,
     session_of: dict[str, tuple[dict[str, float], str]] | None = None,
     kinetics: bool = False,
+    piece: tuple[int, int] | None = None,
 ) -> tuple[list[TrialOutcome], list[tuple[str, str]]]:
     """Compute one chunk and stage its parts: (outcomes, [(temporary, final) name]).
 
     ``progress``, when given, is a shared integer set to the index of the trial being
     read or computed, -1 while the chunk is processed as a whole, so that the driver can
-    name the trial a dying worker was on.
+    name the trial a dying worker was on. ``piece`` ``(i, k)``: the chunk is one trial
+    of which only frame range ``i`` of ``k`` is computed (:func:`plan_chunks`); its
+    frames part records the range (:data:`META_RANGE`), the last range writes the
+    trial's row of ``trials/``.
     """
     from .pipeline import compute_angles, missing_seed_markers, refuse_duplicate_labels
 
@@ -558,6 +570,7 @@ def _compute_chunk(
     kinetic_tables: list[dict[str, Any]] = []
     outcomes: dict[str, TrialOutcome] = {}
     index = {name: i for i, (_, name) in enumerate(chunk)}
+    span: tuple[int, int, int] | None = None  # a piece: start, stop, frames of the trial
     # 1. read every trial (and, for the seed, check its markers)
     read: list[tuple[str, str, Any, tuple[str, ...]]] = []
     for i, (path, name) in enumerate(chunk):
@@ -569,8 +582,15 @@ def _compute_chunk(
             try:
                 session = session_of.get(path) if session_of is not None else None
                 # a session runs the model: read every marker, not only the seed's
-                trial = _read(Path(path), "nexus" if session else definition, engine,
-                              gait_params, kinetics)
+                if piece is not None:
+                    from .io.c3d_range import read_c3d_piece
+
+                    trial, start, total = read_c3d_piece(
+                        path, *piece, labels=_markers_needed(definition))
+                    span = (start, start + trial.n_frames, total)
+                else:
+                    trial = _read(Path(path), "nexus" if session else definition, engine,
+                                  gait_params, kinetics)
                 if fill_gaps is not None or filter_spec is not None:
                     trial = _preprocess(trial, fill_gaps, filter_spec)
                 if session is not None:
@@ -597,6 +617,9 @@ def _compute_chunk(
                 angles = (together[i] if together is not None
                           else compute_angles(trial, definition))  # type: ignore[arg-type]
                 frames, cyc = tables_from_angles(trial, angles, name, definition, cycles)
+                if span is not None:  # the times of these frames in the whole trial
+                    frames["time"] = np.round(
+                        np.arange(span[0], span[1], dtype=np.float64) / trial.rate, 9)
                 if gait_params:
                     from .gait_params import trial_parameters_table
 
@@ -605,9 +628,14 @@ def _compute_chunk(
             except Exception as exc:
                 outcomes[name] = _failed(name, path, exc)
                 continue
-        frame_tables.append(frames)
-        trial_rows.append(_trial_row(name, trial, definition,
-                                     session_of.get(path) if session_of else None))
+        if span is None or span[1] == span[2]:  # a split trial's row: its last piece
+            row = _trial_row(name, trial, definition,
+                             session_of.get(path) if session_of else None)
+            if span is not None:
+                row["frames"] = span[2]
+            trial_rows.append(row)
+        if span is None or span[1] > span[0]:  # an empty range writes no frames part
+            frame_tables.append(frames)
         if cyc is not None:
             cycle_tables.append(cyc)
         if kin is not None:
@@ -622,8 +650,11 @@ def _compute_chunk(
     at(-1)
     done = [t["trial"] for t in frame_tables]
     staged: list[tuple[str, str]] = []
+    ranged = {META_RANGE: json.dumps(dict(zip(("start", "stop", "frames"), span,
+                                              strict=True))).encode()} if span else {}
     if done:
-        key = hashlib.sha1("\n".join(done).encode()).hexdigest()[:16]
+        key = hashlib.sha1("\n".join(done + ([f"@{span[0]}:{span[1]}"] if span else []))
+                           .encode()).hexdigest()[:16]
         out = Path(out_dir)
         tables = [("frames", frame_tables, frame_columns(definition))]
         trials_final = out / "trials" / f"part-{key}.parquet"
@@ -636,11 +667,13 @@ def _compute_chunk(
         if kinetics:  # like gait_params: committed before the frames part
             tables.insert(0, ("kinetics", kinetic_tables, kinetics_columns()))
         try:
-            table = _rows_to_arrow(trial_rows, TRIAL_COLUMNS)
-            staged.append((str(_stage_part(table, trials_final)), str(trials_final)))
+            if trial_rows:
+                table = _rows_to_arrow(trial_rows, TRIAL_COLUMNS)
+                staged.append((str(_stage_part(table, trials_final)), str(trials_final)))
             for sub, rows, columns in tables:
                 final = out / sub / f"part-{key}.parquet"
-                table = _to_arrow(rows, columns, definition, done, cycles, gait_params)
+                table = _to_arrow(rows, columns, definition, done, cycles, gait_params,
+                                  ranged)
                 staged.append((str(_stage_part(table, final)), str(final)))
         except BaseException:
             for tmp, _ in staged:
@@ -958,6 +991,7 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
                       BadPartWarning, stacklevel=3)
 
     listed: list[tuple[Path, list[str]]] = []
+    ranges: dict[str, list[tuple[tuple[int, int, int], Path]]] = {}
     for part in parts:
         try:
             trials, meta = _part_trials(part)
@@ -1009,6 +1043,18 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
                 f"{out_dir}: holds trials processed without kinetics (--kinetics); use "
                 "another output folder for a dataset with kinetics"
             )
+        if META_RANGE in meta:
+            try:
+                r = json.loads(meta[META_RANGE])
+                span = (int(r["start"]), int(r["stop"]), int(r["frames"]))
+            except (ValueError, KeyError, TypeError):
+                bad(part, "its frame range cannot be read")
+                continue
+            if len(trials) != 1:
+                bad(part, f"it holds a frame range of {len(trials)} trials")
+                continue
+            ranges.setdefault(trials[0], []).append((span, part))
+            continue
         listed.append((part, trials))
     # a trial in two parts (a copy, an old run): keep the larger part, set the other aside
     listed.sort(key=lambda pt: (-len(pt[1]), pt[0].name))
@@ -1023,6 +1069,22 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
                 _set_aside(out_dir, cpart)
             continue
         kept.update(trials)
+    # a split trial is done when its parts' frame ranges tile all its frames exactly once
+    for name, spans in sorted(ranges.items()):
+        spans.sort(key=lambda sp: (sp[0][0], sp[1].name))
+        ends = [0] + [sp[0][1] for sp in spans]
+        tiled = (all(sp[0][0] == ends[i] for i, sp in enumerate(spans))
+                 and ends[-1] == spans[0][0][2]
+                 and all(sp[0][2] == spans[0][0][2] for sp in spans))
+        if tiled and name not in kept:
+            kept.add(name)
+            continue
+        covered = sum(sp[0][1] - sp[0][0] for sp in spans)
+        for (start, stop, total), part in spans:
+            bad(part, f"it holds frames {start}-{stop} of trial {name}, "
+                      + ("which another part holds whole" if name in kept else
+                         f"whose parts cover {covered} of its {total} frames (a run stopped "
+                         "while committing them, or a copied part)"))
     done = kept
     frame_names = {p.name for p in frames.glob("part-*.parquet")} if frames.is_dir() else set()
     for name, cpart in cyc_parts.items():
@@ -1039,8 +1101,36 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
     return done
 
 
+class _Piece(list):  # type: ignore[type-arg]
+    """A task holding one frame range of one trial: ``piece`` of ``pieces`` ranges
+    (:func:`gaitangles.io.c3d_range.piece_bounds`). A list of one (path, name), so that
+    the executors and :func:`_after_death` treat it as a chunk of one trial."""
+
+    def __init__(self, item: tuple[str, str], piece: int, pieces: int) -> None:
+        super().__init__([item])
+        self.piece = (piece, pieces)
+
+    def __reduce__(self) -> Any:
+        return (_Piece, (self[0], *self.piece))
+
+
+def _task_kwargs(chunk: Sequence[tuple[str, str]], kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments of :func:`_compute_chunk` for one task (its piece, if any)."""
+    piece = getattr(chunk, "piece", None)
+    return kwargs if piece is None else {**kwargs, "piece": piece}
+
+
+def _can_split(definition: str, engine: str, **options: Any) -> bool:
+    """Whether a trial may be split into frame ranges: every output a function of each
+    frame alone (the seed's angles), read by the fast reader. Cycles, gait parameters,
+    kinetics, gap filling, filters and the model need neighbouring frames or the whole
+    trial: such trials are computed whole."""
+    return definition == "seed" and engine == "fast" and not any(options.values())
+
+
 def plan_chunks(
-    files: Sequence[tuple[Path, str]], n_workers: int, max_trials: int = CHUNK_TRIALS
+    files: Sequence[tuple[Path, str]], n_workers: int, max_trials: int = CHUNK_TRIALS,
+    split: bool = False, piece_bytes: int | None = None,
 ) -> list[list[tuple[str, str]]]:
     """Group trials into chunks of similar work, deterministically, largest first.
 
@@ -1050,16 +1140,27 @@ def plan_chunks(
     or an eighth of each worker's share when smaller, so that the work spreads over the
     workers and a chunk's tables stay small in memory. They are returned largest first
     (a long trial starts at once instead of ending the run alone on one worker).
+
+    With ``split``, a C3D larger than a chunk (or than ``piece_bytes``) becomes pieces
+    of about that size, one task each (:class:`_Piece`, at least
+    :data:`PIECE_MIN_BYTES` each unless ``piece_bytes`` is given, at most
+    :data:`MAX_PIECES`), so that one long trial is computed by every worker.
     """
     sizes = [max(p.stat().st_size, 1) if p.exists() else 1 for p, _ in files]
     work = [s + TRIAL_COST_BYTES for s in sizes]
     total = sum(work)
     share = total // max(8 * n_workers, 1) if n_workers > 1 else total
     target = max(min(CHUNK_BYTES, share), 1)
+    if piece_bytes is None:
+        piece_bytes = max(target, PIECE_MIN_BYTES)
     chunks: list[tuple[int, list[tuple[str, str]]]] = []
     cur: list[tuple[str, str]] = []
     cur_work = 0
-    for (p, name), w in zip(files, work, strict=True):
+    for (p, name), w, size in zip(files, work, sizes, strict=True):
+        if split and size > piece_bytes and p.suffix.lower() == ".c3d":
+            k = min(-(-size // piece_bytes), MAX_PIECES)
+            chunks += [(w // k, _Piece((str(p), name), i, k)) for i in range(k)]
+            continue
         if cur and (cur_work + w > target or len(cur) >= max_trials):
             chunks.append((cur_work, cur))
             cur, cur_work = [], 0
@@ -1211,7 +1312,7 @@ class _Pool:
                 chunk = pending.popleft()
                 w[2].value = -2
                 try:
-                    w[1].send((chunk, kwargs))
+                    w[1].send((chunk, _task_kwargs(chunk, kwargs)))
                 except OSError:  # dead already: found by wait() below
                     pass
                 busy[w[0].sentinel] = (w, chunk)
@@ -1344,9 +1445,10 @@ class _Dask:
         dd = _import_dask()
         from distributed.scheduler import KilledWorker
 
-        futures = {self.client.submit(_dask_chunk, c, kwargs, pure=False): c for c in chunks}
+        futures = {self.client.submit(_dask_chunk, c, _task_kwargs(c, kwargs), pure=False): c
+                   for c in chunks}
         queue = dd.as_completed(list(futures))
-        deaths: dict[tuple[tuple[str, str], ...], int] = {}
+        deaths: dict[tuple[Any, ...], int] = {}
         for f in queue:
             chunk = futures.pop(f)
             try:
@@ -1354,13 +1456,14 @@ class _Dask:
             except KilledWorker:
                 # a trial alone is failed at its second death (the first may have hit a
                 # task that was only queued on a worker another trial killed)
-                key = tuple(chunk)
+                key = (*chunk, getattr(chunk, "piece", None))
                 deaths[key] = deaths.get(key, 0) + 1
                 failed, again = ([], [chunk]) if len(chunk) == 1 and deaths[key] < 2 else \
                     _after_death(chunk, -1 if len(chunk) == 1 else -3,
                                  "Dask KilledWorker: the workers that ran it died")
                 for c in again:
-                    nf = self.client.submit(_dask_chunk, c, kwargs, pure=False)
+                    nf = self.client.submit(_dask_chunk, c, _task_kwargs(c, kwargs),
+                                            pure=False)
                     futures[nf] = c
                     queue.add(nf)
                 if failed:
@@ -1391,6 +1494,7 @@ def run_batch(
     filter_spec: str | None = None,
     session_of: dict[str, tuple[dict[str, float], str]] | None = None,
     kinetics: bool = False,
+    piece_bytes: int | None = None,
 ) -> BatchResult:
     """Compute the angles of every trial and write them as a Parquet dataset.
 
@@ -1436,6 +1540,13 @@ def run_batch(
         of ``gaitangles kinetics``; the file's bones and Bodymass, plates assigned
         automatically; C3Ds read with ezc3d, the fast reader has no analogs). A trial
         without them has no rows there and a warning in its outcome.
+    piece_bytes : int, optional
+        Split C3D trials larger than this many bytes into frame ranges computed as
+        separate tasks (default: a chunk's share of the work, at least
+        :data:`PIECE_MIN_BYTES`). Only the seed definition's frames are split, without
+        cycles, gait parameters, kinetics, gap filling, filters or sessions (they need
+        neighbouring frames); the rows equal the unsplit computation's. A split trial's
+        parts are committed once every range is computed, all or none.
 
     Returns
     -------
@@ -1496,7 +1607,15 @@ def run_batch(
         if todo and new_root:
             _write_if_changed(out / DATASET_META,
                               json.dumps({"root": str(root)}, indent=1) + "\n")
-        chunks = plan_chunks(todo, n_workers, chunk_trials)
+        split = _can_split(definition, engine, cycles=cycles,
+                           gait_params=gait_params, kinetics=kinetics,
+                           fill=fill_gaps is not None, filter=filter_spec is not None,
+                           session=session_of is not None)
+        chunks = plan_chunks(todo, n_workers, chunk_trials, split=split,
+                             piece_bytes=piece_bytes)
+        # a split trial's pieces are committed together once all are back, all or none
+        pieces_of = {c[0][1]: c.piece[1] for c in chunks if isinstance(c, _Piece)}
+        held: dict[str, list[Result]] = {}
         if chunks and executor is None:
             executor = (_Dask(scheduler, n_workers) if scheduler
                         else _Pool(min(n_workers, len(chunks))))
@@ -1515,6 +1634,12 @@ def run_batch(
         if chunks:
             assert executor is not None
             for result, staged in executor.run(chunks, kwargs):
+                if len(result) == 1 and result[0].trial in pieces_of:
+                    got = held.setdefault(result[0].trial, [])
+                    got.append((result, staged))
+                    if len(got) < pieces_of[result[0].trial]:
+                        continue
+                    result, staged = _join_pieces(held.pop(result[0].trial))
                 _commit(staged)
                 outcomes += result
                 if bar is not None:
@@ -1539,6 +1664,24 @@ def run_batch(
                     os.close(lock)
     return BatchResult(out_dir=out, root=root, outcomes=tuple(outcomes),
                        skipped=len(named) - len(todo))
+
+
+def _join_pieces(results: list[Result]) -> Result:
+    """One trial's outcome and staged parts from the results of all its pieces: the
+    parts when every piece succeeded, else the first failure (the parts are removed)."""
+    outcomes = [r[0][0] for r in results]
+    staged = [s for _, st in results for s in st]
+    failed = [o for o in outcomes if o.status != "ok"]
+    if failed:
+        for tmp, _ in staged:
+            _remove(Path(tmp))
+        return [failed[0]], []
+    first = outcomes[0]
+    joined = dataclasses.replace(
+        first, n_frames=sum(o.n_frames for o in outcomes),
+        n_gap_frames=sum(o.n_gap_frames for o in outcomes),
+        warnings=tuple(dict.fromkeys(w for o in outcomes for w in o.warnings)))
+    return [joined], staged
 
 
 def _write_errors(out: Path, failed: list[TrialOutcome], quiet: bool = False) -> None:
