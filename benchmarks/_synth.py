@@ -77,7 +77,9 @@ def tiled_trial(n_frames: int, n_points: int | None = 39) -> Path:
     for name, value in (("ACTUAL_START_FIELD", 1), ("ACTUAL_END_FIELD", n_frames)):
         lo = value & 0xFFFF
         p = ezc3d.ezc3d.Parameter(name, "")
-        p.set([lo - 65536 if lo > 32767 else lo, value >> 16], [2])
+        # int16 words, as Vicon writes them (a Python list would be stored as floats,
+        # whose negative low word no reader takes as unsigned)
+        p.set(ezc3d.ezc3d.VecInt([lo - 65536 if lo > 32767 else lo, value >> 16]), [2])
         c._storage["parameters"].add_parameter("TRIAL", p)
     c["data"]["points"] = data
     tmp = path.with_name(path.stem + ".part.c3d")  # ezc3d appends .c3d to other names

@@ -257,7 +257,7 @@ def test_dask_local_cluster_equals_process_pool(archive: Path, tmp_path: Path) -
     from dask.distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+                      dashboard_address="127.0.0.1:0") as cluster:  # 8787 may be taken
         remote = run_batch([archive], tmp_path / "remote", scheduler=cluster.scheduler_address)
     assert remote.n_done == 3
     pd.testing.assert_frame_equal(_read_frames(tmp_path / "pool"),
@@ -543,8 +543,8 @@ def test_workers_end_with_a_killed_driver(tmp_path: Path, example_c3d: Path,
     out = tmp_path / "ds"
     # two chunks of 200 trials read by ezc3d: each takes its worker 8-20 s
     code = ("import sys; from gaitangles.cli import main; from gaitangles import batch; "
-            "batch.plan_chunks = lambda todo, n, m: [[(str(p), t) for p, t in todo[i:i + 200]]"
-            " for i in (0, 200)]; "
+            "batch.plan_chunks = lambda todo, n, m, **kw: "
+            "[[(str(p), t) for p, t in todo[i:i + 200]] for i in (0, 200)]; "
             f"sys.exit(main(['batch', {str(src)!r}, '-o', {str(out)!r}, '--workers', '2', "
             f"'--engine', 'ezc3d', '--no-progress']))")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,

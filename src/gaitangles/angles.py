@@ -307,66 +307,73 @@ def seed_angles(
     n = next(iter(markers.values())).shape[0] if markers else 0
     # component-major storage: each of the 18 angle columns is contiguous, so tables and
     # Parquet take them without copies; the returned (n, 3) arrays are views of it
-    out_cols = np.full((3 * len(JOINT_OUTPUTS), n), np.nan)
-    out = out_cols.T
-    chain = [["pelvis", side + "femur", side + "tibia", side + "foot"] for side in "LR"]
-    # a segment whose markers are absent is computed from NaN and so gives NaN joints
     labels = sorted({k for s in _SEED_SPEC.values() for k in s[:3]})
     present = [k for k in labels if k in markers]
     if not present or n == 0:
+        out = np.full((3 * len(JOINT_OUTPUTS), n), np.nan).T
         return {label: out[:, 3 * i : 3 * i + 3] for i, label in enumerate(JOINT_OUTPUTS)}
-    index = {k: i for i, k in enumerate(labels)}
-    take = [[[index[str(_SEED_SPEC[seg][j])] for seg in row] for row in chain] for j in range(3)]
-    # y = sign * (target - origin), written as (to - from) so no multiplication is needed
-    def ends(seg: str) -> tuple[str, str]:
-        origin, _, target, sign = _SEED_SPEC[seg]
-        return (target, origin) if sign > 0 else (origin, target)
-
-    y_to = [[index[ends(seg)[0]] for seg in row] for row in chain]
-    y_from = [[index[ends(seg)[1]] for seg in row] for row in chain]
+    out_cols = np.empty((3 * len(JOINT_OUTPUTS), n))  # every block writes all 18 rows
+    # per side and chain segment (pelvis, femur, tibia, foot): the markers of z = target -
+    # origin and y = sign * (target - origin), written as (to - from): no multiplication
+    # a segment whose markers are absent is computed from NaN and so gives NaN joints
     nan_block = np.full((min(chunk, n), 3), np.nan)
-    arrays = [
-        np.asarray(markers[k], dtype=np.float64) if k in markers else None for k in labels
-    ]
+    arrays = {k: np.asarray(markers[k], dtype=np.float64) if k in markers else None
+              for k in labels}
+    pairs = []
+    for side in "LR":
+        for seg in ("pelvis", side + "femur", side + "tibia", side + "foot"):
+            origin, z_to, target, sign = _SEED_SPEC[seg]
+            y_to, y_from = (target, origin) if sign > 0 else (origin, target)
+            pairs.append((z_to, origin, y_to, y_from))
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
-        c = stop - start
-        _block(arrays, nan_block, start, stop, c, take, y_to, y_from, out, resolution)
+        _block(arrays, nan_block, start, stop, pairs, out_cols, resolution)
+    out = out_cols.T
     return {label: out[:, 3 * i : 3 * i + 3] for i, label in enumerate(JOINT_OUTPUTS)}
 
 
+#: Radians to degrees, the factor of :func:`numpy.degrees` (``x * (180 / pi)``); with a
+#: sign of +-1 folded in the product is bit for bit ``sign * numpy.degrees(x)``.
+_DEG = 180.0 / np.pi
+
+
 def _block(
-    arrays: list[NDArray[np.float64] | None],
+    arrays: Mapping[str, NDArray[np.float64] | None],
     nan_block: NDArray[np.float64],
     start: int,
     stop: int,
-    c: int,
-    take: list[list[list[int]]],
-    y_to: list[list[int]],
-    y_from: list[list[int]],
-    out: NDArray[np.float64],
+    pairs: list[tuple[str, str, str, str]],
+    out_cols: NDArray[np.float64],
     resolution: float = 0.0,
 ) -> None:
-    """Frames ``start:stop`` of :func:`seed_angles`, written into ``out`` (n, 18).
+    """Frames ``start:stop`` of :func:`seed_angles`, written into ``out_cols`` (18, n).
 
     Non-finite inputs (NaN, inf) give NaN outputs without floating-point warnings.
     """
+    c = stop - start
+
+    def pts(label: str) -> NDArray[np.float64]:  # (3, c) view of a marker's block
+        a = arrays[label]
+        return (a[start:stop] if a is not None else nan_block[:c]).T
+
     with np.errstate(invalid="ignore", over="ignore"):
-        b = np.stack(
-            [a[start:stop] if a is not None else nan_block[:c] for a in arrays]
-        ).transpose(0, 2, 1)  # (labels, 3, frames): one gather, one transpose per block
         frames = np.empty((2, 4, 3, 3, c))  # side, segment, axis, component, frame
-        np.subtract(b[take[1]], b[take[0]], out=frames[:, :, 2])  # z directions
-        np.subtract(b[y_to], b[y_from], out=frames[:, :, 1])  # y directions
+        for i, (z_to, z_from, y_to, y_from) in enumerate(pairs):
+            f = frames[i // 4, i % 4]
+            np.subtract(pts(z_to), pts(z_from), out=f[2])  # z direction
+            np.subtract(pts(y_to), pts(y_from), out=f[1])  # y direction
         frames_cf_inplace(frames, resolution)
         e = _cardan_cf(frames[:, :3], frames[:, 1:])  # (2 sides, 3 joints, frames), radians
-        for x in e:
-            np.degrees(x, out=x)
-        block = np.empty((2, 3, 3, c))  # side, joint, component, frame
         for si, side in enumerate("LR"):
             for ji, joint in enumerate(JOINT_SEGMENTS):
-                _apply_rule(tuple(x[si, ji] for x in e), joint, side, block[si, ji])
-        out[start:stop].T[...] = block.reshape(18, c)
+                row = 9 * si + 3 * ji
+                for k, (src, sign) in enumerate(SIGN_RULES[joint][side]):
+                    np.multiply(e[src][si, ji], sign * _DEG,
+                                out=out_cols[row + k, start:stop])
+                off = _FLEXION_OFFSET.get(joint)
+                if off is not None:
+                    first = out_cols[row, start:stop]
+                    first[...] = _wrap180(first + off)
 
 
 def angles_to_columns(angles: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:

@@ -1,0 +1,137 @@
+"""A long trial on one core: read + 18 angles + Parquet, each step, Parquet options.
+
+    python benchmarks/bench_long.py [--frames 1000000] [--points 39] [--profile]
+                                    [--parquet]
+
+Issue 15 target 4: the whole pipeline of one long trial (what a batch worker does with
+it: ``gaitangles.batch.process_chunk`` of one trial, its part staged and renamed) at
+>= 1M frames/s on one core. Baseline (1.00x), timed in the same process: the read bound
+(the POINT block copied out of a memory map, every point, float32 as stored). Rows: each
+step of the pipeline alone, then the pipeline; ``--parquet`` times the Parquet write of
+the same frame table with other choices (compression, float32 angles, dictionary
+encoding, statistics); ``--profile`` prints the top of a cProfile of the pipeline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+import _synth  # noqa: E402
+from _timing import best_of, row  # noqa: E402
+from bench_read import block_copy  # noqa: E402
+
+from gaitangles.batch import (  # noqa: E402
+    _stage_part,
+    _to_arrow,
+    frame_columns,
+    process_chunk,
+    tables_from_angles,
+)
+from gaitangles.io.c3d_fast import read_c3d_fast  # noqa: E402
+from gaitangles.pipeline import compute_angles  # noqa: E402
+
+
+def parquet_variants(table: object, out: Path, n: int, base: float) -> None:
+    """The same frame table written with other Parquet settings (size and time)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    assert isinstance(table, pa.Table)
+    f32 = pa.table({name: (pc.cast(col, pa.float32()) if pa.types.is_float64(col.type)
+                           and name != "time" else col)
+                    for name, col in zip(table.column_names, table.columns, strict=True)})
+    variants = [
+        ("lz4, dictionary: trial (batch's choice)", table, {"compression": "lz4",
+                                                           "use_dictionary": ["trial"]}),
+        ("no compression, dictionary: trial", table, {"compression": "none",
+                                                     "use_dictionary": ["trial"]}),
+        ("snappy, dictionary: trial", table, {"compression": "snappy",
+                                             "use_dictionary": ["trial"]}),
+        ("zstd (level 1), dictionary: trial", table, {"compression": "zstd",
+                                                     "compression_level": 1,
+                                                     "use_dictionary": ["trial"]}),
+        ("lz4, dictionary on every column", table, {"compression": "lz4"}),
+        ("pyarrow defaults (snappy, dictionary)", table, {}),
+        ("lz4, trial dict, no statistics", table, {"compression": "lz4",
+                                                  "use_dictionary": ["trial"],
+                                                  "write_statistics": ["trial", "frame"]}),
+        ("lz4, trial dict, float32 angles", f32, {"compression": "lz4",
+                                                 "use_dictionary": ["trial"]}),
+        ("none, trial dict, float32 angles", f32, {"compression": "none",
+                                                  "use_dictionary": ["trial"]}),
+    ]
+    print("\nParquet write of the frame table (Arrow table built; one file):")
+    for name, tab, kw in variants:
+        path = out / "variant.parquet"
+        t = best_of(lambda tab=tab, kw=kw, path=path: pq.write_table(tab, path, **kw),
+                    repeat=3)
+        print(row(f"{name}", t, n, base) + f" {os.path.getsize(path) / 1e6:8.1f} MB")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=1_000_000)
+    ap.add_argument("--points", type=int, default=39)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--parquet", action="store_true")
+    args = ap.parse_args()
+    path = _synth.tiled_trial(args.frames, args.points)
+    rep = args.repeat
+    trial = read_c3d_fast(path, labels=_synth.SEED)
+    n = trial.n_frames
+    print(f"{path.name}: {n} frames, {args.points} points, "
+          f"{path.stat().st_size / 1e6:.1f} MB; load average {os.getloadavg()[0]:.1f}")
+    base = best_of(lambda: block_copy(path), repeat=rep)
+    print(row("bound: copy POINT block (f32, all points)", base, n, base))
+    t_read = best_of(lambda: read_c3d_fast(path, labels=_synth.SEED), repeat=rep)
+    print(row("fast read (19 seed markers)", t_read, n, base))
+    t_ang = best_of(lambda: compute_angles(trial), repeat=rep)
+    print(row("18 seed angles (compute_angles)", t_ang, n, base))
+    angles = compute_angles(trial)
+    t_tab = best_of(lambda: tables_from_angles(trial, angles, "t.c3d", "seed", False),
+                    repeat=rep)
+    print(row("frame table (tables_from_angles)", t_tab, n, base))
+    frames, _ = tables_from_angles(trial, angles, "t.c3d", "seed", False)
+    cols = frame_columns("seed")
+    t_arrow = best_of(lambda: _to_arrow([frames], cols, "seed", ["t.c3d"], False),
+                      repeat=rep)
+    print(row("Arrow table (_to_arrow)", t_arrow, n, base))
+    table = _to_arrow([frames], cols, "seed", ["t.c3d"], False)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+
+        def write() -> None:
+            os.unlink(_stage_part(table, out / "frames" / "p.parquet"))
+
+        t_w = best_of(write, repeat=rep)
+        print(row("Parquet write (batch's settings)", t_w, n, base))
+        chunk = [(str(path), path.name)]
+        runs = iter(range(100))  # a fresh dataset each run
+        t_all = best_of(lambda: process_chunk(chunk, str(out / f"ds{next(runs)}")),
+                        repeat=rep)
+        print(row("pipeline: read + angles + Parquet (1 trial)", t_all, n, base))
+        parts = t_read + t_ang + t_tab + t_arrow + t_w
+        print(f"pipeline {n / t_all / 1e6:.3f} Mframes/s (target 1.0); of the sum of the "
+              f"steps: read {t_read / parts:.0%}, angles {t_ang / parts:.0%}, table + "
+              f"Arrow {(t_tab + t_arrow) / parts:.0%}, Parquet {t_w / parts:.0%}")
+        if args.parquet:
+            parquet_variants(table, out, n, base)
+        if args.profile:
+            prof = cProfile.Profile()
+            prof.enable()
+            process_chunk(chunk, str(out / "dsprof"))
+            prof.disable()
+            pstats.Stats(prof).sort_stats("tottime").print_stats(18)
+
+
+if __name__ == "__main__":
+    main()
