@@ -1,6 +1,6 @@
 """``gaitangles batch``: both cores against one, Dask against the process pool.
 
-    python benchmarks/bench_batch.py [--copies 5] [--mixed] [--dask] [--repeat 3]
+    python benchmarks/bench_batch.py [--copies 5] [--mixed] [--dask] [--unsplit] [--repeat 3]
     python benchmarks/bench_batch.py --typical 400 --long 20 --long-frames 100000
 
 Archives (files in the page cache, hard links so that copies cost no disk):
@@ -19,7 +19,9 @@ Archives (files in the page cache, hard links so that copies cost no disk):
 Every run writes a fresh dataset, pool start-up included (whole ``run_batch`` call).
 Configurations are run in turn, ``--repeat`` times, and the median is kept. Printed
 ratios: 2 workers over 1 (the issue's target >= 1.7 on a quiet machine) and the Dask
-local cluster over the process pool at 2 workers (target <= 1.2).
+local cluster over the process pool at 2 workers (target <= 1.2). ``--unsplit`` also
+runs the pool at 2 workers with long trials kept whole (no frame ranges: the batch
+before issue 15 item 2), and prints split over unsplit.
 """
 
 from __future__ import annotations
@@ -81,7 +83,12 @@ def mixed_archive(copies: int) -> Path:
 CLI = False  # --cli: time whole `gaitangles batch` processes instead of run_batch calls
 
 
-def timed(folder: Path, workers: int, scheduler: str | None) -> tuple[float, int, int]:
+#: piece_bytes of the "unsplit" configuration: no trial is that large
+UNSPLIT = 2**62
+
+
+def timed(folder: Path, workers: int, scheduler: str | None,
+          piece_bytes: int | None = None) -> tuple[float, int, int]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ds"
         t0 = time.perf_counter()
@@ -99,20 +106,25 @@ def timed(folder: Path, workers: int, scheduler: str | None) -> tuple[float, int
             meta = [pq.read_metadata(p) for p in out.glob("frames/part-*.parquet")]
             return t, sum(len(__import__("json").loads(m.metadata[b"gaitangles.trials"]))
                           for m in meta), sum(m.num_rows for m in meta)
-        res = run_batch([folder], out, workers=workers, scheduler=scheduler)
+        res = run_batch([folder], out, workers=workers, scheduler=scheduler,
+                        piece_bytes=piece_bytes)
         t = time.perf_counter() - t0
     return t, res.n_done, res.n_frames
 
 
-def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False) -> None:
+def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False,
+          unsplit: bool = False) -> None:
     configs: list[tuple[str, int, str | None]] = [("pool", 1, None), ("pool", 2, None)]
     if dask:
         configs.append(("dask local", 2, "local"))
+    if unsplit:
+        configs.append(("pool unsplit", 2, None))
     times: dict[tuple[str, int], list[float]] = {(n, w): [] for n, w, _ in configs}
     trials = frames = 0
     for _ in range(repeat):
         for name, workers, scheduler in configs:
-            t, trials, frames = timed(folder, workers, scheduler)
+            t, trials, frames = timed(folder, workers, scheduler,
+                                      UNSPLIT if name == "pool unsplit" else None)
             times[name, workers].append(t)
     how = "whole processes" if CLI else "run_batch calls in this process"
     print(f"\n{label}: {trials} trials written ({frames} frames), {how}, in {folder}")
@@ -136,6 +148,9 @@ def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False
     if dask:
         print(f"Dask local cluster / process pool, 2 workers: "
               f"{med['dask local', 2] / med['pool', 2]:.2f} (target <= 1.2)")
+    if unsplit:
+        print(f"2 workers, long trials split / kept whole: "
+              f"{med['pool', 2] / med['pool unsplit', 2]:.2f} of the time")
 
 
 def main() -> None:
@@ -143,6 +158,8 @@ def main() -> None:
     ap.add_argument("--copies", type=int, default=5, help="copies of ../shared/data (0: none)")
     ap.add_argument("--mixed", action="store_true", help="also the mixed archive")
     ap.add_argument("--dask", action="store_true", help="also the Dask local cluster")
+    ap.add_argument("--unsplit", action="store_true",
+                    help="also 2 workers with long trials kept whole")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cli", action="store_true",
                     help="time whole `gaitangles batch` processes (start-up included)")
@@ -155,17 +172,17 @@ def main() -> None:
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     if args.copies:
         bench(real_archive(args.copies), f"real archive ({args.copies} copies of shared/data)",
-              args.dask, args.repeat)
+              args.dask, args.repeat, unsplit=args.unsplit)
     if args.mixed:
         bench(mixed_archive(args.copies or 1), "mixed archive (real + 4 x 1e5 + 1 x 1e6 frames)",
-              args.dask, args.repeat)
+              args.dask, args.repeat, unsplit=args.unsplit)
     if args.typical:
         bench(_synth.archive(args.typical, 337, None), "typical trials (337 frames)",
               args.dask, args.repeat, bound=True)
     if args.long:
         bench(_synth.archive(args.long, args.long_frames, 39),
               f"long trials ({args.long_frames} frames, 39 points)", args.dask, args.repeat,
-              bound=True)
+              bound=True, unsplit=args.unsplit)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

@@ -9,7 +9,10 @@ it: ``gaitangles.batch.process_chunk`` of one trial, its part staged and renamed
 (the POINT block copied out of a memory map, every point, float32 as stored). Rows: each
 step of the pipeline alone, then the pipeline; ``--parquet`` times the Parquet write of
 the same frame table with other choices (compression, float32 angles, dictionary
-encoding, statistics); ``--profile`` prints the top of a cProfile of the pipeline.
+encoding, statistics); ``--profile`` prints the top of a cProfile of the pipeline;
+``--compare-angles FILE`` times the seed angles of another version of ``angles.py``
+(e.g. ``git show a7bc08f:src/gaitangles/angles.py > /tmp/angles_before.py``) against
+this tree's, interleaved in this process, and checks that they are bit for bit equal.
 """
 
 from __future__ import annotations
@@ -76,6 +79,32 @@ def parquet_variants(table: object, out: Path, n: int, base: float) -> None:
         print(row(f"{name}", t, n, base) + f" {os.path.getsize(path) / 1e6:8.1f} MB")
 
 
+def compare_angles(other: Path, markers: dict, n: int, base: float, rep: int) -> None:
+    """This tree's seed angles against another version's, interleaved, bit for bit."""
+    import importlib.util
+
+    import numpy as np
+
+    from gaitangles.angles import seed_angles
+
+    spec = importlib.util.spec_from_file_location("gaitangles._angles_other", other)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    a, b = seed_angles(markers), mod.seed_angles(markers)
+    same = all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    times: dict[str, list[float]] = {"this": [], "other": []}
+    for _ in range(rep):
+        times["this"].append(best_of(lambda: seed_angles(markers), repeat=1))
+        times["other"].append(best_of(lambda: mod.seed_angles(markers), repeat=1))
+    t_new, t_old = min(times["this"]), min(times["other"])
+    print(f"\nseed angles, {other} vs this tree (interleaved, best of {rep}):")
+    print(row(f"{other.name}", t_old, n, base))
+    print(row("this tree", t_new, n, base))
+    print(f"this tree / {other.name}: {t_new / t_old:.3f}x the time; bit for bit equal: "
+          f"{same}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=1_000_000)
@@ -83,6 +112,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--parquet", action="store_true")
+    ap.add_argument("--compare-angles", type=Path, metavar="FILE")
     args = ap.parse_args()
     path = _synth.tiled_trial(args.frames, args.points)
     rep = args.repeat
@@ -123,6 +153,8 @@ def main() -> None:
         print(f"pipeline {n / t_all / 1e6:.3f} Mframes/s (target 1.0); of the sum of the "
               f"steps: read {t_read / parts:.0%}, angles {t_ang / parts:.0%}, table + "
               f"Arrow {(t_tab + t_arrow) / parts:.0%}, Parquet {t_w / parts:.0%}")
+        if args.compare_angles:
+            compare_angles(args.compare_angles, dict(trial.markers), n, base, max(rep, 5))
         if args.parquet:
             parquet_variants(table, out, n, base)
         if args.profile:

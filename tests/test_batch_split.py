@@ -322,3 +322,25 @@ def test_dask_keeps_what_the_pool_keeps_with_split_trials(tiled: Path, tmp_path:
     df = _frames(out)
     assert not df.duplicated(["trial", "frame"]).any()
     pd.testing.assert_frame_equal(df, reference, check_exact=True)
+
+
+def test_join_pieces_all_or_none(tmp_path: Path) -> None:
+    """A split trial's outcome: the sum of its pieces, or its first failure, whose
+    staged parts (and those of the pieces that succeeded) are removed."""
+    from gaitangles.batch import TrialOutcome, _join_pieces
+
+    staged = []
+    for i in range(3):
+        tmp = tmp_path / f".part-{i}.parquet.1.tmp"
+        tmp.write_bytes(b"x")
+        staged.append((str(tmp), str(tmp_path / f"part-{i}.parquet")))
+    ok = [TrialOutcome("t", "p", "ok", n_frames=10 + i, n_gap_frames=i,
+                       warnings=("w", f"w{i % 2}")) for i in range(3)]
+    (joined,), parts = _join_pieces([([o], [s]) for o, s in zip(ok, staged, strict=True)])
+    assert (joined.n_frames, joined.n_gap_frames) == (33, 3)
+    assert joined.warnings == ("w", "w0", "w1") and parts == staged
+    bad = TrialOutcome("t", "p", "failed", error_type="WorkerDiedError", message="died")
+    (out,), parts = _join_pieces([([ok[0]], [staged[0]]), ([bad], []),
+                                  ([ok[2]], [staged[2]])])
+    assert out == bad and parts == []
+    assert not Path(staged[0][0]).exists() and not Path(staged[2][0]).exists()

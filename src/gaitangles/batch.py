@@ -1576,6 +1576,10 @@ def run_batch(
     out = Path(out_dir).resolve()
     if out.exists() and not out.is_dir():
         raise _NoInput(f"{out}: exists and is not a folder; name a folder for the dataset")
+    if not scheduler:  # the workers' server imports its modules while the inputs are listed
+        from . import _forkserver
+
+        _forkserver.start()
     files, root = collect_trials(inputs, exclude=out)
     if session_of is not None:
         files = [f for f in files if str(f) in session_of]
