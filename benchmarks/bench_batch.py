@@ -151,6 +151,28 @@ def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False
     if unsplit:
         print(f"2 workers, long trials split / kept whole: "
               f"{med['pool', 2] / med['pool unsplit', 2]:.2f} of the time")
+        for how, piece in (("split", None), ("kept whole", UNSPLIT)):
+            print(f"plan, long trials {how}: {plan_bound(folder, 2, piece)}")
+
+
+def plan_bound(folder: Path, workers: int, piece_bytes: int | None) -> str:
+    """The speed-up the plan allows at most (independent of the machine's load): total
+    work over the larger of a worker's share and the largest task (work = file size +
+    the per-trial cost, as ``plan_chunks`` estimates it)."""
+    from gaitangles.batch import TRIAL_COST_BYTES, _can_split, collect_trials, plan_chunks
+
+    files, root = collect_trials([folder])
+    named = [(f, f.relative_to(root).as_posix()) for f in files]
+    chunks = plan_chunks(named, workers, split=_can_split("seed", "fast"),
+                         piece_bytes=piece_bytes)
+    work = []
+    for c in chunks:
+        size = sum(Path(p).stat().st_size + TRIAL_COST_BYTES for p, _ in c)
+        work.append(size / c.piece[1] if hasattr(c, "piece") else size)
+    total = sum(work)
+    bound = total / max(total / workers, max(work))
+    return (f"{len(chunks)} tasks, the largest {max(work) / total:.0%} of the work: "
+            f"{workers} workers at most {bound:.2f}x one")
 
 
 def main() -> None:
