@@ -12,7 +12,9 @@ the same frame table with other choices (compression, float32 angles, dictionary
 encoding, statistics); ``--profile`` prints the top of a cProfile of the pipeline;
 ``--compare-angles FILE`` times the seed angles of another version of ``angles.py``
 (e.g. ``git show a7bc08f:src/gaitangles/angles.py > /tmp/angles_before.py``) against
-this tree's, interleaved in this process, and checks that they are bit for bit equal.
+this tree's, interleaved in this process, and checks that they are bit for bit equal;
+``--memory K`` prints the traced heap peak of a batch worker computing the trial whole and
+computing one of ``K`` frame ranges of it (how batch splits a long trial).
 """
 
 from __future__ import annotations
@@ -105,6 +107,24 @@ def compare_angles(other: Path, markers: dict, n: int, base: float, rep: int) ->
           f"{same}")
 
 
+def heap_peaks(path: Path, pieces: int) -> None:
+    """Traced heap peak of ``_compute_chunk`` on the whole trial and on one range."""
+    import tracemalloc
+
+    from gaitangles.batch import _compute_chunk
+
+    print()
+    for piece in (None, (0, pieces)):
+        with tempfile.TemporaryDirectory() as tmp:
+            tracemalloc.start()
+            outcomes, _ = _compute_chunk([(str(path), path.name)], tmp, piece=piece)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+        what = "whole trial" if piece is None else f"frame range 1 of {pieces}"
+        print(f"batch worker, {what} ({outcomes[0].n_frames} frames): heap peak "
+              f"{peak / 1e6:.0f} MB")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=1_000_000)
@@ -113,6 +133,7 @@ def main() -> None:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--parquet", action="store_true")
     ap.add_argument("--compare-angles", type=Path, metavar="FILE")
+    ap.add_argument("--memory", type=int, metavar="K", default=0)
     args = ap.parse_args()
     path = _synth.tiled_trial(args.frames, args.points)
     rep = args.repeat
@@ -155,6 +176,8 @@ def main() -> None:
               f"Arrow {(t_tab + t_arrow) / parts:.0%}, Parquet {t_w / parts:.0%}")
         if args.compare_angles:
             compare_angles(args.compare_angles, dict(trial.markers), n, base, max(rep, 5))
+        if args.memory:
+            heap_peaks(path, args.memory)
         if args.parquet:
             parquet_variants(table, out, n, base)
         if args.profile:
