@@ -1602,8 +1602,16 @@ def run_batch(
             raise _write_failure(out, exc) from exc
         lock = _lock_dataset(out)
         root, new_root = _dataset_root(out, files, root)
+        split = _can_split(definition, engine, cycles=cycles,
+                           gait_params=gait_params, kinetics=kinetics,
+                           fill=fill_gaps is not None, filter=filter_spec is not None,
+                           session=session_of is not None)
         if executor is None and not scheduler and not (out / "frames").is_dir():
-            executor = _Pool(min(n_workers, len(files)))  # starts while we read the parts
+            # starts while we read the parts; fewer files than workers: all of them still
+            # work when a long trial is split
+            few = len(files) < n_workers and not (split and any(
+                f.stat().st_size > (piece_bytes or PIECE_MIN_BYTES) for f in files))
+            executor = _Pool(min(n_workers, len(files)) if few else n_workers)
         _cleanup_partial(out)
         done = done_trials(out, definition, cycles, gait_params, kinetics)
         named = [(f, trial_name(f, root)) for f in files]
@@ -1611,10 +1619,6 @@ def run_batch(
         if todo and new_root:
             _write_if_changed(out / DATASET_META,
                               json.dumps({"root": str(root)}, indent=1) + "\n")
-        split = _can_split(definition, engine, cycles=cycles,
-                           gait_params=gait_params, kinetics=kinetics,
-                           fill=fill_gaps is not None, filter=filter_spec is not None,
-                           session=session_of is not None)
         chunks = plan_chunks(todo, n_workers, chunk_trials, split=split,
                              piece_bytes=piece_bytes)
         # a split trial's pieces are committed together once all are back, all or none
