@@ -344,3 +344,22 @@ def test_join_pieces_all_or_none(tmp_path: Path) -> None:
                                   ([ok[2]], [staged[2]])])
     assert out == bad and parts == []
     assert not Path(staged[0][0]).exists() and not Path(staged[2][0]).exists()
+
+
+def test_one_long_trial_starts_every_worker(tiled: Path, tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """An archive of one file that is split: the pool has every worker, not one."""
+    import gaitangles.batch as batch
+
+    sizes: list[int] = []
+    init = batch._Pool.__init__
+
+    def spy(self: object, n: int) -> None:
+        sizes.append(n)
+        init(self, n)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(batch._Pool, "__init__", spy)
+    piece = tiled.stat().st_size // 4 + 1
+    run_batch([tiled], tmp_path / "split", workers=2, piece_bytes=piece)
+    run_batch([tiled], tmp_path / "whole", workers=2, piece_bytes=10 * piece)
+    assert sizes == [2, 1]
