@@ -33,6 +33,8 @@ from _timing import best_of, row  # noqa: E402
 from bench_read import block_copy  # noqa: E402
 
 from gaitangles.batch import (  # noqa: E402
+    _commit,
+    _compute_chunk,
     _stage_part,
     _to_arrow,
     frame_columns,
@@ -166,12 +168,29 @@ def main() -> None:
         t_w = best_of(write, repeat=rep)
         print(row("Parquet write (batch's settings)", t_w, n, base))
         chunk = [(str(path), path.name)]
-        runs = iter(range(100))  # a fresh dataset each run
-        t_all = best_of(lambda: process_chunk(chunk, str(out / f"ds{next(runs)}")),
-                        repeat=rep)
+        runs = iter(range(1000))  # a fresh dataset each run
+        k = max(1, -(-n // 100_000))  # ranges of about 10^5 frames, as batch splits it
+
+        def whole() -> None:
+            process_chunk(chunk, str(out / f"ds{next(runs)}"))
+
+        def ranges() -> None:
+            ds = out / f"ds{next(runs)}"
+            for i in range(k):
+                _, staged = _compute_chunk(chunk, str(ds), piece=(i, k))
+                _commit(staged)
+
+        pairs = [(best_of(whole, repeat=1, warmup=0), best_of(ranges, repeat=1, warmup=0))
+                 for _ in range(rep)]  # interleaved: paired ratios
+        t_all, t_split = min(p[0] for p in pairs), min(p[1] for p in pairs)
         print(row("pipeline: read + angles + Parquet (1 trial)", t_all, n, base))
+        print(row(f"pipeline in {k} frame ranges, one after the other", t_split, n, base))
+        paired = sorted(b / a for a, b in pairs)
         parts = t_read + t_ang + t_tab + t_arrow + t_w
-        print(f"pipeline {n / t_all / 1e6:.3f} Mframes/s (target 1.0); of the sum of the "
+        print(f"frame ranges / whole: {t_split / t_all:.3f} of the time (best of each); "
+              f"paired runs {', '.join(f'{r:.2f}' for r in paired)}")
+        print(f"pipeline {n / t_all / 1e6:.3f} Mframes/s whole, {n / t_split / 1e6:.3f} in "
+              f"ranges (target 1.0); of the sum of the "
               f"steps: read {t_read / parts:.0%}, angles {t_ang / parts:.0%}, table + "
               f"Arrow {(t_tab + t_arrow) / parts:.0%}, Parquet {t_w / parts:.0%}")
         if args.compare_angles:
