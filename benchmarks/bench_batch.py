@@ -21,7 +21,9 @@ Configurations are run in turn, ``--repeat`` times, and the median is kept. Prin
 ratios: 2 workers over 1 (the issue's target >= 1.7 on a quiet machine) and the Dask
 local cluster over the process pool at 2 workers (target <= 1.2). ``--unsplit`` also
 runs the pool at 2 workers with long trials kept whole (no frame ranges: the batch
-before issue 15 item 2), and prints split over unsplit.
+before issue 15 item 2), and prints split over unsplit. ``--chunks`` times the chunks
+planned for 2 workers against those planned for 1, computed one after the other in this
+process (no pool): the cost of the finer chunks that balance the work.
 """
 
 from __future__ import annotations
@@ -155,6 +157,34 @@ def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False
             print(f"plan, long trials {how}: {plan_bound(folder, 2, piece)}")
 
 
+def chunk_cost(folder: Path, repeat: int) -> None:
+    """The archive's chunks as planned for 2 workers and for 1, in this process, paired."""
+    import warnings
+
+    from gaitangles.batch import _commit, _compute_chunk, collect_trials, plan_chunks
+
+    files, root = collect_trials([folder])
+    named = [(f, f.relative_to(root).as_posix()) for f in files]
+    plans = {w: plan_chunks(named, w, split=True) for w in (2, 1)}
+
+    def run(chunks: list[list[tuple[str, str]]]) -> float:
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t0 = time.perf_counter()
+            for c in chunks:
+                piece = getattr(c, "piece", None)
+                _commit(_compute_chunk(c, tmp, piece=piece)[1])
+            return time.perf_counter() - t0
+
+    pairs = [(run(plans[2]), run(plans[1])) for _ in range(max(repeat, 5))]
+    ratio = statistics.median(a / b for a, b in pairs)
+    fine, coarse = min(a for a, _ in pairs), min(b for _, b in pairs)
+    extra = max(len(plans[2]) - len(plans[1]), 1)
+    print(f"chunks, one process: {len(plans[2])} (planned for 2 workers) in {fine:.3f} s, "
+          f"{len(plans[1])} (for 1) in {coarse:.3f} s; paired ratio median {ratio:.2f}; "
+          f"{(fine - coarse) * 1e3 / extra:.1f} ms per extra chunk")
+
+
 def plan_bound(folder: Path, workers: int, piece_bytes: int | None) -> str:
     """The speed-up the plan allows at most (independent of the machine's load): total
     work over the larger of a worker's share and the largest task (work = file size +
@@ -180,6 +210,8 @@ def main() -> None:
     ap.add_argument("--copies", type=int, default=5, help="copies of ../shared/data (0: none)")
     ap.add_argument("--mixed", action="store_true", help="also the mixed archive")
     ap.add_argument("--dask", action="store_true", help="also the Dask local cluster")
+    ap.add_argument("--chunks", action="store_true",
+                    help="also the cost of the finer chunks (one process, paired)")
     ap.add_argument("--unsplit", action="store_true",
                     help="also 2 workers with long trials kept whole")
     ap.add_argument("--repeat", type=int, default=3)
@@ -195,6 +227,8 @@ def main() -> None:
     if args.copies:
         bench(real_archive(args.copies), f"real archive ({args.copies} copies of shared/data)",
               args.dask, args.repeat, unsplit=args.unsplit)
+        if args.chunks:
+            chunk_cost(real_archive(args.copies), args.repeat)
     if args.mixed:
         bench(mixed_archive(args.copies or 1), "mixed archive (real + 4 x 1e5 + 1 x 1e6 frames)",
               args.dask, args.repeat, unsplit=args.unsplit)
