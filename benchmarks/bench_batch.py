@@ -1,6 +1,6 @@
 """``gaitangles batch``: both cores against one, Dask against the process pool.
 
-    python benchmarks/bench_batch.py [--copies 5] [--mixed] [--dask] [--repeat 3]
+    python benchmarks/bench_batch.py [--copies 5] [--mixed] [--dask] [--unsplit] [--repeat 3]
     python benchmarks/bench_batch.py --typical 400 --long 20 --long-frames 100000
 
 Archives (files in the page cache, hard links so that copies cost no disk):
@@ -19,7 +19,11 @@ Archives (files in the page cache, hard links so that copies cost no disk):
 Every run writes a fresh dataset, pool start-up included (whole ``run_batch`` call).
 Configurations are run in turn, ``--repeat`` times, and the median is kept. Printed
 ratios: 2 workers over 1 (the issue's target >= 1.7 on a quiet machine) and the Dask
-local cluster over the process pool at 2 workers (target <= 1.2).
+local cluster over the process pool at 2 workers (target <= 1.2). ``--unsplit`` also
+runs the pool at 2 workers with long trials kept whole (no frame ranges: the batch
+before issue 15 item 2), and prints split over unsplit. ``--chunks`` times the chunks
+planned for 2 workers against those planned for 1, computed one after the other in this
+process (no pool): the cost of the finer chunks that balance the work.
 """
 
 from __future__ import annotations
@@ -80,7 +84,12 @@ def mixed_archive(copies: int) -> Path:
 CLI = False  # --cli: time whole `gaitangles batch` processes instead of run_batch calls
 
 
-def timed(folder: Path, workers: int, scheduler: str | None) -> tuple[float, int, int]:
+#: piece_bytes of the "unsplit" configuration: no trial is that large
+UNSPLIT = 2**62
+
+
+def timed(folder: Path, workers: int, scheduler: str | None,
+          piece_bytes: int | None = None) -> tuple[float, int, int]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ds"
         t0 = time.perf_counter()
@@ -98,20 +107,25 @@ def timed(folder: Path, workers: int, scheduler: str | None) -> tuple[float, int
             meta = [pq.read_metadata(p) for p in out.glob("frames/part-*.parquet")]
             return t, sum(len(__import__("json").loads(m.metadata[b"gaitangles.trials"]))
                           for m in meta), sum(m.num_rows for m in meta)
-        res = run_batch([folder], out, workers=workers, scheduler=scheduler)
+        res = run_batch([folder], out, workers=workers, scheduler=scheduler,
+                        piece_bytes=piece_bytes)
         t = time.perf_counter() - t0
     return t, res.n_done, res.n_frames
 
 
-def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False) -> None:
+def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False,
+          unsplit: bool = False) -> None:
     configs: list[tuple[str, int, str | None]] = [("pool", 1, None), ("pool", 2, None)]
     if dask:
         configs.append(("dask local", 2, "local"))
+    if unsplit:
+        configs.append(("pool unsplit", 2, None))
     times: dict[tuple[str, int], list[float]] = {(n, w): [] for n, w, _ in configs}
     trials = frames = 0
     for _ in range(repeat):
         for name, workers, scheduler in configs:
-            t, trials, frames = timed(folder, workers, scheduler)
+            t, trials, frames = timed(folder, workers, scheduler,
+                                      UNSPLIT if name == "pool unsplit" else None)
             times[name, workers].append(t)
     how = "whole processes" if CLI else "run_batch calls in this process"
     print(f"\n{label}: {trials} trials written ({frames} frames), {how}, in {folder}")
@@ -135,6 +149,59 @@ def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False
     if dask:
         print(f"Dask local cluster / process pool, 2 workers: "
               f"{med['dask local', 2] / med['pool', 2]:.2f} (target <= 1.2)")
+    if unsplit:
+        print(f"2 workers, long trials split / kept whole: "
+              f"{med['pool', 2] / med['pool unsplit', 2]:.2f} of the time")
+        for how, piece in (("split", None), ("kept whole", UNSPLIT)):
+            print(f"plan, long trials {how}: {plan_bound(folder, 2, piece)}")
+
+
+def chunk_cost(folder: Path, repeat: int) -> None:
+    """The archive's chunks as planned for 2 workers and for 1, in this process, paired."""
+    import warnings
+
+    from gaitangles.batch import _commit, _compute_chunk, collect_trials, plan_chunks
+
+    files, root = collect_trials([folder])
+    named = [(f, f.relative_to(root).as_posix()) for f in files]
+    plans = {w: plan_chunks(named, w, split=True) for w in (2, 1)}
+
+    def run(chunks: list[list[tuple[str, str]]]) -> float:
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t0 = time.perf_counter()
+            for c in chunks:
+                piece = getattr(c, "piece", None)
+                _commit(_compute_chunk(c, tmp, piece=piece)[1])
+            return time.perf_counter() - t0
+
+    pairs = [(run(plans[2]), run(plans[1])) for _ in range(max(repeat, 5))]
+    ratio = statistics.median(a / b for a, b in pairs)
+    fine, coarse = min(a for a, _ in pairs), min(b for _, b in pairs)
+    extra = max(len(plans[2]) - len(plans[1]), 1)
+    print(f"chunks, one process: {len(plans[2])} (planned for 2 workers) in {fine:.3f} s, "
+          f"{len(plans[1])} (for 1) in {coarse:.3f} s; paired ratio median {ratio:.2f}; "
+          f"{(fine - coarse) * 1e3 / extra:.1f} ms per extra chunk")
+
+
+def plan_bound(folder: Path, workers: int, piece_bytes: int | None) -> str:
+    """The speed-up the plan allows at most (independent of the machine's load): total
+    work over the larger of a worker's share and the largest task (work = file size +
+    the per-trial cost, as ``plan_chunks`` estimates it)."""
+    from gaitangles.batch import TRIAL_COST_BYTES, _can_split, collect_trials, plan_chunks
+
+    files, root = collect_trials([folder])
+    named = [(f, f.relative_to(root).as_posix()) for f in files]
+    chunks = plan_chunks(named, workers, split=_can_split("seed", "fast"),
+                         piece_bytes=piece_bytes)
+    work = []
+    for c in chunks:
+        size = sum(Path(p).stat().st_size + TRIAL_COST_BYTES for p, _ in c)
+        work.append(size / c.piece[1] if hasattr(c, "piece") else size)
+    total = sum(work)
+    bound = total / max(total / workers, max(work))
+    return (f"{len(chunks)} tasks, the largest {max(work) / total:.0%} of the work: "
+            f"{workers} workers at most {bound:.2f}x one")
 
 
 def main() -> None:
@@ -142,6 +209,10 @@ def main() -> None:
     ap.add_argument("--copies", type=int, default=5, help="copies of ../shared/data (0: none)")
     ap.add_argument("--mixed", action="store_true", help="also the mixed archive")
     ap.add_argument("--dask", action="store_true", help="also the Dask local cluster")
+    ap.add_argument("--chunks", action="store_true",
+                    help="also the cost of the finer chunks (one process, paired)")
+    ap.add_argument("--unsplit", action="store_true",
+                    help="also 2 workers with long trials kept whole")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cli", action="store_true",
                     help="time whole `gaitangles batch` processes (start-up included)")
@@ -154,17 +225,19 @@ def main() -> None:
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     if args.copies:
         bench(real_archive(args.copies), f"real archive ({args.copies} copies of shared/data)",
-              args.dask, args.repeat)
+              args.dask, args.repeat, unsplit=args.unsplit)
+        if args.chunks:
+            chunk_cost(real_archive(args.copies), args.repeat)
     if args.mixed:
         bench(mixed_archive(args.copies or 1), "mixed archive (real + 4 x 1e5 + 1 x 1e6 frames)",
-              args.dask, args.repeat)
+              args.dask, args.repeat, unsplit=args.unsplit)
     if args.typical:
         bench(_synth.archive(args.typical, 337, None), "typical trials (337 frames)",
               args.dask, args.repeat, bound=True)
     if args.long:
         bench(_synth.archive(args.long, args.long_frames, 39),
               f"long trials ({args.long_frames} frames, 39 points)", args.dask, args.repeat,
-              bound=True)
+              bound=True, unsplit=args.unsplit)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

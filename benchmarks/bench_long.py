@@ -1,0 +1,211 @@
+"""A long trial on one core: read + 18 angles + Parquet, each step, Parquet options.
+
+    python benchmarks/bench_long.py [--frames 1000000] [--points 39] [--profile]
+                                    [--parquet]
+
+Issue 15 target 4: the whole pipeline of one long trial (what a batch worker does with
+it: ``gaitangles.batch.process_chunk`` of one trial, its part staged and renamed) at
+>= 1M frames/s on one core. Baseline (1.00x), timed in the same process: the read bound
+(the POINT block copied out of a memory map, every point, float32 as stored). Rows: each
+step of the pipeline alone, then the pipeline; ``--parquet`` times the Parquet write of
+the same frame table with other choices (compression, float32 angles, dictionary
+encoding, statistics); ``--profile`` prints the top of a cProfile of the pipeline;
+``--compare-angles FILE`` times the seed angles of another version of ``angles.py``
+(e.g. ``git show a7bc08f:src/gaitangles/angles.py > /tmp/angles_before.py``) against
+this tree's, interleaved in this process, and checks that they are bit for bit equal;
+``--memory K`` prints the traced heap peak of a batch worker computing the trial whole and
+computing one of ``K`` frame ranges of it (how batch splits a long trial).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+import _synth  # noqa: E402
+from _timing import best_of, row  # noqa: E402
+from bench_read import block_copy  # noqa: E402
+
+from gaitangles.batch import (  # noqa: E402
+    _commit,
+    _compute_chunk,
+    _stage_part,
+    _to_arrow,
+    frame_columns,
+    process_chunk,
+    tables_from_angles,
+)
+from gaitangles.io.c3d_fast import read_c3d_fast  # noqa: E402
+from gaitangles.pipeline import compute_angles  # noqa: E402
+
+
+def parquet_variants(table: object, out: Path, n: int, base: float) -> None:
+    """The same frame table written with other Parquet settings (size and time)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    assert isinstance(table, pa.Table)
+    f32 = pa.table({name: (pc.cast(col, pa.float32()) if pa.types.is_float64(col.type)
+                           and name != "time" else col)
+                    for name, col in zip(table.column_names, table.columns, strict=True)})
+    variants = [
+        ("lz4, dictionary: trial (batch's choice)", table, {"compression": "lz4",
+                                                           "use_dictionary": ["trial"]}),
+        ("no compression, dictionary: trial", table, {"compression": "none",
+                                                     "use_dictionary": ["trial"]}),
+        ("snappy, dictionary: trial", table, {"compression": "snappy",
+                                             "use_dictionary": ["trial"]}),
+        ("zstd (level 1), dictionary: trial", table, {"compression": "zstd",
+                                                     "compression_level": 1,
+                                                     "use_dictionary": ["trial"]}),
+        ("lz4, dictionary on every column", table, {"compression": "lz4"}),
+        ("pyarrow defaults (snappy, dictionary)", table, {}),
+        ("lz4, trial dict, no statistics", table, {"compression": "lz4",
+                                                  "use_dictionary": ["trial"],
+                                                  "write_statistics": ["trial", "frame"]}),
+        ("lz4, trial dict, float32 angles", f32, {"compression": "lz4",
+                                                 "use_dictionary": ["trial"]}),
+        ("none, trial dict, float32 angles", f32, {"compression": "none",
+                                                  "use_dictionary": ["trial"]}),
+    ]
+    print("\nParquet write of the frame table (Arrow table built; one file):")
+    for name, tab, kw in variants:
+        path = out / "variant.parquet"
+        t = best_of(lambda tab=tab, kw=kw, path=path: pq.write_table(tab, path, **kw),
+                    repeat=3)
+        print(row(f"{name}", t, n, base) + f" {os.path.getsize(path) / 1e6:8.1f} MB")
+
+
+def compare_angles(other: Path, markers: dict, n: int, base: float, rep: int) -> None:
+    """This tree's seed angles against another version's, interleaved, bit for bit."""
+    import importlib.util
+
+    import numpy as np
+
+    from gaitangles.angles import seed_angles
+
+    spec = importlib.util.spec_from_file_location("gaitangles._angles_other", other)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    a, b = seed_angles(markers), mod.seed_angles(markers)
+    same = all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    times: dict[str, list[float]] = {"this": [], "other": []}
+    for _ in range(rep):
+        times["this"].append(best_of(lambda: seed_angles(markers), repeat=1))
+        times["other"].append(best_of(lambda: mod.seed_angles(markers), repeat=1))
+    t_new, t_old = min(times["this"]), min(times["other"])
+    print(f"\nseed angles, {other} vs this tree (interleaved, best of {rep}):")
+    print(row(f"{other.name}", t_old, n, base))
+    print(row("this tree", t_new, n, base))
+    print(f"this tree / {other.name}: {t_new / t_old:.3f}x the time; bit for bit equal: "
+          f"{same}")
+
+
+def heap_peaks(path: Path, pieces: int) -> None:
+    """Traced heap peak of ``_compute_chunk`` on the whole trial and on one range."""
+    import tracemalloc
+
+    from gaitangles.batch import _compute_chunk
+
+    print()
+    for piece in (None, (0, pieces)):
+        with tempfile.TemporaryDirectory() as tmp:
+            tracemalloc.start()
+            outcomes, _ = _compute_chunk([(str(path), path.name)], tmp, piece=piece)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+        what = "whole trial" if piece is None else f"frame range 1 of {pieces}"
+        print(f"batch worker, {what} ({outcomes[0].n_frames} frames): heap peak "
+              f"{peak / 1e6:.0f} MB")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=1_000_000)
+    ap.add_argument("--points", type=int, default=39)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--parquet", action="store_true")
+    ap.add_argument("--compare-angles", type=Path, metavar="FILE")
+    ap.add_argument("--memory", type=int, metavar="K", default=0)
+    args = ap.parse_args()
+    path = _synth.tiled_trial(args.frames, args.points)
+    rep = args.repeat
+    trial = read_c3d_fast(path, labels=_synth.SEED)
+    n = trial.n_frames
+    print(f"{path.name}: {n} frames, {args.points} points, "
+          f"{path.stat().st_size / 1e6:.1f} MB; load average {os.getloadavg()[0]:.1f}")
+    base = best_of(lambda: block_copy(path), repeat=rep)
+    print(row("bound: copy POINT block (f32, all points)", base, n, base))
+    t_read = best_of(lambda: read_c3d_fast(path, labels=_synth.SEED), repeat=rep)
+    print(row("fast read (19 seed markers)", t_read, n, base))
+    t_ang = best_of(lambda: compute_angles(trial), repeat=rep)
+    print(row("18 seed angles (compute_angles)", t_ang, n, base))
+    angles = compute_angles(trial)
+    t_tab = best_of(lambda: tables_from_angles(trial, angles, "t.c3d", "seed", False),
+                    repeat=rep)
+    print(row("frame table (tables_from_angles)", t_tab, n, base))
+    frames, _ = tables_from_angles(trial, angles, "t.c3d", "seed", False)
+    cols = frame_columns("seed")
+    t_arrow = best_of(lambda: _to_arrow([frames], cols, "seed", ["t.c3d"], False),
+                      repeat=rep)
+    print(row("Arrow table (_to_arrow)", t_arrow, n, base))
+    table = _to_arrow([frames], cols, "seed", ["t.c3d"], False)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+
+        def write() -> None:
+            os.unlink(_stage_part(table, out / "frames" / "p.parquet"))
+
+        t_w = best_of(write, repeat=rep)
+        print(row("Parquet write (batch's settings)", t_w, n, base))
+        chunk = [(str(path), path.name)]
+        runs = iter(range(1000))  # a fresh dataset each run
+        k = max(1, -(-n // 100_000))  # ranges of about 10^5 frames, as batch splits it
+
+        def whole() -> None:
+            process_chunk(chunk, str(out / f"ds{next(runs)}"))
+
+        def ranges() -> None:
+            ds = out / f"ds{next(runs)}"
+            for i in range(k):
+                _, staged = _compute_chunk(chunk, str(ds), piece=(i, k))
+                _commit(staged)
+
+        pairs = [(best_of(whole, repeat=1, warmup=0), best_of(ranges, repeat=1, warmup=0))
+                 for _ in range(rep)]  # interleaved: paired ratios
+        t_all, t_split = min(p[0] for p in pairs), min(p[1] for p in pairs)
+        print(row("pipeline: read + angles + Parquet (1 trial)", t_all, n, base))
+        print(row(f"pipeline in {k} frame ranges, one after the other", t_split, n, base))
+        paired = sorted(b / a for a, b in pairs)
+        parts = t_read + t_ang + t_tab + t_arrow + t_w
+        print(f"frame ranges / whole: {t_split / t_all:.3f} of the time (best of each); "
+              f"paired runs {', '.join(f'{r:.2f}' for r in paired)}")
+        print(f"pipeline {n / t_all / 1e6:.3f} Mframes/s whole, {n / t_split / 1e6:.3f} in "
+              f"ranges (target 1.0); of the sum of the "
+              f"steps: read {t_read / parts:.0%}, angles {t_ang / parts:.0%}, table + "
+              f"Arrow {(t_tab + t_arrow) / parts:.0%}, Parquet {t_w / parts:.0%}")
+        if args.compare_angles:
+            compare_angles(args.compare_angles, dict(trial.markers), n, base, max(rep, 5))
+        if args.memory:
+            heap_peaks(path, args.memory)
+        if args.parquet:
+            parquet_variants(table, out, n, base)
+        if args.profile:
+            prof = cProfile.Profile()
+            prof.enable()
+            process_chunk(chunk, str(out / "dsprof"))
+            prof.disable()
+            pstats.Stats(prof).sort_stats("tottime").print_stats(18)
+
+
+if __name__ == "__main__":
+    main()
