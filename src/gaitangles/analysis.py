@@ -475,8 +475,9 @@ def analyse(
     ----------
     trial : Trial or path
         A trial, or a ``.c3d`` / Nexus ``.csv`` / ``.trc`` file to read.
-    definition : {"seed", "nexus"}
-        The angle definition (:func:`gaitangles.pipeline.compute_angles`).
+    definition : str
+        A registered angle definition (``"seed"``, ``"nexus"``, or one added with
+        :func:`gaitangles.registry.register`; :func:`gaitangles.pipeline.compute_angles`).
     model, static, subject, subject_file, vsk, mp
         The model choice and the subject's sources (:func:`prepare`).
     allow_truncated : bool
@@ -540,9 +541,9 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
              filter: FilterSpec | str | None, analogs: bool,  # noqa: A002
              gap_warning: bool) -> dict[str, Any]:
     from .pipeline import compute_angles, warn_seed_torsion
+    from .registry import get_definition
 
-    if definition not in ("seed", "nexus"):
-        raise ValueError(f"definition must be 'seed' or 'nexus', got {definition!r}")
+    get_definition(definition)  # an unknown name: UnknownDefinitionError, before any read
     _check_model(model)
     _split_subject(subject, subject_file)  # a typo fails before the file is read
     if not isinstance(trial, Trial):

@@ -645,7 +645,7 @@ def _risk_message(rec: FillRecord, rate: float) -> str:
             f"filled by {rec.method}{via}: {rec.method} fills of {rec.n_frames / rate:.2f} s "
             f"gaps of {where} were {rec.expected_mm:.1f} mm RMS off on the real trials of "
             f"docs/validation-fill.md, above {FILL_WARN_MM:g} mm (about 0.5 deg on the "
-            "angles); check it, or fill shorter gaps only (--max-gap / --fill-gaps)")
+            "angles); check it, or fill shorter gaps only (a smaller max_gap=)")
 
 
 def _fill_one(
