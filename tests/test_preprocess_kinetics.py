@@ -29,9 +29,11 @@ def _run(*args: object) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, timeout=300)
 
 
-def _reference(cutoff: float) -> dict[str, np.ndarray]:
+def _reference(cutoff: float, markers: str | None = None) -> dict[str, np.ndarray]:
     """The kinetics of SMALL with its plate channels filtered by scipy.signal.filtfilt
-    (transfer-function form, an implementation separate from ours)."""
+    (transfer-function form, an implementation separate from ours) and, with ``markers``
+    (a filter spec), every labelled point filtered as the command does on a trial that
+    keeps Nexus's bones (the bones drive the kinetics, so they are smoothed too)."""
     from scipy.signal import butter, filtfilt
 
     t = read_trial(shared_file(SMALL), analogs=True)
@@ -40,6 +42,11 @@ def _reference(cutoff: float) -> dict[str, np.ndarray]:
     chans = sorted({c - 1 for p in t.force_plates for c in p.channels})
     b, den = butter(2, cutoff / (t.analog_rate / 2.0))
     a[:, chans] = filtfilt(b, den, a[:, chans], axis=0)
+    if markers is not None:
+        from gaitangles.preprocess import filter_trial, parse_filter
+
+        t = filter_trial(t, parse_filter(markers),
+                         labels=[k for k in t.markers if not k.startswith("*")])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", KineticsWarning)
         return compute_kinetics(t.with_changes(analogs=a)).columns()
@@ -65,7 +72,7 @@ def test_kinetics_butterworth_filters_the_plates_like_filtfilt(tmp_path: Path) -
     p = _run("kinetics", shared_file(SMALL), "--filter", "butterworth:6", "-o", out)
     assert p.returncode == 0, p.stderr
     df = _table(out)
-    _assert_matches(df, _reference(6.0))
+    _assert_matches(df, _reference(6.0, "butterworth:6"))
     # the filter did something: the unfiltered GRF differs by newtons per kg
     plain = tmp_path / "k.csv"
     assert _run("kinetics", shared_file(SMALL), "-o", plain).returncode == 0
@@ -81,7 +88,7 @@ def test_filter_forces_gives_its_own_cutoff(tmp_path: Path) -> None:
     p = _run("kinetics", shared_file(SMALL), "--filter", "woltring:10",
              "--filter-forces", "butterworth:20", "--fill-gaps", 10, "-o", out)
     assert p.returncode == 0, p.stderr
-    _assert_matches(_table(out), _reference(20.0))
+    _assert_matches(_table(out), _reference(20.0, "woltring:10"))
     assert "smooths the markers only" not in p.stderr
 
 
@@ -95,7 +102,7 @@ def test_woltring_alone_leaves_the_forces_and_says_so(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", KineticsWarning)
         ref = compute_kinetics(t).columns()
-    # Nexus's stored bones drive the kinetics here: the result is the unfiltered one
+    # the forces are not filtered: the GRF is the unfiltered one
     got = _table(out)["LGroundReactionForceZ"].to_numpy()
     np.testing.assert_allclose(got, ref["LGroundReactionForceZ"], rtol=1e-7, atol=1e-7)
 
@@ -189,3 +196,40 @@ def test_kinetics_mot_with_opensim_when_installed(tmp_path: Path, monkeypatch) -
         np.testing.assert_allclose(table.getDependentColumn(col).to_numpy(),
                                    df[col].to_numpy(dtype=float), atol=1e-9)
     assert not osim.Storage(str(out)).isInDegrees()
+
+
+def test_batch_filters_the_forces_as_the_kinetics_command(tmp_path: Path) -> None:
+    """``batch --kinetics --filter butterworth:HZ`` filters the force plates' channels
+    too, so its kinetics table equals ``gaitangles kinetics --filter butterworth:HZ``
+    (one archive, one answer); a Woltring filter leaves the forces and says so."""
+    import shutil
+
+    from gaitangles.batch import run_batch
+
+    archive = tmp_path / "archive"
+    archive.mkdir()
+    shutil.copy(shared_file(SMALL), archive / "trial.c3d")
+    single = tmp_path / "single.csv"
+    done = _run("kinetics", archive / "trial.c3d", "--filter", "butterworth:6", "-o", single)
+    assert done.returncode == 0, done.stderr
+    want = pd.read_csv(single)
+    unfiltered = tmp_path / "raw.csv"
+    assert _run("kinetics", archive / "trial.c3d", "-o", unfiltered).returncode == 0
+    raw = pd.read_csv(unfiltered)
+
+    out = tmp_path / "ds"
+    run_batch([archive], out, workers=1, kinetics=True, filter_spec="butterworth:6")
+    got = pd.concat([pd.read_parquet(p) for p in sorted((out / "kinetics").glob("*.parquet"))])
+    got = got.sort_values("frame").reset_index(drop=True)
+    assert list(got["frame"]) == list(want["frame"])
+    for col in ("LGroundReactionForceZ", "RAnkleMomentX", "LHipPower"):
+        np.testing.assert_allclose(got[col], want[col], rtol=1e-6, atol=1e-9,
+                                   equal_nan=True, err_msg=col)
+    # the filter does act on the forces: the unfiltered GRF differs
+    diff = np.nanmax(np.abs(raw["LGroundReactionForceZ"] - want["LGroundReactionForceZ"]))
+    assert diff > 1e-3
+
+    out2 = tmp_path / "ds2"
+    res = run_batch([archive], out2, workers=1, kinetics=True, filter_spec="woltring:1")
+    said = " ".join(w for o in res.outcomes for w in o.warnings)
+    assert "force plates are not filtered" in said

@@ -41,7 +41,8 @@ if TYPE_CHECKING:
 
 __all__ = ["analyse", "prepare", "Results", "Prepared", "Model", "MODELS", "needs_model",
            "has_physical_markers", "any_physical_marker", "virtual_only_error",
-           "resolve_model_subject", "prepared_trial", "gap_causes", "gap_message", "BONES"]
+           "resolve_model_subject", "prepared_trial", "gap_causes", "gap_message", "BONES",
+           "filter_labels"]
 
 #: What ``model`` may be: ``"auto"`` (the trial's Nexus bones when it has them, else the
 #: Plug-in Gait model), ``"bones"`` (never the model), ``"plugingait"`` (always the model).
@@ -193,6 +194,17 @@ def needs_model(trial: Trial, model: str = "auto", *, asked: bool = False) -> bo
     # trial has every physical marker it needs; otherwise let the definition report the
     # missing markers (its message suggests static=)
     return asked or has_physical_markers(trial)
+
+
+def filter_labels(trial: Trial, model_runs: bool) -> list[str] | None:
+    """The points a filter smooths: the measured markers when the model runs (it then
+    recomputes the virtual markers from them), else every labelled point the trial holds,
+    Nexus's bones and joint centres included, since the angles and kinetics are then
+    computed from those (``None``: :func:`gaitangles.preprocess.fill.physical_labels`).
+    ``batch`` follows the same rule."""
+    if model_runs:
+        return None
+    return [k for k in trial.markers if not k.startswith("*")]
 
 
 def _check_model(model: str) -> None:
@@ -565,7 +577,9 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
     if spec is not None:
         from .preprocess.filters import filter_trial
 
-        trial = filter_trial(trial, spec)
+        asked = any(v is not None for v in (static, subject, subject_file, vsk, mp))
+        trial = filter_trial(trial, spec,
+                             labels=filter_labels(trial, needs_model(trial, model, asked=asked)))
     prep = prepare(trial, model=model, static=static, subject=subject,
                    subject_file=subject_file, vsk=vsk, mp=mp, definition=definition)
     warn_seed_torsion(prep.trial, definition)

@@ -263,9 +263,13 @@ def _read(path: Path, definition: str, engine: str, gait_params: bool = False,
     return read_trial(path, engine="auto" if engine == "fast" else engine, analogs=kinetics)
 
 
-def _preprocess(trial: Any, fill_gaps: int | None, filter_spec: str | None) -> Any:
+def _preprocess(trial: Any, fill_gaps: int | None, filter_spec: str | None,
+                kinetics: bool = False) -> Any:
     """Fill gaps up to ``fill_gaps`` frames, then filter, every labelled marker read
-    (batch computes from the stored markers, virtual ones included)."""
+    (batch computes from the stored markers, virtual ones included). With ``kinetics``,
+    a Butterworth filter also filters the force plates' analog channels at the same
+    cut-off, as ``gaitangles kinetics --filter butterworth:HZ`` does; a Woltring filter
+    smooths the markers only, and says so."""
     from .preprocess import fill_trial, filter_trial, parse_filter
 
     labels = [k for k in trial.markers if not k.startswith("*")]
@@ -276,7 +280,20 @@ def _preprocess(trial: Any, fill_gaps: int | None, filter_spec: str | None) -> A
                 f"{trial.source}: filled {sum(r.filled for r in report)} of {len(report)} "
                 f"marker gaps (fill_gaps={fill_gaps})"), stacklevel=2)
     if filter_spec is not None:
-        trial = filter_trial(trial, parse_filter(filter_spec), labels=labels)
+        spec = parse_filter(filter_spec)
+        trial = filter_trial(trial, spec, labels=labels)
+        if kinetics and trial.force_plates:
+            if spec.kind == "butterworth":
+                from .preprocess.filters import filter_force_plates
+
+                trial = filter_force_plates(trial, spec.value)
+            else:
+                from .kinetics import KineticsWarning
+
+                warnings.warn(KineticsWarning(
+                    f"{trial.source}: filter={filter_spec!r} smooths the markers only; the "
+                    "force plates are not filtered (a Butterworth filter filters both)"),
+                    stacklevel=2)
     return trial
 
 
@@ -567,7 +584,7 @@ def _compute_chunk(
                     trial = _read(Path(path), definition, engine, gait_params, kinetics,
                                   every_label=session is not None)
                 if fill_gaps is not None or filter_spec is not None:
-                    trial = _preprocess(trial, fill_gaps, filter_spec)
+                    trial = _preprocess(trial, fill_gaps, filter_spec, kinetics)
                 if session is not None:  # the library call of every command (--model)
                     from .analysis import prepare
 

@@ -200,7 +200,10 @@ def preprocess(
     result = filled
     spec = getattr(args, "filter", None)
     if spec is not None:
+        from ..analysis import filter_labels
         from ..preprocess.filters import filter_trial
+        from ._model import needs_model
 
-        result = filter_trial(filled, spec)
+        result = filter_trial(filled, spec,
+                              labels=filter_labels(filled, needs_model(filled, args)))
     return filled, result
