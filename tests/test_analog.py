@@ -67,6 +67,14 @@ def test_scale_formula_literal() -> None:
     np.testing.assert_allclose(out, [[0.0, -600.0], [-3072.0, 18.0]])
     # short parameter lists pad with offset 0, scale 1
     np.testing.assert_allclose(scale_analogs(raw, [], [], 1.0), raw.astype(float))
+    # the offset's magnitude: -32768 stands for 32768 (it does not fit a signed word)
+    words = np.array([[0], [32768], [65535]], dtype=np.uint16)
+    np.testing.assert_array_equal(scale_analogs(words, [-32768], [0.5], 2.0),
+                                  [[-32768.0], [0.0], [32767.0]])
+    # the difference in float32 then the products in float64, as ezc3d does
+    f = np.array([[0.1]], dtype=np.float32)
+    expected = np.float64(np.float32(0.1) - np.float32(3)) * np.float64(np.float32(0.3)) * 2.5
+    assert scale_analogs(f, [3], [np.float32(0.3)], 2.5)[0, 0] == expected
 
 
 def test_integer_file_scaled_as_the_standard_says() -> None:

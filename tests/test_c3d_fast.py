@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA
+from conftest import SHARED_DATA, shared_file
 
 from gaitangles.errors import (
     GaitAnglesWarning,
@@ -40,8 +40,31 @@ def _same_value(a: object, b: object) -> bool:
     return a == b
 
 
-def assert_same_trial(ref, fast) -> None:  # type: ignore[no-untyped-def]
-    """Every field of two trials equal; arrays bit for bit (NaN where NaN)."""
+def assert_same_analogs(ref, fast) -> None:  # type: ignore[no-untyped-def]
+    """Analog samples bit for bit, rate, labels, units, and every field of every plate."""
+    assert (ref.analogs is None) == (fast.analogs is None)
+    if ref.analogs is not None:
+        assert ref.analogs.shape == fast.analogs.shape
+        np.testing.assert_array_equal(ref.analogs, fast.analogs)
+        assert not fast.analogs.flags.writeable
+    assert ref.analog_rate == fast.analog_rate
+    assert ref.analog_labels == fast.analog_labels
+    assert ref.analog_units == fast.analog_units
+    assert len(ref.force_plates) == len(fast.force_plates)
+    for a, b in zip(ref.force_plates, fast.force_plates, strict=True):
+        assert (a.number, a.type, a.channels, a.zero) == (b.number, b.type, b.channels, b.zero)
+        np.testing.assert_array_equal(a.corners, b.corners)
+        np.testing.assert_array_equal(a.origin, b.origin)
+        assert (a.cal_matrix is None) == (b.cal_matrix is None)
+        if a.cal_matrix is not None:
+            np.testing.assert_array_equal(a.cal_matrix, b.cal_matrix)
+
+
+def assert_same_trial(ref, fast, analogs: bool = False) -> None:  # type: ignore[no-untyped-def]
+    """Every field of two trials equal; arrays bit for bit (NaN where NaN); with
+    ``analogs``, the analog fields too (:func:`assert_same_analogs`)."""
+    if analogs:
+        assert_same_analogs(ref, fast)
     for attr in ("rate", "first_frame", "n_frames", "events", "point_units", "subject_name",
                  "software", "storage"):
         assert getattr(ref, attr) == getattr(fast, attr), attr
@@ -68,7 +91,51 @@ def assert_same_trial(ref, fast) -> None:  # type: ignore[no-untyped-def]
 @pytest.mark.reference
 @pytest.mark.parametrize("path", REAL_C3D, ids=lambda p: str(p.relative_to(SHARED_DATA)))
 def test_every_real_file_matches_ezc3d(path: Path) -> None:
-    assert_same_trial(read_c3d(path), read_c3d_fast(path))
+    ref = read_c3d(path)
+    assert_same_trial(ref, read_c3d_fast(path, analogs=True), analogs=True)
+    plain = read_c3d_fast(path)  # without analogs=True: the analog fields stay empty
+    assert plain.analogs is None and plain.force_plates == () and plain.analog_labels == ()
+    assert_same_trial(ref, plain)
+
+
+@pytest.mark.reference
+@pytest.mark.parametrize("path", REAL_C3D, ids=lambda p: str(p.relative_to(SHARED_DATA)))
+def test_every_real_file_plates_match_ezc3d_extraction(path: Path) -> None:
+    """The plates against ezc3d's own force-platform extraction (``extract_forceplat_data``):
+    corners, ORIGIN (ezc3d turns it to point up, z <= 0: BTK's rule; we keep it as stored),
+    the type-4 calibration matrix, and the channels against FORCE_PLATFORM:CHANNEL."""
+    fast = read_trial(path, analogs=True)
+    ez = ezc3d.c3d(str(path), extract_forceplat_data=True)
+    plates = ez["data"]["platform"]
+    assert len(fast.force_plates) == len(plates)
+    for p, ref in zip(fast.force_plates, plates, strict=True):
+        np.testing.assert_array_equal(p.corners, np.asarray(ref["corners"]).T)
+        origin = np.asarray(ref["origin"])
+        np.testing.assert_array_equal(p.origin if p.origin[2] <= 0 else -p.origin, origin)
+        if p.type == 4:
+            np.testing.assert_array_equal(p.cal_matrix, ref["cal_matrix"])
+        else:
+            assert p.cal_matrix is None
+        channel = np.asarray(ez["parameters"]["FORCE_PLATFORM"]["CHANNEL"]["value"])
+        assert p.channels == tuple(int(c) for c in channel[: len(p.channels), p.number - 1])
+        # the samples of each plate are the analog columns its channels name
+        assert fast.analogs is not None
+        assert all(1 <= c <= fast.analogs.shape[1] for c in p.channels)
+
+
+def test_read_trial_analogs_use_the_fast_reader(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """``read_trial(path, analogs=True)`` (engine "auto") no longer goes through ezc3d."""
+    import gaitangles.io as io
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("read through ezc3d")
+
+    monkeypatch.setattr(io, "read_c3d", refuse)
+    path = shared_file("gaitalytics/test_small.c3d")
+    t = read_trial(path, analogs=True)
+    assert t.analogs is not None and len(t.force_plates) == 4
+    with pytest.raises(AssertionError, match="ezc3d"):
+        read_trial(path, analogs=True, engine="ezc3d")
 
 
 def test_real_files_present() -> None:
@@ -114,7 +181,8 @@ def _label(i: int) -> str:
     return "LHipAngles" if i == 3 else "RKneeAngles" if i == 4 else f"M{i:03d}"
 
 
-def _write_intel(path: Path, pts: np.ndarray, start: int = 1001, fields: str = "int16") -> None:
+def _write_intel(path: Path, pts: np.ndarray, start: int = 1001, fields: str = "int16",
+                 analog_format: str | None = None) -> None:
     """Write an Intel float C3D with ezc3d: prefixed labels, angles, events, analogs.
 
     ``fields``: TRIAL:ACTUAL_START_FIELD / END_FIELD as the standard's two int16 words,
@@ -129,6 +197,8 @@ def _write_intel(path: Path, pts: np.ndarray, start: int = 1001, fields: str = "
     c["parameters"]["ANALOG"]["RATE"]["value"] = [240.0]
     c["parameters"]["ANALOG"]["LABELS"]["value"] = ["EMG1", "EMG2"]
     c["parameters"]["ANALOG"]["USED"]["value"] = [2]
+    if analog_format is not None:
+        c["parameters"]["ANALOG"]["FORMAT"]["value"] = [analog_format]
     c.add_parameter("POINT", "ANGLES", ["Sub1:LHipAngles", "Sub1:RKneeAngles"])
     c.add_parameter("EVENT", "USED", [2])
     c.add_parameter("EVENT", "LABELS", ["Foot Strike", "foot off"])
@@ -196,16 +266,25 @@ def _floats(values: np.ndarray, processor: int) -> bytes:
 
 
 def _ints(values: np.ndarray, processor: int) -> bytes:
-    return np.asarray(values, dtype=">i2" if processor == 86 else "<i2").tobytes()
+    """16-bit words, two's complement (a value of 32768-65535 is an unsigned word)."""
+    words = np.asarray(values).astype(np.int64) & 0xFFFF
+    return words.astype(">u2" if processor == 86 else "<u2").tobytes()
 
 
-def transcode(intel: bytes, processor: int, integer_scale: float | None = None) -> bytes:
+#: Analog storage of the integer variants: word = round(value / ANALOG_SCALE) + offset.
+ANALOG_SCALE = 0.001
+
+
+def transcode(intel: bytes, processor: int, integer_scale: float | None = None,
+              analog_offset: int = 2048) -> bytes:
     """Rebuild an Intel float C3D for another processor type and/or integer storage.
 
     Header words, parameter offsets and values, and the data section are re-encoded;
     gaps become 0, 0, 0 with residual -1 (ezc3d writes NaN, which DEC floats cannot hold);
     with ``integer_scale`` the points are stored as int16 multiples of it (residual word
-    -1 for a gap, 0 otherwise) and the analogs as rounded int16.
+    -1 for a gap, 0 otherwise) and the analogs as 16-bit words
+    ``round(value / ANALOG_SCALE) + analog_offset``, with ANALOG:SCALE = ANALOG_SCALE and
+    ANALOG:OFFSET = ``analog_offset`` (-32768 stands for 32768, as Vicon stores it).
     """
     src = bytearray(intel)
     param_start = (src[0] - 1) * 512
@@ -229,12 +308,18 @@ def transcode(intel: bytes, processor: int, integer_scale: float | None = None) 
             groups[-e["gid"]] = e["name"]
             continue
         a, n = e["data"], e["count"]
+        group = groups.get(e["gid"])
         if e["type"] == 2:
-            out[a : a + 2 * n] = _ints(np.frombuffer(src, "<i2", n, a), processor)
+            ivals = np.frombuffer(src, "<i2", n, a)
+            if group == "ANALOG" and e["name"] == "OFFSET" and integer_scale:
+                ivals = np.full(n, analog_offset)
+            out[a : a + 2 * n] = _ints(ivals, processor)
         elif e["type"] == 4:
             vals = np.frombuffer(src, "<f4", n, a)
-            if groups.get(e["gid"]) == "POINT" and e["name"] == "SCALE" and integer_scale:
+            if group == "POINT" and e["name"] == "SCALE" and integer_scale:
                 vals = np.array([integer_scale], dtype="<f4")
+            if group == "ANALOG" and e["name"] == "SCALE" and integer_scale:
+                vals = np.full(n, ANALOG_SCALE, dtype="<f4")
             out[a : a + 4 * n] = _floats(vals, processor)
     words = np.frombuffer(src, "<f4", offset=(data_block - 1) * 512)
     stride = 4 * n_points + n_analog
@@ -250,7 +335,7 @@ def transcode(intel: bytes, processor: int, integer_scale: float | None = None) 
         ints = np.round(np.nan_to_num(pts) / integer_scale)
         ints[..., 3] = 0
         ints[gap] = (0, 0, 0, -1)
-        ana = np.round(frames[:, 4 * n_points :] * 1000)
+        ana = np.round(frames[:, 4 * n_points :] / ANALOG_SCALE) + abs(analog_offset)
         block = np.concatenate([ints.reshape(n_frames, -1), ana], axis=1)
         out += _ints(block.ravel(), processor)
     out += bytes(-len(out) % 512)
@@ -277,24 +362,32 @@ def test_synthetic_formats_match_ezc3d_and_the_written_values(synthetic, process
     folder, intel, pts = synthetic
     path = folder / f"p{processor}_{'int' if iscale else 'float'}.c3d"
     path.write_bytes(transcode(intel.read_bytes(), processor, iscale))
-    fast = read_c3d_fast(path)
+    fast = read_c3d_fast(path, analogs=True)
     # the column-by-column decoding of long trials gives the same trial
     import gaitangles.io.c3d_fast as c3d_fast
 
     monkeypatch.setattr(c3d_fast, "_SMALL", 0)
-    assert_same_trial(fast, read_c3d_fast(path))
+    assert_same_trial(fast, read_c3d_fast(path, analogs=True), analogs=True)
     monkeypatch.undo()
     if processor == 86:
         # ezc3d 1.7 refuses MIPS files ("not supported yet"): the reference is the same
         # content as an Intel file, read by ezc3d
         intel_twin = folder / f"p84_{'int' if iscale else 'float'}_twin.c3d"
         intel_twin.write_bytes(transcode(intel.read_bytes(), 84, iscale))
-        assert_same_trial(read_c3d(intel_twin), fast.with_changes(source=intel_twin))
+        assert_same_trial(read_c3d(intel_twin), fast.with_changes(source=intel_twin),
+                          analogs=True)
         with pytest.raises(RuntimeError, match="MIPS"):
             ezc3d.c3d(str(path))
         path = intel_twin
     else:
-        assert_same_trial(read_c3d(path), fast)
+        assert_same_trial(read_c3d(path), fast, analogs=True)
+    # the analog values written: (word - offset) * SCALE * GEN_SCALE recovers them
+    t = np.arange(2 * N_FRAMES) / 240.0
+    written = np.stack([np.sin(t), np.cos(3 * t)], 1).round(4)
+    assert fast.analogs is not None and fast.analogs.shape == (2 * N_FRAMES, 2)
+    assert fast.analog_rate == 240.0 and fast.analog_labels == ("EMG1", "EMG2")
+    np.testing.assert_allclose(fast.analogs, written, rtol=0,
+                               atol=0.5 * ANALOG_SCALE * 1.0001 if iscale else 1e-6)
     # ezc3d reads the transcoded file as it reads the ezc3d-written original
     ez_new = ezc3d.c3d(str(path))
     ez_old = ezc3d.c3d(str(intel))
@@ -504,3 +597,66 @@ def test_a_minimal_ezc3d_written_file_is_read(tmp_path: Path) -> None:
     c.write(str(path))
     assert_same_trial(read_c3d(path), read_trial(path))
     np.testing.assert_array_equal(read_trial(path).markers["B"][:, 2], pts[2, 1] * 1.0)
+
+
+def test_unsigned_integer_analogs_follow_the_standard(tmp_path: Path) -> None:
+    """ANALOG:FORMAT UNSIGNED: 16-bit words 0-65535, offset 32768 stored as -32768 (as Vicon
+    does). The words written are recovered by the standard's formula; ezc3d 1.7.2 ignores
+    FORMAT and reads the words of 32768 and above as negative (65536 words lower)."""
+    rng = np.random.default_rng(3)
+    intel = tmp_path / "unsigned_src.c3d"
+    _write_intel(intel, _synthetic_points(rng), analog_format="UNSIGNED")
+    path = tmp_path / "unsigned_int.c3d"
+    path.write_bytes(transcode(intel.read_bytes(), 84, 0.001, analog_offset=-32768))
+    fast = read_c3d_fast(path, analogs=True)
+    t = np.arange(2 * N_FRAMES) / 240.0
+    written = np.stack([np.sin(t), np.cos(3 * t)], 1).round(4)
+    assert fast.analogs is not None
+    np.testing.assert_allclose(fast.analogs, written, rtol=0, atol=0.5 * ANALOG_SCALE * 1.0001)
+    ref = read_c3d(path)
+    assert ref.analogs is not None
+    high = np.round(written / ANALOG_SCALE) + 32768 >= 32768
+    assert high.any() and (~high).any()
+    np.testing.assert_array_equal(ref.analogs[~high], fast.analogs[~high])
+    step = 65536 * np.float64(np.float32(ANALOG_SCALE))  # ANALOG:SCALE is stored as float32
+    np.testing.assert_allclose(ref.analogs[high], fast.analogs[high] - step,
+                               rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", [1, 2, 3, 4])
+def test_every_plate_type_matches_ezc3d(tmp_path: Path, kind: int) -> None:
+    """FORCE_PLATFORM TYPE 1-4 (CORNERS, ORIGIN, CHANNEL, CAL_MATRIX, ZERO) and the plates'
+    analog channels: the fast reader and the ezc3d path value for value."""
+    from kinetics_builders import write_plate_c3d
+
+    path = tmp_path / f"type{kind}.c3d"
+    write_plate_c3d(path, kind)
+    fast = read_c3d_fast(path, analogs=True)
+    assert_same_trial(read_c3d(path), fast, analogs=True)
+    (plate,) = fast.force_plates
+    assert plate.type == kind and len(plate.channels) == (8 if kind == 3 else 6)
+    assert (plate.cal_matrix is not None) == (kind == 4)
+    assert plate.zero == (1, 0)
+
+
+@pytest.mark.reference
+@pytest.mark.parametrize("rel", ["biomechZoo/HC002D/Straight/HC002D06.c3d",
+                                 "openma-data/plugingait/PiGKad_Motion_FootFlat.c3d",
+                                 "BTKData/others/FunctionalWalk.c3d"])
+def test_kinetics_equal_through_both_readers(rel: str) -> None:
+    """The kinetics of a trial read by the fast reader are those of the ezc3d path, bit for
+    bit (what moved the commands' kinetics onto the fast reader may not change them)."""
+    import warnings
+
+    from gaitangles.kinetics import compute_kinetics
+
+    path = shared_file(rel)
+    results = []
+    for engine in ("ezc3d", "fast"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            results.append(compute_kinetics(read_trial(path, engine=engine, analogs=True)))
+    ref, fast = results
+    assert list(ref.outputs) == list(fast.outputs) and ref.outputs
+    for name in ref.outputs:
+        np.testing.assert_array_equal(ref.outputs[name], fast.outputs[name], err_msg=name)

@@ -264,7 +264,8 @@ def _read(path: Path, definition: str, engine: str, gait_params: bool = False,
         if gait_params and labels is not None:
             labels = labels | {"LTOE", "RTOE"}
         return read_trial(path, engine="fast", labels=labels)
-    # the kinetics need the analog channels, which only the ezc3d path decodes
+    # the kinetics need the analog channels: read_trial(analogs=True) decodes them (fast
+    # reader for engine 'auto', ezc3d for 'ezc3d')
     return read_trial(path, engine="auto" if engine == "fast" else engine, analogs=kinetics)
 
 

@@ -36,9 +36,9 @@ def read_trial(
         two share one set of layout checks, :mod:`gaitangles.io.c3d_format`).
     analogs : bool
         Also read the analog channels and force platforms (``Trial.analogs``,
-        ``Trial.force_plates``; needed by the kinetics). They are decoded through ezc3d, so
-        with ``engine="auto"`` this reads the file through ezc3d; the fast reader leaves
-        them empty.
+        ``Trial.force_plates``; needed by the kinetics). Both engines decode them, value
+        for value the same (``tests/test_c3d_fast.py``); without it the fast reader leaves
+        them empty (the ezc3d path always fills them).
     **kwargs
         Passed to the C3D reader: ``allow_truncated``, ``subject_prefix`` (the subject to
         read when the labels carry several); with the fast reader also ``labels``, the
@@ -68,11 +68,11 @@ def read_trial(
         return read_nexus_csv(p)
     if reader is read_trc:
         return read_trc(p)
-    if engine == "ezc3d" or (analogs and engine == "auto"):
+    if engine == "ezc3d":
         return read_c3d(p, **kwargs)  # type: ignore[arg-type]
     from .c3d_fast import read_c3d_fast
 
-    return read_c3d_fast(p, **kwargs)  # type: ignore[arg-type]
+    return read_c3d_fast(p, analogs=analogs, **kwargs)  # type: ignore[arg-type]
 
 
 class _NotFound(InvalidFileError, FileNotFoundError):

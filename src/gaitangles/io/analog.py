@@ -2,12 +2,20 @@
 
 Analog samples are scaled as the standard says::
 
-    value = (raw - ANALOG:OFFSET[i]) * ANALOG:SCALE[i] * ANALOG:GEN_SCALE
+    value = (raw - |ANALOG:OFFSET[i]|) * ANALOG:SCALE[i] * ANALOG:GEN_SCALE
 
-(ezc3d applies this itself on the ezc3d path; :func:`scale_analogs` is the formula, for
-raw words read elsewhere). The analog rate is ``ANALOG:RATE``; there are
-``round(analog rate / point rate)`` samples per video frame, and sample ``k`` of frame
-``i`` (both from 0) is row ``i * samples_per_frame + k``.
+``SCALE``/``OFFSET`` continue in ``SCALE2``/``OFFSET2``... past 255 channels, as the labels
+do. The offset's magnitude is used: an ``UNSIGNED`` file's offset of 32768 does not fit the
+signed 16-bit ``OFFSET`` and is stored as -32768 (BTK's ``FunctionalWalk.c3d``); ezc3d reads
+it so too. The subtraction is done in float32 and the products in float64, in this order,
+as ezc3d does, so both C3D paths give the same bits (:func:`scale_analogs`; the ezc3d path
+lets ezc3d apply it, the fast reader applies it to the words it decodes). Integer words are
+signed unless ``ANALOG:FORMAT`` says ``UNSIGNED`` (the standard; ezc3d 1.7.2 ignores
+FORMAT, which no real file of ../shared/data combines with integer storage).
+
+The analog rate is ``ANALOG:RATE``; there are ``round(analog rate / point rate)`` samples
+per video frame, and sample ``k`` of frame ``i`` (both from 0) is row
+``i * samples_per_frame + k``.
 
 The FORCE_PLATFORM group describes each plate: ``TYPE`` (1-4), ``CORNERS`` (4 corners in
 lab coordinates, mm, numbered as the standard says: corner 1 in the plate's +x +y
@@ -33,6 +41,8 @@ __all__ = [
     "scale_analogs",
     "force_plates_from_parameters",
     "analogs_from_ezc3d",
+    "analog_block",
+    "channel_parameter",
     "CHANNELS_PER_TYPE",
 ]
 
@@ -124,13 +134,18 @@ def scale_analogs(
     Returns
     -------
     ndarray, shape (n_samples, n_channels)
-        ``(raw - offset) * scale * gen_scale``.
+        ``((raw - |offset|) * scale) * gen_scale``: the difference in float32, the
+        products in float64 (ezc3d's arithmetic, bit for bit).
     """
-    raw = np.asarray(raw, dtype=np.float64)
+    raw = np.asarray(raw)
     n = raw.shape[1]
-    off = _padded(offset, n, 0.0)
+    off = np.abs(_padded(offset, n, 0.0)).astype(np.float32)
     sc = _padded(scale, n, 1.0)
-    return np.asarray((raw - off) * (sc * float(gen_scale)), dtype=np.float64)
+    diff = np.subtract(raw, off, dtype=np.float32)
+    out = diff.astype(np.float64)
+    out *= sc
+    out *= np.float64(gen_scale)
+    return out
 
 
 def _padded(values: Any, n: int, fill: float) -> NDArray[np.float64]:
@@ -138,12 +153,17 @@ def _padded(values: Any, n: int, fill: float) -> NDArray[np.float64]:
     return np.concatenate([v, np.full(n - v.size, fill)])
 
 
-def _strings(value: Any) -> list[str]:
-    if value is None:
-        return []
-    if isinstance(value, str):
-        return [value]
-    return [str(v).strip() for v in list(value)]
+def channel_parameter(analog: Mapping[str, Any], name: str) -> list[Any]:
+    """``ANALOG:<name>`` with its continuations ``<name>2``, ``<name>3``... as one list
+    (files with more than 255 channels split LABELS, SCALE, OFFSET, UNITS so)."""
+    values: list[Any] = []
+    key, k = name, 2
+    while key in analog:
+        v = analog[key]
+        values += [v] if isinstance(v, str) else list(np.ravel(v) if isinstance(
+            v, np.ndarray) else v)
+        key, k = f"{name}{k}", k + 1
+    return values
 
 
 def _first(value: Any, default: float = 0.0) -> float:
@@ -207,32 +227,31 @@ def force_plates_from_parameters(
     return tuple(plates)
 
 
-def analogs_from_ezc3d(ez: Any, params: Mapping[str, Mapping[str, Any]], n_frames: int,
-                       point_rate: float) -> AnalogBlock | None:
-    """The analog channels and plates of an ``ezc3d.c3d`` object (None without analogs).
+def analog_block(
+    values: NDArray[np.float64],
+    params: Mapping[str, Mapping[str, Any]],
+    point_rate: float,
+    n_frames: int,
+    default_rate: float = 0.0,
+) -> AnalogBlock:
+    """The :class:`AnalogBlock` of scaled samples and the trial's parameters.
 
-    ezc3d scales the samples itself (:func:`scale_analogs`'s formula). The samples are
-    transposed once to time-first ``(n_samples, n_channels)``; only the samples of the
-    ``n_frames`` frames kept are returned (a truncated file keeps its complete frames).
+    One rule for both C3D paths: only the samples of the ``n_frames`` frames kept are
+    kept (a truncated file keeps its complete frames), labels are ``ANALOG:LABELS``
+    (then ``LABELS2``...) padded with ``Channel<i>``, units ``ANALOG:UNITS`` padded with
+    ``""``, the rate ``ANALOG:RATE`` (``default_rate`` when absent), the plates
+    :func:`force_plates_from_parameters`. ``values`` is marked read-only, not copied.
     """
-    data = np.asarray(ez["data"].get("analogs", np.zeros((1, 0, 0))), dtype=np.float64)
     analog = params.get("ANALOG", {})
-    if data.ndim != 3 or data.shape[1] == 0 or data.shape[2] == 0:
-        return None
-    rate = _first(analog.get("RATE"), 0.0) or float(ez["header"]["analogs"]["frame_rate"])
-    values = np.ascontiguousarray(data[0].T)
+    rate = _first(analog.get("RATE"), 0.0) or float(default_rate)
     if point_rate > 0 and rate > 0:
         spf = int(round(rate / point_rate))
         values = values[: n_frames * spf] if spf > 0 else values
     values.flags.writeable = False
     n_ch = values.shape[1]
-    labels = _strings(analog.get("LABELS"))
-    k = 2
-    while f"LABELS{k}" in analog:
-        labels += _strings(analog[f"LABELS{k}"])
-        k += 1
+    labels = [str(v).strip() for v in channel_parameter(analog, "LABELS")]
     labels = (labels + [f"Channel{i + 1}" for i in range(len(labels), n_ch)])[:n_ch]
-    units = _strings(analog.get("UNITS"))
+    units = [str(v).strip() for v in channel_parameter(analog, "UNITS")]
     units = (units + [""] * n_ch)[:n_ch]
     return AnalogBlock(
         values=values,
@@ -241,3 +260,19 @@ def analogs_from_ezc3d(ez: Any, params: Mapping[str, Mapping[str, Any]], n_frame
         units=tuple(units),
         force_plates=force_plates_from_parameters(params),
     )
+
+
+def analogs_from_ezc3d(ez: Any, params: Mapping[str, Mapping[str, Any]], n_frames: int,
+                       point_rate: float) -> AnalogBlock | None:
+    """The analog channels and plates of an ``ezc3d.c3d`` object (None without analogs).
+
+    ezc3d scales the samples itself (:func:`scale_analogs`'s formula). The samples are
+    transposed once to time-first ``(n_samples, n_channels)``; the rest is
+    :func:`analog_block`, which the fast reader shares.
+    """
+    data = np.asarray(ez["data"].get("analogs", np.zeros((1, 0, 0))), dtype=np.float64)
+    if data.ndim != 3 or data.shape[1] == 0 or data.shape[2] == 0:
+        return None
+    values = np.ascontiguousarray(data[0].T)
+    return analog_block(values, params, point_rate, n_frames,
+                        default_rate=float(ez["header"]["analogs"]["frame_rate"]))

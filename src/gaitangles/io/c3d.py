@@ -89,7 +89,7 @@ def _scalar(value: Any) -> float | None:
     return float(arr[0]) if arr.size else None
 
 
-def _point_labels(point: dict[str, Any], n_points: int) -> list[str]:
+def _point_labels(point: Mapping[str, Any], n_points: int) -> list[str]:
     labels = _strings(point.get("LABELS"))
     k = 2
     while f"LABELS{k}" in point:
@@ -263,7 +263,8 @@ def assemble_trial(
 
     ``arrays`` are the points by label (prefix stripped), (n_frames, 3), in the file's
     unit with gaps already NaN; markers are scaled to mm, outputs are not. ``analog``
-    (:func:`gaitangles.io.analog.analogs_from_ezc3d`) fills the analog fields.
+    (:func:`gaitangles.io.analog.analog_block`, from either reader) fills the analog
+    fields; the trial keeps its arrays without copying them.
     ``subjects``: every subject prefix (the one read first); unless ``chosen``, more than
     one is warned about.
     """

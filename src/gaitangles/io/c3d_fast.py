@@ -1,4 +1,4 @@
-"""A vectorised, memory-mapped C3D point reader (``read_trial(path, engine="fast")``).
+"""A vectorised, memory-mapped C3D point and analog reader (``read_trial(path, engine="fast")``).
 
 ezc3d (the reference reader and the writer, :mod:`gaitangles.io.c3d`) decodes every
 point, analog sample and parameter into C++ then Python objects; for a batch job that
@@ -15,7 +15,11 @@ only needs some markers this costs 30-100 times the time of reading the bytes
   ``POINT:UNITS`` to mm, model outputs (``POINT:ANGLES``, ``FORCES``...) kept apart and
   unscaled, ``EVENT`` and ``PROCESSING`` read, and the capture frame numbering taken from
   ``TRIAL:ACTUAL_START_FIELD`` / ``ACTUAL_END_FIELD``, which also carry the frame count of
-  captures longer than 65535 frames (the 16-bit header cannot; ezc3d 1.7 stops at 65535).
+  captures longer than 65535 frames (the 16-bit header cannot; ezc3d 1.7 stops at 65535),
+* with ``analogs=True``, decodes the analog words out of the same map and scales them as
+  the C3D standard says (:mod:`gaitangles.io.analog`: ANALOG:SCALE, OFFSET, GEN_SCALE,
+  FORMAT, rate and samples per frame), and reads the FORCE_PLATFORM group, filling the
+  same ``Trial`` fields as the ezc3d path, value for value.
 
 It is checked value for value against ezc3d on every C3D of ``../shared/data`` and on
 synthetic files of every storage format and processor type (``tests/test_c3d_fast.py``).
@@ -35,6 +39,7 @@ from numpy.typing import NDArray
 
 from ..trial import Trial
 from ._common import duplicates, split_subjects
+from .analog import AnalogBlock, analog_block, channel_parameter, scale_analogs
 from .c3d import (
     _point_labels,
     _strings,
@@ -68,6 +73,8 @@ def _param_value(
         if len(dims) == 0:
             return [text.replace("\x00", "").rstrip(" ")]
         width = dims[0]
+        if len(dims) == 1 and width == 0:
+            return []  # as ezc3d: a one-dimensional text of width 0 holds no entry
         count = math.prod(dims[1:])
         # as ezc3d: NUL bytes dropped wherever they are, trailing blanks removed
         if "\x00" in text:
@@ -147,6 +154,7 @@ def read_c3d_fast(
     labels: Collection[str] | None = None,
     allow_truncated: bool = False,
     subject_prefix: str | None = None,
+    analogs: bool = False,
 ) -> Trial:
     """Read a C3D file into a :class:`~gaitangles.Trial`, decoding only some points.
 
@@ -161,6 +169,11 @@ def read_c3d_fast(
         Read a file shorter than its header declares, keeping the complete frames.
     subject_prefix : str, optional
         The subject to read in a trial of several; default: the first (with a warning).
+    analogs : bool
+        Also decode the analog channels and the FORCE_PLATFORM group (``Trial.analogs``,
+        ``analog_rate``, ``analog_labels``, ``analog_units``, ``force_plates``), scaled as
+        :mod:`gaitangles.io.analog` says; the ezc3d path fills them the same, value for
+        value.
 
     Returns
     -------
@@ -177,49 +190,127 @@ def read_c3d_fast(
     layout = check_c3d_layout(path, big_endian=True)
     layout.warn()
     params = parameter_groups(layout)
-    point = params.get("POINT", {})
     n_frames = frames_to_read(path, layout, allow_truncated)
-    n_points = layout.n_points
-    rate = float(layout.rate)
-    first = layout.capture_first
-    scale = layout.scale
-    is_float = layout.is_float
-    stride = 4 * n_points + layout.n_analog_per_frame
-    word = 4 if is_float else 2
-    data_start = layout.data_offset
-    processor = layout.processor
-
-    all_labels, prefix, subjects = split_subjects(_point_labels(dict(point), n_points),
+    point = params.get("POINT", {})
+    all_labels, prefix, subjects = split_subjects(_point_labels(point, layout.n_points),
                                                   subject_prefix, path)
-    units = (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
-    wanted = None if labels is None else set(labels)
-    index: dict[str, int] = {}
-    for i, lab in enumerate(all_labels):
-        if lab not in index and (wanted is None or lab in wanted):
-            index[lab] = i
-
-    arrays: dict[str, NDArray[np.float64]] = {}
-    if index and n_frames > 0 and n_points > 0:
-        decoded = _read_points(path, data_start, n_frames, stride * word, n_points, is_float,
-                               processor, abs(scale), list(index.values()))
-        arrays = dict(zip(index, decoded, strict=True))
-    storage = "float" if is_float else "integer"
-    return assemble_trial(path, arrays, params, rate=rate, first_frame=first,
-                          n_frames=n_frames, units=units, prefix=prefix, storage=storage,
+    index = _columns(all_labels, labels)
+    channels = _analog_channels(params, layout) if analogs else None
+    points, raw_analogs = _decode_data(path, layout, n_frames, list(index.values()), channels)
+    analog = None
+    if raw_analogs is not None:
+        analog = _scaled_analogs(raw_analogs, params, layout, n_frames)
+    return assemble_trial(path, dict(zip(index, points, strict=True)), params,
+                          rate=float(layout.rate), first_frame=layout.capture_first,
+                          n_frames=n_frames, units=_point_units(point), prefix=prefix,
+                          storage="float" if layout.is_float else "integer", analog=analog,
                           subjects=subjects, duplicate_labels=duplicates(all_labels),
                           chosen=subject_prefix is not None)
 
 
-def _read_points(
-    path: Path,
-    offset: int,
+def _point_units(point: Mapping[str, Any]) -> str:
+    """``POINT:UNITS`` (``"mm"`` when absent or blank)."""
+    return (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
+
+
+def _columns(all_labels: list[str], wanted: Collection[str] | None) -> dict[str, int]:
+    """Label -> point column to decode: the first column of each label in ``wanted``
+    (every label when ``wanted`` is None), in file order."""
+    keep = None if wanted is None else set(wanted)
+    index: dict[str, int] = {}
+    for i, lab in enumerate(all_labels):
+        if lab not in index and (keep is None or lab in keep):
+            index[lab] = i
+    return index
+
+
+def _analog_channels(params: Mapping[str, Mapping[str, Any]], layout: C3DLayout) -> int:
+    """Analog channels per sample: ``ANALOG:USED`` (0 when the frames hold no analogs).
+
+    The layout checks have made ``USED`` x samples per frame equal the header's analog
+    words per frame.
+    """
+    if layout.n_analog_per_frame == 0:
+        return 0
+    used = params.get("ANALOG", {}).get("USED")
+    n = int(np.ravel(used)[0]) if used is not None and np.size(used) else 0
+    return n if n > 0 and layout.n_analog_per_frame % n == 0 else 0
+
+
+def _decode_data(
+    path: Path, layout: C3DLayout, n_frames: int, columns: list[int], channels: int | None
+) -> tuple[list[NDArray[np.float64]], NDArray[Any] | None]:
+    """Map the data section once and decode the point ``columns`` and, when ``channels``,
+    the analog words.
+
+    Returns
+    -------
+    points : list of ndarray, each (n_frames, 3) float64
+        See :func:`_read_points`.
+    analogs : ndarray, shape (n_frames * samples_per_frame, channels), or None
+        The analog words as stored (float32, int16 or uint16), owning their memory.
+    """
+    want_analogs = bool(channels) and layout.n_analog_per_frame > 0
+    if n_frames <= 0 or not (want_analogs or (columns and layout.n_points > 0)):
+        return [], None
+    frame_bytes = layout.frame_bytes
+    points: list[NDArray[np.float64]] = []
+    raw = None
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        frames = np.frombuffer(mm, dtype=np.uint8, count=n_frames * frame_bytes,
+                               offset=layout.data_offset).reshape(n_frames, frame_bytes)
+        if columns and layout.n_points > 0:
+            points = _read_points(frames, layout, columns)
+        if want_analogs:
+            raw = _analog_words(frames, layout, int(channels or 0))
+        del frames  # release the buffer before the map closes
+    return points, raw
+
+
+def _analog_words(frames: NDArray[np.uint8], layout: C3DLayout, channels: int) -> NDArray[Any]:
+    """The analog words of every frame, (n_frames * samples_per_frame, channels), as stored
+    (DEC floats converted to IEEE float32; integers signed, unsigned with
+    ``ANALOG:FORMAT`` ``UNSIGNED``: see :func:`_analog_dtype`)."""
+    word = 4 if layout.is_float else 2
+    start = 4 * layout.n_points * word
+    block = np.array(frames[:, start : start + layout.n_analog_per_frame * word])  # a copy
+    n = block.shape[0] * (layout.n_analog_per_frame // channels)
+    big = layout.processor == PROCESSOR_SGI
+    if layout.is_float and layout.processor == PROCESSOR_DEC:
+        return dec_to_ieee(block.view("<u2").reshape(n, 2 * channels))
+    if layout.is_float:
+        words = block.view(">f4" if big else "<f4")
+    else:
+        unsigned = _analog_format(layout) == "UNSIGNED"
+        words = block.view((">" if big else "<") + ("u2" if unsigned else "i2"))
+    return words.reshape(n, channels)
+
+
+def _analog_format(layout: C3DLayout) -> str:
+    """``ANALOG:FORMAT`` upper case (``"SIGNED"`` when absent)."""
+    rec = layout.lookup.get("ANALOG", {}).get("FORMAT")
+    values = rec.strings() if rec is not None else []
+    return values[0].decode("latin-1").strip().upper() if values else "SIGNED"
+
+
+def _scaled_analogs(
+    raw: NDArray[Any], params: Mapping[str, Mapping[str, Any]], layout: C3DLayout,
     n_frames: int,
-    frame_bytes: int,
-    n_points: int,
-    is_float: bool,
-    processor: int,
-    scale: float,
-    columns: list[int],
+) -> AnalogBlock:
+    """Scale the analog words (:func:`gaitangles.io.analog.scale_analogs`) and gather the
+    channel metadata and the plates (:func:`gaitangles.io.analog.analog_block`)."""
+    analog = params.get("ANALOG", {})
+    gen = analog.get("GEN_SCALE")
+    gen_scale = float(np.ravel(gen)[0]) if gen is not None and np.size(gen) else 1.0
+    values = scale_analogs(raw, channel_parameter(analog, "OFFSET"),
+                           channel_parameter(analog, "SCALE"), gen_scale)
+    spf = layout.n_analog_per_frame // raw.shape[1]
+    return analog_block(values, params, float(layout.rate), n_frames,
+                        default_rate=float(layout.rate) * spf)
+
+
+def _read_points(
+    frames: NDArray[np.uint8], layout: C3DLayout, columns: list[int]
 ) -> list[NDArray[np.float64]]:
     """Decode some points out of the memory-mapped data section.
 
@@ -234,6 +325,8 @@ def _read_points(
     list of ndarray, each shape (n_frames, 3), float64
         One per column, in order (see :func:`_decode_point`).
     """
+    is_float, processor = layout.is_float, layout.processor
+    n_frames = frames.shape[0]
     unit = 16 if is_float else 8
     big = processor == PROCESSOR_SGI
     word: np.dtype[Any]
@@ -243,23 +336,21 @@ def _read_points(
         word, per = np.dtype(">f4" if big else "<f4"), 4
     else:
         word, per = np.dtype(">i2" if big else "<i2"), 4
+    scale = abs(layout.scale)
     out: list[NDArray[np.float64]] = []
-    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-        raw = np.frombuffer(mm, dtype=np.uint8, count=n_frames * frame_bytes, offset=offset)
-        units = raw.reshape(n_frames, frame_bytes)[:, : n_points * unit].view(
-            np.complex128 if is_float else np.int64)
-        # columns are decoded in groups of up to _SMALL samples: one decode per group
-        # (per-call overhead dominates short trials), temporaries bounded for long ones
-        per_group = max(1, _SMALL // max(n_frames, 1))
-        for lo in range(0, len(columns), per_group):
-            group = columns[lo : lo + per_group]
-            block = np.empty((len(group), n_frames), dtype=units.dtype)
-            for j, c in enumerate(group):
-                block[j] = units[:, c]
-            xyz = _decode_point(block.view(word).reshape(len(group) * n_frames, per),
-                                is_float, processor, scale)
-            out.extend(xyz.reshape(len(group), n_frames, 3))
-        del units, raw  # release the buffer before the map closes
+    units = frames[:, : layout.n_points * unit].view(np.complex128 if is_float else np.int64)
+    # columns are decoded in groups of up to _SMALL samples: one decode per group
+    # (per-call overhead dominates short trials), temporaries bounded for long ones
+    per_group = max(1, _SMALL // max(n_frames, 1))
+    for lo in range(0, len(columns), per_group):
+        group = columns[lo : lo + per_group]
+        block = np.empty((len(group), n_frames), dtype=units.dtype)
+        for j, c in enumerate(group):
+            block[j] = units[:, c]
+        xyz = _decode_point(block.view(word).reshape(len(group) * n_frames, per),
+                            is_float, processor, scale)
+        out.extend(xyz.reshape(len(group), n_frames, 3))
+    del units
     return out
 
 
