@@ -218,8 +218,13 @@ def _sort_points(
 def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict[str, float], str]:
     """Numeric PROCESSING values, and the MANUFACTURER software line."""
     subject: dict[str, float] = {}
-    for name, value in params.get("PROCESSING", {}).items():
-        v = _scalar(value)
+    processing = params.get("PROCESSING", {})
+    # the fast reader's groups decode a first number alone (a Nexus file holds dozens)
+    first = getattr(processing, "scalar", None)
+    for name in processing:
+        v = first(name) if first is not None else None
+        if v is None:
+            v = _scalar(processing[name])
         if v is not None and np.isfinite(v):
             subject[name] = v
     manu = params.get("MANUFACTURER", {})

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import mmap
 import os
+import struct
 from collections.abc import Collection, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -50,7 +51,9 @@ from .c3d_format import (
     PROCESSOR_INTEL,
     PROCESSOR_SGI,
     C3DLayout,
+    Entry,
     check_c3d_layout,
+    dec_float,
     dec_to_ieee,
     frames_to_read,
 )
@@ -101,22 +104,45 @@ def _param_value(
 
 class _LazyGroup(Mapping[str, Any]):
     """One parameter group; each value is decoded on first access (batch jobs read a
-    handful of the hundreds of parameters a Nexus file holds)."""
+    handful of the hundreds of parameters a Nexus file holds), straight from the
+    parameter section's bytes (no record objects, no copies until then)."""
 
-    __slots__ = ("_raw", "_done", "_processor")
+    __slots__ = ("_raw", "_done", "_processor", "_section")
 
-    def __init__(self, processor: int) -> None:
-        self._raw: dict[str, tuple[int, tuple[int, ...], bytes]] = {}
+    def __init__(self, processor: int, section: bytes = b"") -> None:
+        self._raw: dict[str, Entry] = {}
         self._done: dict[str, Any] = {}
         self._processor = processor
+        self._section = section
 
     def __getitem__(self, name: str) -> Any:
         try:
             return self._done[name]
         except KeyError:
-            kind, dims, data = self._raw[name]
-            value = self._done[name] = _param_value(kind, dims, data, self._processor)
+            e = self._raw[name]
+            value = self._done[name] = _param_value(e[7], e[8], self._section[e[3] : e[4]],
+                                                    self._processor)
             return value
+
+    def scalar(self, name: str) -> float | None:
+        """The first value of a numeric parameter as a float, decoded alone (what
+        ``float(np.ravel(group[name])[0])`` gives); None when it has none. Text is
+        decoded in full (its number, if any, is what the caller parses)."""
+        e = self._raw[name]
+        kind, start = e[7], e[3]
+        if kind == -1 or e[4] == start:
+            return None
+        sec, proc = self._section, self._processor
+        if kind == 4:
+            if proc == PROCESSOR_DEC:
+                return dec_float(sec[start : start + 4])
+            return float(_F32_BE.unpack_from(sec, start)[0] if proc == PROCESSOR_SGI
+                         else _F32_LE.unpack_from(sec, start)[0])
+        if kind == 2:
+            return float(_I16_BE.unpack_from(sec, start)[0] if proc == PROCESSOR_SGI
+                         else _I16_LE.unpack_from(sec, start)[0])
+        v = sec[start]
+        return float(v - 256 if v > 127 else v)
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._raw)
@@ -128,23 +154,29 @@ class _LazyGroup(Mapping[str, Any]):
         return f"<C3D parameter group: {', '.join(self._raw)}>"
 
 
+_F32_LE, _F32_BE = struct.Struct("<f"), struct.Struct(">f")
+_I16_LE, _I16_BE = struct.Struct("<h"), struct.Struct(">h")
+
+
 def parameter_groups(layout: C3DLayout) -> dict[str, Mapping[str, Any]]:
     """The parameters of a checked layout as ``{group: {name: value}}``, values decoded
     on first access (see :func:`_param_value`), groups in group-id order.
 
     Names are as stored; a name repeated in a group keeps its last value, as in ezc3d.
     """
+    entries = layout.entries
     names: dict[int, str] = {}
-    for r in layout.records:
-        if r.is_group:
-            names.setdefault(-r.group_id, r.name.decode("utf-8", "surrogateescape"))
+    for e in entries:
+        if e[0] < 0:
+            names.setdefault(-e[0], e[1].decode("utf-8", "surrogateescape"))
     out: dict[str, _LazyGroup] = {}
     for _, gname in sorted(names.items()):
-        out.setdefault(gname, _LazyGroup(layout.processor))
-    for r in layout.records:
-        if not r.is_group and r.group_id in names:
-            out[names[r.group_id]]._raw[r.name.decode("utf-8", "surrogateescape")] = (
-                r.dtype, r.dims, r.data)
+        out.setdefault(gname, _LazyGroup(layout.processor, layout.section))
+    by_id = {gid: out[gname] for gid, gname in names.items()}
+    for e in entries:
+        group = by_id.get(e[0])
+        if group is not None:
+            group._raw[e[1].decode("utf-8", "surrogateescape")] = e
     return dict(out)
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import struct
 import warnings
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,7 @@ __all__ = [
     "dec_float",
     "parameter_lookup",
     "parse_parameter_section",
+    "walk_parameter_section",
     "PROCESSOR_INTEL",
     "PROCESSOR_DEC",
     "PROCESSOR_SGI",
@@ -163,23 +165,29 @@ class ParamRecord:
         return []
 
 
-def parse_parameter_section(
+#: One record of a walked parameter section, without copies of its bytes:
+#: ``(group_id, name, start, data_start, data_end, end, next_pos, dtype, dims)``.
+#: ``name`` as stored; the record spans ``start``-``end`` (description included), the
+#: data ``data_start``-``data_end`` (a group: the description's length byte at
+#: ``data_start``, no data); ``next_pos`` is 0 for the last record.
+Entry = tuple[int, bytes, int, int, int, int, int, int, tuple[int, ...]]
+
+
+def walk_parameter_section(
     section: bytes, processor: int, path: Path | str = "<c3d>"
-) -> list[ParamRecord]:
-    """Split a parameter section (starting with its 4-byte header) into records.
+) -> list[Entry]:
+    """Walk a parameter section (starting with its 4-byte header) into :data:`Entry` s.
 
     Every offset and size is checked against the section's length, so a damaged section
-    raises :class:`InvalidFileError` instead of being read past its end.
-
-    Parameters
-    ----------
-    section : bytes
-        The parameter blocks, ``512 * n`` bytes from the first byte of the section.
-    processor : int
-        84 (Intel), 85 (DEC) or 86 (MIPS, big-endian).
+    raises :class:`InvalidFileError` instead of being read past its end. Nothing is copied
+    or decoded: the readers decode the few values they use from ``section`` on first
+    access (:func:`gaitangles.io.c3d_fast.parameter_groups`), the write-back materialises
+    :class:`ParamRecord` s (:func:`parse_parameter_section`).
     """
-    i16 = struct.Struct(">h" if processor == PROCESSOR_SGI else "<h")
-    records: list[ParamRecord] = []
+    big = processor == PROCESSOR_SGI
+    entries: list[Entry] = []
+    append = entries.append
+    dims: tuple[int, ...]
     pos = 4
     n = len(section)
     while pos + 2 <= n:
@@ -197,20 +205,19 @@ def parse_parameter_section(
         pos += n_chars
         if pos + 2 > n:
             raise InvalidFileError(_param_damage(path, "a record runs past the section"))
-        (offset,) = i16.unpack_from(section, pos)
-        if offset < 0:  # 0 marks the last record; a negative offset is not a C3D's
+        offset = (section[pos] << 8 | section[pos + 1]) if big else (
+            section[pos] | section[pos + 1] << 8)
+        if offset > 32767:  # 0 marks the last record; a negative offset is not a C3D's
             raise InvalidFileError(
-                _param_damage(path, f"record {name!r} has a negative offset ({offset})")
+                _param_damage(path, f"record {name!r} has a negative offset ({offset - 65536})")
             )
         next_pos = pos + offset if offset > 0 else 0
         pos += 2
         if gid < 0:
             if pos + 1 > n:
                 raise InvalidFileError(_param_damage(path, "a group runs past the section"))
-            dlen = section[pos]
-            desc = section[pos + 1 : pos + 1 + dlen]
-            end = pos + 1 + dlen
-            rec = ParamRecord(gid, name, b"", desc=desc)
+            dtype, dims, data_start = 0, (), pos
+            data_end = pos
         else:
             if pos + 2 > n:
                 raise InvalidFileError(_param_damage(path, "a parameter runs past the section"))
@@ -228,27 +235,20 @@ def parse_parameter_section(
                 )
             dims = tuple(section[pos : pos + ndim])
             pos += ndim
-            count = 1
-            for d in dims:
-                count *= d
-            size = _TYPE_SIZE[dtype] * count
+            size = _TYPE_SIZE[dtype]
+            for dim in dims:
+                size *= dim
             if pos + size + 1 > n:
                 raise InvalidFileError(
                     _param_damage(path, f"parameter {name!r} runs past the section")
                 )
-            data = section[pos : pos + size]
-            pos += size
-            dlen = section[pos]
-            desc = section[pos + 1 : pos + 1 + dlen]
-            end = pos + 1 + dlen
-            rec = ParamRecord(gid, name, b"", dtype, dims, data, desc)
+            data_start = pos
+            data_end = pos = pos + size
+        end = pos + 1 + section[pos]
         if end > n:
             raise InvalidFileError(_param_damage(path, f"record {name!r} runs past the section"))
-        rec.pos = start
         if next_pos == 0 or next_pos <= start:
-            rec.raw = section[start:end]
-            rec.last = True
-            records.append(rec)
+            append((gid, name, start, data_start, data_end, end, 0, dtype, dims))
             break
         if next_pos > n:
             raise InvalidFileError(
@@ -258,11 +258,46 @@ def parse_parameter_section(
             raise InvalidFileError(
                 _param_damage(path, f"record {name!r} overlaps the next record")
             )
-        rec.slack = next_pos - end
-        rec.raw = section[start : max(next_pos, end)]
-        records.append(rec)
+        append((gid, name, start, data_start, data_end, end, next_pos, dtype, dims))
         pos = next_pos
-    return records
+    return entries
+
+
+def record_from_entry(section: bytes, e: Entry) -> ParamRecord:
+    """The :class:`ParamRecord` of one walked record (its bytes copied out of ``section``)."""
+    gid, name, start, ds, de, end, nxt, dtype, dims = e
+    if gid < 0:
+        rec = ParamRecord(gid, name, b"", desc=section[ds + 1 : end])
+    else:
+        rec = ParamRecord(gid, name, b"", dtype, dims, section[ds:de], section[de + 1 : end])
+    rec.pos = start
+    if nxt == 0:
+        rec.raw = section[start:end]
+        rec.last = True
+    else:
+        rec.slack = nxt - end
+        rec.raw = section[start : max(nxt, end)]
+    return rec
+
+
+def parse_parameter_section(
+    section: bytes, processor: int, path: Path | str = "<c3d>"
+) -> list[ParamRecord]:
+    """Split a parameter section (starting with its 4-byte header) into records.
+
+    Every offset and size is checked against the section's length, so a damaged section
+    raises :class:`InvalidFileError` instead of being read past its end
+    (:func:`walk_parameter_section`).
+
+    Parameters
+    ----------
+    section : bytes
+        The parameter blocks, ``512 * n`` bytes from the first byte of the section.
+    processor : int
+        84 (Intel), 85 (DEC) or 86 (MIPS, big-endian).
+    """
+    return [record_from_entry(section, e) for e in walk_parameter_section(section, processor,
+                                                                          path)]
 
 
 def _param_damage(path: Path | str, what: str) -> str:
@@ -348,30 +383,106 @@ _NEED_A_VALUE = frozenset({
 })
 
 
-def _check_types(path: Path, lookup: dict[str, dict[str, ParamRecord]]) -> None:
-    """Refuse parameters whose data type ezc3d cannot read (crash, hang or garbage)."""
-    for gname, group in lookup.items():
-        for pname, rec in group.items():
+def _check_types(path: Path, layout: C3DLayout) -> None:
+    """Refuse parameters whose data type ezc3d cannot read (crash, hang or garbage).
+
+    Every parameter the readers see (the last of a repeated name) is checked, from the
+    walked entries: no record is decoded.
+    """
+    entries = layout.entries
+    for gname, group in layout.index.items():
+        for pname, k in group.items():
+            e = entries[k]
+            dtype, dims = e[7], e[8]
             allowed = PARAMETER_TYPES.get((gname, pname))
             if allowed is None and gname == "POINT" and pname[:6] in ("LABELS", "DESCRI"):
                 allowed = _CHAR  # LABELS2, DESCRIPTIONS3...
-            if allowed is not None and rec.dtype not in allowed:
+            if allowed is not None and dtype not in allowed:
                 want = " or ".join(_TYPE_NAME[t] for t in sorted(allowed, key=abs))
                 raise InvalidFileError(
                     f"{path}: damaged C3D: parameter {gname}:{pname} is stored as "
-                    f"{_TYPE_NAME[rec.dtype]} where the C3D standard has {want}; {_FIX}"
+                    f"{_TYPE_NAME[dtype]} where the C3D standard has {want}; {_FIX}"
                 )
-            if (gname, pname) in _NEED_A_VALUE and not rec.data:
+            if e[4] == e[3] and (gname, pname) in _NEED_A_VALUE:
                 raise InvalidFileError(
                     f"{path}: damaged C3D: parameter {gname}:{pname} holds no value "
-                    f"(dimensions {rec.dims}); {_FIX}"
+                    f"(dimensions {dims}); {_FIX}"
                 )
-            if rec.dtype == -1 and not rec.dims:
+            if dtype == -1 and not dims:
                 # a character parameter without dimensions: ezc3d 1.7.2 segfaults on it
                 raise InvalidFileError(
                     f"{path}: damaged C3D: parameter {gname}:{pname} is text without "
                     f"dimensions (a C3D text parameter has at least one); {_FIX}"
                 )
+
+
+def _check_no_slack(path: Path, layout: C3DLayout) -> None:
+    """Every record must end where the next begins.
+
+    Every record of the real files (6 822 in 48) does; ezc3d 1.7.2 refuses one that does
+    not ("the format is not standard").
+    """
+    for e in layout.entries:
+        if e[6] and e[6] != e[5]:
+            raise InvalidFileError(
+                _param_damage(path, f"record {e[1]!r} ends {e[6] - e[5]} bytes before "
+                              "the next record")
+            )
+
+
+def _key(name: bytes) -> str:
+    """A record's name as looked up: upper case, blanks stripped (ParamRecord.key)."""
+    return name.decode("latin-1").strip().upper()
+
+
+def _index(entries: list[Entry]) -> dict[str, dict[str, int]]:
+    """``{GROUP: {PARAM: entry number}}``: :func:`parameter_lookup` over entries (a
+    repeated name keeps its last record, as ezc3d does)."""
+    groups = {-e[0]: _key(e[1]) for e in entries if e[0] < 0}
+    out: dict[str, dict[str, int]] = {g: {} for g in groups.values()}
+    for k, e in enumerate(entries):
+        g = groups.get(e[0])
+        if g is not None:
+            out[g][_key(e[1])] = k
+    return out
+
+
+class _RecordGroup(Mapping[str, ParamRecord]):
+    """One group of :attr:`C3DLayout.lookup`: records materialised on first access."""
+
+    __slots__ = ("_layout", "_names")
+
+    def __init__(self, layout: C3DLayout, names: dict[str, int]) -> None:
+        self._layout = layout
+        self._names = names
+
+    def __getitem__(self, name: str) -> ParamRecord:
+        return self._layout.record_at(self._names[name])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+class _Lookup(Mapping[str, Mapping[str, ParamRecord]]):
+    """:attr:`C3DLayout.lookup`: ``{GROUP: {PARAM: record}}`` without materialising the
+    records nobody asks for."""
+
+    __slots__ = ("_layout",)
+
+    def __init__(self, layout: C3DLayout) -> None:
+        self._layout = layout
+
+    def __getitem__(self, group: str) -> Mapping[str, ParamRecord]:
+        return _RecordGroup(self._layout, self._layout.index[group])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._layout.index)
+
+    def __len__(self) -> int:
+        return len(self._layout.index)
 
 
 # ----------------------------------------------------------------------------- layout
@@ -402,14 +513,35 @@ class C3DLayout:
         self.data_start_block = data_start_block
         self.processor = processor
         self.rate = rate
-        self.records: list[ParamRecord] = []
-        self.lookup: dict[str, dict[str, ParamRecord]] = {}
+        #: The parameter section's bytes and its walked records (no copies).
+        self.section = b""
+        self.entries: list[Entry] = []
+        #: ``{GROUP: {PARAM: entry number}}`` (upper-case names, the last of a repeat).
+        self.index: dict[str, dict[str, int]] = {}
+        self._records: dict[int, ParamRecord] = {}
         self.frame_count: int | None = None
         self.capture_first: int = first_frame
         self.file_size = 0
         #: Things the readers warn about (the layout itself never warns: the write-back
         #: checks the same file again).
         self.notes: list[str] = []
+
+    def record_at(self, k: int) -> ParamRecord:
+        """The :class:`ParamRecord` of entry ``k`` (made once, on first access)."""
+        rec = self._records.get(k)
+        if rec is None:
+            rec = self._records[k] = record_from_entry(self.section, self.entries[k])
+        return rec
+
+    @property
+    def records(self) -> list[ParamRecord]:
+        """Every record, in file order (what the write-back rewrites)."""
+        return [self.record_at(k) for k in range(len(self.entries))]
+
+    @property
+    def lookup(self) -> Mapping[str, Mapping[str, ParamRecord]]:
+        """``{GROUP: {PARAM: record}}`` (names upper-case), records made on access."""
+        return _Lookup(self)
 
     def warn(self, stacklevel: int = 3) -> None:
         """Issue :attr:`notes` as :class:`GaitAnglesWarning` (a reader calls this once)."""
@@ -494,57 +626,95 @@ def check_c3d_layout(
     size = os.path.getsize(path)
     with open(path, "rb") as fh:
         head = fh.read(512)
-        if len(head) < 512 or head[1] != 0x50:
-            if 0 < len(head) < 512 and head[1:2] == b"\x50":
-                raise TruncatedFileError(
-                    f"{path}: truncated C3D: {size} bytes, shorter than its 512-byte header; "
-                    "copy the file again from the capture PC"
-                )
-            raise InvalidFileError(
-                f"{path}: not a C3D file (no C3D header signature); "
-                "check that the file is a .c3d export and not renamed or damaged"
-            )
-        param_block = head[0]
-        if param_block < 2:
-            raise InvalidFileError(
-                f"{path}: damaged C3D header (parameter block {param_block}); "
-                "re-export the trial from Nexus"
-            )
-        pstart = (param_block - 1) * 512
-        if size < pstart + 4:
-            raise TruncatedFileError(
-                f"{path}: truncated C3D: the file ends before its parameter section "
-                f"({size} bytes, parameters declared at byte {pstart}); copy the file again"
-            )
+        _check_signature(path, head, size)
+        param_block, pstart = _parameter_start(path, head, size)
         fh.seek(pstart)
         phead = fh.read(4)
-        processor = phead[3]
-        if processor == PROCESSOR_SGI and not big_endian:
-            raise UnsupportedFormatError(
-                f"{path}: big-endian (MIPS/SGI) C3D, which the C3D library ezc3d cannot "
-                "read; read it with engine='fast' (the default), or convert it to an Intel "
-                "C3D (e.g. re-save it in Mokka or Nexus)"
-            )
-        if processor not in (PROCESSOR_INTEL, PROCESSOR_DEC, PROCESSOR_SGI):
-            raise InvalidFileError(
-                f"{path}: damaged C3D: unknown processor type {processor} in the parameter "
-                "section (expected 84 Intel, 85 DEC or 86 MIPS); re-export the trial"
-            )
-        n_blocks = phead[2]
-        if n_blocks < 1:
-            raise InvalidFileError(
-                f"{path}: damaged C3D: the parameter section declares {n_blocks} blocks; "
-                "re-export the trial"
-            )
-        pend = pstart + n_blocks * 512
-        if size < pend:
-            raise TruncatedFileError(
-                f"{path}: truncated C3D: the file ends inside its parameter section "
-                f"({size} bytes, parameters declared up to byte {pend}); copy the file again "
-                "from the capture PC"
-            )
+        processor, n_blocks = _parameter_header(path, phead, big_endian)
+        _check_section_fits(path, size, pstart, n_blocks)
         fh.seek(pstart)
         section = fh.read(n_blocks * 512)
+    layout = _header_layout(path, head, processor, size, param_block, n_blocks)
+    _walk_parameters(path, layout, section)
+    _check_declared(path, layout, layout.lookup)
+    if size < layout.data_offset:
+        raise TruncatedFileError(
+            f"{path}: truncated C3D: the file ends before its data section "
+            f"({size} bytes, data declared at byte {layout.data_offset}); "
+            "copy the file again from the capture PC"
+        )
+    _frames(path, layout, layout.lookup)
+    return layout
+
+
+def _check_signature(path: Path, head: bytes, size: int) -> None:
+    """A C3D starts with a 512-byte header whose second byte is 0x50."""
+    if len(head) < 512 or head[1] != 0x50:
+        if 0 < len(head) < 512 and head[1:2] == b"\x50":
+            raise TruncatedFileError(
+                f"{path}: truncated C3D: {size} bytes, shorter than its 512-byte header; "
+                "copy the file again from the capture PC"
+            )
+        raise InvalidFileError(
+            f"{path}: not a C3D file (no C3D header signature); "
+            "check that the file is a .c3d export and not renamed or damaged"
+        )
+
+
+def _parameter_start(path: Path, head: bytes, size: int) -> tuple[int, int]:
+    """The parameter section's first block (header byte 0) and its byte offset."""
+    param_block = head[0]
+    if param_block < 2:
+        raise InvalidFileError(
+            f"{path}: damaged C3D header (parameter block {param_block}); "
+            "re-export the trial from Nexus"
+        )
+    pstart = (param_block - 1) * 512
+    if size < pstart + 4:
+        raise TruncatedFileError(
+            f"{path}: truncated C3D: the file ends before its parameter section "
+            f"({size} bytes, parameters declared at byte {pstart}); copy the file again"
+        )
+    return param_block, pstart
+
+
+def _parameter_header(path: Path, phead: bytes, big_endian: bool) -> tuple[int, int]:
+    """Processor type and block count from the parameter section's 4-byte header."""
+    processor = phead[3]
+    if processor == PROCESSOR_SGI and not big_endian:
+        raise UnsupportedFormatError(
+            f"{path}: big-endian (MIPS/SGI) C3D, which the C3D library ezc3d cannot "
+            "read; read it with engine='fast' (the default), or convert it to an Intel "
+            "C3D (e.g. re-save it in Mokka or Nexus)"
+        )
+    if processor not in (PROCESSOR_INTEL, PROCESSOR_DEC, PROCESSOR_SGI):
+        raise InvalidFileError(
+            f"{path}: damaged C3D: unknown processor type {processor} in the parameter "
+            "section (expected 84 Intel, 85 DEC or 86 MIPS); re-export the trial"
+        )
+    n_blocks = phead[2]
+    if n_blocks < 1:
+        raise InvalidFileError(
+            f"{path}: damaged C3D: the parameter section declares {n_blocks} blocks; "
+            "re-export the trial"
+        )
+    return processor, n_blocks
+
+
+def _check_section_fits(path: Path, size: int, pstart: int, n_blocks: int) -> None:
+    pend = pstart + n_blocks * 512
+    if size < pend:
+        raise TruncatedFileError(
+            f"{path}: truncated C3D: the file ends inside its parameter section "
+            f"({size} bytes, parameters declared up to byte {pend}); copy the file again "
+            "from the capture PC"
+        )
+
+
+def _header_layout(
+    path: Path, head: bytes, processor: int, size: int, param_block: int, n_blocks: int
+) -> C3DLayout:
+    """The layout the header's words declare; the data must follow the parameters."""
     n_points, n_analog, first, last, scale, data_block, rate = _header_words(head, processor)
     layout = C3DLayout(n_points, n_analog, first, last, scale, data_block, processor, rate)
     layout.file_size = size
@@ -555,28 +725,17 @@ def check_c3d_layout(
             f"after the header and the parameter section (blocks {param_block}-"
             f"{param_block + n_blocks - 1}); re-export the trial"
         )
-    records = parse_parameter_section(section, processor, path)
-    layout.records = records
-    lookup = parameter_lookup(records)
-    layout.lookup = lookup
-    _check_types(path, lookup)
-    for rec in records:
-        if rec.slack:
-            # every record of the real files (6 822 in 48) ends where the next begins;
-            # ezc3d 1.7.2 refuses one that does not ("the format is not standard")
-            raise InvalidFileError(
-                _param_damage(path, f"record {rec.name!r} ends {rec.slack} bytes before "
-                              "the next record")
-            )
-    _check_declared(path, layout, lookup)
-    if size < layout.data_offset:
-        raise TruncatedFileError(
-            f"{path}: truncated C3D: the file ends before its data section "
-            f"({size} bytes, data declared at byte {layout.data_offset}); "
-            "copy the file again from the capture PC"
-        )
-    _frames(path, layout, lookup)
     return layout
+
+
+def _walk_parameters(path: Path, layout: C3DLayout, section: bytes) -> None:
+    """Walk the parameter section into the layout and check the records' types and
+    spacing (nothing is decoded here)."""
+    layout.section = section
+    layout.entries = walk_parameter_section(section, layout.processor, path)
+    layout.index = _index(layout.entries)
+    _check_types(path, layout)
+    _check_no_slack(path, layout)
 
 
 def _first_number(rec: ParamRecord | None, processor: int) -> float | None:
@@ -592,7 +751,7 @@ def _agree(a: float, b: float) -> bool:
 
 
 def _check_declared(
-    path: Path, layout: C3DLayout, lookup: dict[str, dict[str, ParamRecord]]
+    path: Path, layout: C3DLayout, lookup: Mapping[str, Mapping[str, ParamRecord]]
 ) -> None:
     """Header and parameters must agree on what the data section holds."""
     point = lookup.get("POINT", {})
@@ -705,7 +864,9 @@ def field_number(rec: ParamRecord | None, processor: int) -> int | None:
     return int(low_f) + int(high_f) * 65536
 
 
-def _frames(path: Path, layout: C3DLayout, lookup: dict[str, dict[str, ParamRecord]]) -> None:
+def _frames(
+    path: Path, layout: C3DLayout, lookup: Mapping[str, Mapping[str, ParamRecord]]
+) -> None:
     """Frame count and capture numbering, the same for every reader.
 
     The header's 16-bit first/last frame give the numbering modulo 65536 and the count of
