@@ -660,3 +660,29 @@ def test_kinetics_equal_through_both_readers(rel: str) -> None:
     assert list(ref.outputs) == list(fast.outputs) and ref.outputs
     for name in ref.outputs:
         np.testing.assert_array_equal(ref.outputs[name], fast.outputs[name], err_msg=name)
+
+
+def test_segment_medians_equal_numpy_median(rng: np.random.Generator) -> None:
+    """The readers' unit check takes every segment's median in one sort: equal to
+    ``np.median`` of each length with gaps (NaN) and zero lengths left out, odd and even
+    counts, a segment with no valid frame left out."""
+    from gaitangles.io._common import _UNIT_SEGMENTS, _median_lengths
+
+    for n in (1, 2, 7, 8, 337):
+        markers = {m: rng.normal(0.0, 200.0, (n, 3)) for _, a, b in _UNIT_SEGMENTS
+                   for m in (a, b)}
+        markers["LANK"][: n // 3] = np.nan
+        markers["RASI"][n // 2 :] = markers["LASI"][n // 2 :]  # zero lengths
+        markers["RTIO"][:] = np.nan
+        del markers["RANK"]
+        expected = {}
+        for name, a, b in _UNIT_SEGMENTS:
+            if a in markers and b in markers:
+                d = np.linalg.norm(markers[a] - markers[b], axis=1)
+                d = d[np.isfinite(d) & (d > 0)]
+                if d.size:
+                    expected[name] = float(np.median(d))
+        got = _median_lengths(markers)
+        assert list(got) == list(expected)
+        for k, v in expected.items():
+            assert got[k] == pytest.approx(v, rel=1e-12), (n, k)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 from ..errors import InvalidFileError, UnsupportedFormatError
@@ -54,9 +55,12 @@ def read_trial(
     if engine not in ("auto", "ezc3d", "fast"):
         raise ValueError(f"engine must be 'auto', 'fast' or 'ezc3d', got {engine!r}")
     p = Path(path)
-    if not p.exists():
-        raise _NotFound(f"{p}: no such file; check the path (current folder: {Path.cwd()})")
-    if p.is_dir():
+    try:
+        mode = os.stat(p).st_mode  # one call for "exists" and "is a folder"
+    except (FileNotFoundError, NotADirectoryError):
+        raise _NotFound(
+            f"{p}: no such file; check the path (current folder: {Path.cwd()})") from None
+    if stat.S_ISDIR(mode):
         raise InvalidFileError(f"{p}: is a folder, not a trial file; name a .c3d or .csv file")
     reader = _READERS.get(p.suffix.lower())
     if reader is None:

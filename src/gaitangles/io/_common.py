@@ -192,16 +192,11 @@ def segment_length_problem(
     str or None
         The segments measured and the unit that would make them plausible.
     """
-    lengths: dict[str, float] = {}
-    for name, a, b in _UNIT_SEGMENTS:
-        if a in markers and b in markers:
-            d = np.linalg.norm(markers[a] - markers[b], axis=1)
-            d = d[np.isfinite(d) & (d > 0)]
-            if d.size:
-                lengths[name] = float(np.median(d))
+    lengths = _median_lengths(markers)
     if not lengths:
         return None
-    typical = float(np.median(list(lengths.values())))
+    ordered = sorted(lengths.values())
+    typical = (ordered[(len(ordered) - 1) // 2] + ordered[len(ordered) // 2]) / 2
     lo, hi = SEGMENT_RANGE_MM
     if lo <= typical <= hi:
         return None
@@ -215,6 +210,26 @@ def segment_length_problem(
     return (f"POINT:UNITS '{units}' does not fit the markers: with it, {shown} (a human "
             f"segment is {lo:g}-{hi:g} mm); {fix}; angles that use distances (the "
             "progression axis, the Plug-in Gait model) would be wrong")
+
+
+def _median_lengths(markers: dict[str, NDArray[np.float64]]) -> dict[str, float]:
+    """Median over frames of each :data:`_UNIT_SEGMENTS` length present (frames where it
+    is missing or 0 left out): every segment in one sort (a reader calls this per file)."""
+    present = [(name, a, b) for name, a, b in _UNIT_SEGMENTS if a in markers and b in markers]
+    if not present:
+        return {}
+    diff = np.stack([markers[a] for _, a, _ in present]) - np.stack(
+        [markers[b] for _, _, b in present])
+    d = np.sqrt(np.einsum("snk,snk->sn", diff, diff))
+    d[~(d > 0)] = np.inf  # NaN (a gap) and 0 sort last, then are not counted
+    d.sort(axis=1)
+    valid = np.count_nonzero(np.isfinite(d), axis=1)
+    out: dict[str, float] = {}
+    for row, (name, _, _) in enumerate(present):
+        m = int(valid[row])
+        if m:
+            out[name] = float((d[row, (m - 1) // 2] + d[row, m // 2]) / 2)
+    return out
 
 
 def _length_text(mm: float) -> str:

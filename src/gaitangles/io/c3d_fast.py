@@ -83,7 +83,9 @@ def _param_value(
         if "\x00" in text:
             return [text[i * width : (i + 1) * width].replace("\x00", "").rstrip(" ")
                     for i in range(count)]
-        return [text[i * width : (i + 1) * width].rstrip(" ") for i in range(count)]
+        if width == 0:
+            return [""] * count
+        return [text[i : i + width].rstrip(" ") for i in range(0, count * width, width)]
     n = math.prod(dims)
     big = processor == PROCESSOR_SGI
     if kind == 1:
@@ -168,16 +170,30 @@ def parameter_groups(layout: C3DLayout) -> dict[str, Mapping[str, Any]]:
     names: dict[int, str] = {}
     for e in entries:
         if e[0] < 0:
-            names.setdefault(-e[0], e[1].decode("utf-8", "surrogateescape"))
+            names.setdefault(-e[0], _name(e[1]))
     out: dict[str, _LazyGroup] = {}
     for _, gname in sorted(names.items()):
         out.setdefault(gname, _LazyGroup(layout.processor, layout.section))
-    by_id = {gid: out[gname] for gid, gname in names.items()}
+    by_id = {gid: out[gname]._raw for gid, gname in names.items()}
+    stored = _NAMES
     for e in entries:
         group = by_id.get(e[0])
         if group is not None:
-            group._raw[e[1].decode("utf-8", "surrogateescape")] = e
+            group[stored.get(e[1]) or _name(e[1])] = e
     return dict(out)
+
+
+def _name(raw: bytes) -> str:
+    """A parameter's name as stored, decoded as ezc3d does (once per process and name)."""
+    name = _NAMES.get(raw)
+    if name is None:
+        if len(_NAMES) > 100_000:
+            _NAMES.clear()
+        name = _NAMES[raw] = raw.decode("utf-8", "surrogateescape")
+    return name
+
+
+_NAMES: dict[bytes, str] = {}
 
 
 def read_c3d_fast(

@@ -178,6 +178,16 @@ def walk_parameter_section(
 ) -> list[Entry]:
     """Walk a parameter section (starting with its 4-byte header) into :data:`Entry` s.
 
+    See :func:`_walk` (which also says whether a text parameter has no dimensions).
+    """
+    return _walk(section, processor, path)[0]
+
+
+def _walk(
+    section: bytes, processor: int, path: Path | str = "<c3d>"
+) -> tuple[list[Entry], bool]:
+    """Walk a parameter section (starting with its 4-byte header) into :data:`Entry` s.
+
     Every offset and size is checked against the section's length, so a damaged section
     raises :class:`InvalidFileError` instead of being read past its end. Nothing is copied
     or decoded: the readers decode the few values they use from ``section`` on first
@@ -188,63 +198,73 @@ def walk_parameter_section(
     entries: list[Entry] = []
     append = entries.append
     dims: tuple[int, ...]
+    size_of = _TYPE_SIZE_BYTE
+    text_without_dims = False
     pos = 4
     n = len(section)
+    # one pass, a handful of byte reads per record (a Nexus file holds 100-250 records)
     while pos + 2 <= n:
         n_chars = section[pos]
-        n_chars = abs(n_chars - 256 if n_chars > 127 else n_chars)
         if n_chars == 0:
             break
+        if n_chars > 127:
+            n_chars = 256 - n_chars
         gid = section[pos + 1]
-        gid = gid - 256 if gid > 127 else gid
         if gid == 0:
             break
         start = pos
-        pos += 2
-        name = section[pos : pos + n_chars]
-        pos += n_chars
-        if pos + 2 > n:
+        at = pos + 2 + n_chars
+        name = section[pos + 2 : at]
+        if at + 2 > n:
             raise InvalidFileError(_param_damage(path, "a record runs past the section"))
-        offset = (section[pos] << 8 | section[pos + 1]) if big else (
-            section[pos] | section[pos + 1] << 8)
+        offset = (section[at] << 8 | section[at + 1]) if big else (
+            section[at] | section[at + 1] << 8)
         if offset > 32767:  # 0 marks the last record; a negative offset is not a C3D's
             raise InvalidFileError(
                 _param_damage(path, f"record {name!r} has a negative offset ({offset - 65536})")
             )
-        next_pos = pos + offset if offset > 0 else 0
-        pos += 2
-        if gid < 0:
-            if pos + 1 > n:
+        next_pos = at + offset if offset > 0 else 0
+        body = at + 2
+        if gid > 127:  # a group (negative id)
+            gid -= 256
+            if body + 1 > n:
                 raise InvalidFileError(_param_damage(path, "a group runs past the section"))
-            dtype, dims, data_start = 0, (), pos
-            data_end = pos
+            dtype, dims, data_start, data_end = 0, (), body, body
         else:
-            if pos + 2 > n:
+            if body + 2 > n:
                 raise InvalidFileError(_param_damage(path, "a parameter runs past the section"))
-            dtype = section[pos]
-            dtype = dtype - 256 if dtype > 127 else dtype
-            if dtype not in _TYPE_SIZE:
+            code = section[body]
+            size = size_of.get(code)
+            if size is None:
+                shown = code - 256 if code > 127 else code
                 raise InvalidFileError(
-                    _param_damage(path, f"parameter {name!r} has data type {dtype}")
+                    _param_damage(path, f"parameter {name!r} has data type {shown}")
                 )
-            ndim = section[pos + 1]
-            pos += 2
-            if ndim > 7 or pos + ndim > n:
+            dtype = -1 if code == 255 else code
+            ndim = section[body + 1]
+            if ndim == 0 and code == 255:
+                text_without_dims = True
+            data_start = body + 2 + ndim
+            if ndim > 7 or data_start > n:
                 raise InvalidFileError(
                     _param_damage(path, f"parameter {name!r} declares {ndim} dimensions")
                 )
-            dims = tuple(section[pos : pos + ndim])
-            pos += ndim
-            size = _TYPE_SIZE[dtype]
-            for dim in dims:
-                size *= dim
-            if pos + size + 1 > n:
+            if ndim == 1:
+                dims = (section[body + 2],)
+                size *= dims[0]
+            elif ndim == 2:
+                dims = (section[body + 2], section[body + 3])
+                size *= dims[0] * dims[1]
+            else:
+                dims = tuple(section[body + 2 : data_start])
+                for dim in dims:
+                    size *= dim
+            data_end = data_start + size
+            if data_end + 1 > n:
                 raise InvalidFileError(
                     _param_damage(path, f"parameter {name!r} runs past the section")
                 )
-            data_start = pos
-            data_end = pos = pos + size
-        end = pos + 1 + section[pos]
+        end = data_end + 1 + section[data_end]
         if end > n:
             raise InvalidFileError(_param_damage(path, f"record {name!r} runs past the section"))
         if next_pos == 0 or next_pos <= start:
@@ -260,7 +280,11 @@ def walk_parameter_section(
             )
         append((gid, name, start, data_start, data_end, end, next_pos, dtype, dims))
         pos = next_pos
-    return entries
+    return entries, text_without_dims
+
+
+#: Bytes per element by the stored type byte (-1, characters, is stored as 255).
+_TYPE_SIZE_BYTE = {255: 1, 1: 1, 2: 2, 4: 4}
 
 
 def record_from_entry(section: bytes, e: Entry) -> ParamRecord:
@@ -387,8 +411,32 @@ def _check_types(path: Path, layout: C3DLayout) -> None:
     """Refuse parameters whose data type ezc3d cannot read (crash, hang or garbage).
 
     Every parameter the readers see (the last of a repeated name) is checked, from the
-    walked entries: no record is decoded.
+    walked entries: no record is decoded. The few parameters the rules name are looked
+    up first; only a file where one of them breaks a rule is walked in full (in file
+    order, so the message names the first problem).
     """
+    if _type_problem(layout):
+        _check_types_in_order(path, layout)
+
+
+def _type_problem(layout: C3DLayout) -> bool:
+    """Whether any parameter may break a rule of :func:`_check_types` (a superset)."""
+    index, entries = layout.index, layout.entries
+    for (gname, pname), allowed in PARAMETER_TYPES.items():
+        k = index.get(gname, {}).get(pname)
+        if k is not None and entries[k][7] not in allowed:
+            return True
+    for gname, pname in _NEED_A_VALUE:
+        k = index.get(gname, {}).get(pname)
+        if k is not None and entries[k][4] == entries[k][3]:
+            return True
+    for pname, k in index.get("POINT", {}).items():
+        if pname[:6] in ("LABELS", "DESCRI") and entries[k][7] != -1:
+            return True
+    return layout.text_without_dims
+
+
+def _check_types_in_order(path: Path, layout: C3DLayout) -> None:
     entries = layout.entries
     for gname, group in layout.index.items():
         for pname, k in group.items():
@@ -431,19 +479,33 @@ def _check_no_slack(path: Path, layout: C3DLayout) -> None:
 
 
 def _key(name: bytes) -> str:
-    """A record's name as looked up: upper case, blanks stripped (ParamRecord.key)."""
-    return name.decode("latin-1").strip().upper()
+    """A record's name as looked up: upper case, blanks stripped (ParamRecord.key).
+
+    Names repeat from file to file (a Nexus file's 100-250 records use the same few
+    hundred names): they are converted once per process.
+    """
+    key = _KEYS.get(name)
+    if key is None:
+        if len(_KEYS) > 100_000:
+            _KEYS.clear()
+        key = _KEYS[name] = name.decode("latin-1").strip().upper()
+    return key
+
+
+_KEYS: dict[bytes, str] = {}
 
 
 def _index(entries: list[Entry]) -> dict[str, dict[str, int]]:
     """``{GROUP: {PARAM: entry number}}``: :func:`parameter_lookup` over entries (a
     repeated name keeps its last record, as ezc3d does)."""
-    groups = {-e[0]: _key(e[1]) for e in entries if e[0] < 0}
+    keys = _KEYS
+    groups = {-e[0]: keys.get(e[1]) or _key(e[1]) for e in entries if e[0] < 0}
     out: dict[str, dict[str, int]] = {g: {} for g in groups.values()}
+    by_id = {gid: out[g] for gid, g in groups.items()}
     for k, e in enumerate(entries):
-        g = groups.get(e[0])
-        if g is not None:
-            out[g][_key(e[1])] = k
+        group = by_id.get(e[0])
+        if group is not None:
+            group[keys.get(e[1]) or _key(e[1])] = k
     return out
 
 
@@ -519,6 +581,8 @@ class C3DLayout:
         #: ``{GROUP: {PARAM: entry number}}`` (upper-case names, the last of a repeat).
         self.index: dict[str, dict[str, int]] = {}
         self._records: dict[int, ParamRecord] = {}
+        #: Some text parameter (a shadowed repeat included) has no dimensions.
+        self.text_without_dims = False
         self.frame_count: int | None = None
         self.capture_first: int = first_frame
         self.file_size = 0
@@ -623,8 +687,8 @@ def check_c3d_layout(
         the data section is shorter than declared.
     """
     path = Path(path)
-    size = os.path.getsize(path)
     with open(path, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
         head = fh.read(512)
         _check_signature(path, head, size)
         param_block, pstart = _parameter_start(path, head, size)
@@ -732,17 +796,32 @@ def _walk_parameters(path: Path, layout: C3DLayout, section: bytes) -> None:
     """Walk the parameter section into the layout and check the records' types and
     spacing (nothing is decoded here)."""
     layout.section = section
-    layout.entries = walk_parameter_section(section, layout.processor, path)
+    layout.entries, layout.text_without_dims = _walk(section, layout.processor, path)
     layout.index = _index(layout.entries)
     _check_types(path, layout)
     _check_no_slack(path, layout)
 
 
 def _first_number(rec: ParamRecord | None, processor: int) -> float | None:
+    """The first value of a numeric parameter (None: absent, text or empty), decoded
+    alone: ``rec.numbers(processor)[0]``."""
     if rec is None:
         return None
-    values = rec.numbers(processor)
-    return values[0] if values else None
+    dtype, data = rec.dtype, rec.data
+    if dtype == 4 and len(data) >= 4:
+        if processor == PROCESSOR_DEC:
+            return dec_float(data)
+        return float(struct.unpack_from(">f" if processor == PROCESSOR_SGI else "<f", data)[0])
+    if dtype == 2 and len(data) >= 2:
+        return float(struct.unpack_from(">h" if processor == PROCESSOR_SGI else "<h", data)[0])
+    if dtype == 1 and data:
+        return float(data[0] - 256 if data[0] > 127 else data[0])
+    return None
+
+
+def _count(rec: ParamRecord) -> int:
+    """How many numbers a numeric parameter holds (``len(rec.numbers(...))``)."""
+    return len(rec.data) // _TYPE_SIZE[rec.dtype] if rec.dtype in (1, 2, 4) else 0
 
 
 def _agree(a: float, b: float) -> bool:
@@ -824,10 +903,10 @@ def _check_declared(
             )
         for name in ("SCALE", "OFFSET"):  # ezc3d dereferences these for every channel
             rec = analog.get(name)
-            if rec is None or len(rec.numbers(proc)) < int(a_used):
+            if rec is None or _count(rec) < int(a_used):
                 raise InvalidFileError(
                     f"{path}: the C3D declares {int(a_used)} analog channels but "
-                    f"ANALOG:{name} holds {0 if rec is None else len(rec.numbers(proc))} "
+                    f"ANALOG:{name} holds {0 if rec is None else _count(rec)} "
                     f"values; {_FIX}"
                 )
     elif layout.n_analog_per_frame and (a_used is None or a_used <= 0):

@@ -1,0 +1,236 @@
+"""Per-trial cost on the real-trial archive, against the per-file floor (issue 15 item 1).
+
+    python benchmarks/bench_trial_cost.py [--copies 5] [--repeat 5] [--profile]
+        [--compare-src DIR] [--batch]
+
+The archive is ``--copies`` hard-linked copies of every C3D of ``../shared/data`` (the
+issue's 210-trial archive: five copies of the 42 files then; 48 files today). Timed in
+this process, interleaved, best of ``--repeat`` rounds per configuration:
+
+* ``floor``: what any reader of these trials must do per file: open it, map it, read
+  the header, walk the parameter section to POINT:LABELS (names and offsets only),
+  decode the labels and copy the POINT columns of the 19 seed markers out of the map
+  (raw words, no decoding, no checks). The issue's target: the per-trial cost within 3x
+  of this, <= 2.5 ms per trial.
+* ``read``: ``batch``'s reading step (``gaitangles.batch._read``: the fast reader, the
+  seed markers, every check of the layout, the Trial with its events and subject).
+* ``read + angles``: ``batch.trial_tables`` (read, 18 seed angles, the frame table).
+* ``worker``: ``batch.process_chunk`` over the archive in the chunks one worker gets
+  (read, angles of the whole chunk in one call, tables, Arrow, a Parquet part written
+  and renamed): a worker's whole per-trial cost, without the pool's start-up.
+* ``--batch``: also ``run_batch(workers=1)`` whole (pool start-up included; 3 runs).
+
+``--compare-src DIR`` imports another checkout's ``src/gaitangles`` (e.g. ``git archive
+a7bc08f src | tar -x -C DIR``) as ``gaitangles_base`` and times its ``read``, ``read +
+angles`` and ``worker`` in the same rounds: the before/after ratio on a busy machine.
+``--profile`` prints cProfile's top functions for ``read + angles`` of a typical trial.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import mmap
+import shutil
+import statistics
+import struct
+import sys
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+import _synth  # noqa: E402
+from _common import machine  # noqa: E402
+
+from gaitangles.batch import SEED_MARKER_SET  # noqa: E402
+
+TYPICAL = "biomechZoo/HC002D/Straight/HC002D06.c3d"
+
+
+def archive(copies: int) -> tuple[Path, list[Path]]:
+    """``copies`` hard-linked copies of every C3D of ../shared/data (cached folder)."""
+    from bench_batch import real_archive
+
+    folder = real_archive(copies)
+    return folder, sorted(folder.rglob("*.c3d"))
+
+
+def floor_read(path: Path, wanted: frozenset[str] = SEED_MARKER_SET) -> int:
+    """The per-file floor: open, map, header, walk to POINT:LABELS, copy the columns.
+
+    Returns the number of columns copied (so that nothing is optimised away).
+    """
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        pstart = (mm[0] - 1) * 512
+        processor = mm[pstart + 3]
+        end = ">" if processor == 86 else "<"
+        n_points, n_analog, first, last = struct.unpack_from(end + "4H", mm, 2)
+        # the scale's sign (float storage when negative): its high byte is byte 15
+        # (Intel), 13 (DEC: 16-bit words swapped) or 12 (SGI, big-endian)
+        is_float = mm[{84: 15, 85: 13, 86: 12}.get(processor, 15)] & 0x80
+        data_block = struct.unpack_from(end + "H", mm, 16)[0]
+        section = mm[pstart : pstart + mm[pstart + 2] * 512]
+        labels = _floor_labels(section, end)
+        index = [i for i, lab in enumerate(labels[:n_points])
+                 if lab.rpartition(":")[2] in wanted]
+        n_frames = last - first + 1
+        unit = 16 if is_float else 8
+        frame_bytes = (4 * n_points + n_analog) * unit // 4
+        raw = np.frombuffer(mm, np.uint8, n_frames * frame_bytes, (data_block - 1) * 512)
+        units = raw.reshape(n_frames, frame_bytes)[:, : n_points * unit].view(
+            np.complex128 if is_float else np.int64)
+        block = np.empty((len(index), n_frames), dtype=units.dtype)
+        for j, c in enumerate(index):
+            block[j] = units[:, c]
+        del units, raw
+    return len(index)
+
+
+def _floor_labels(section: bytes, end: str) -> list[str]:
+    """POINT:LABELS (then LABELS2...) found by names and offsets alone."""
+    pos, point, found = 4, None, {}
+    while pos + 4 <= len(section):
+        n_chars = abs(struct.unpack_from("b", section, pos)[0])
+        gid = struct.unpack_from("b", section, pos + 1)[0]
+        if n_chars == 0 or gid == 0:
+            break
+        name = section[pos + 2 : pos + 2 + n_chars]
+        at = pos + 2 + n_chars
+        if gid < 0 and name == b"POINT":
+            point = -gid
+        elif gid == point and name.startswith(b"LABELS"):
+            ndim = section[at + 3]
+            dims = section[at + 4 : at + 4 + ndim]
+            data = at + 4 + ndim
+            width, count = dims[0], int(np.prod(list(dims[1:]))) if ndim > 1 else 1
+            found[name] = [section[data + i * width : data + (i + 1) * width].decode(
+                "latin-1").strip() for i in range(count)]
+        offset = struct.unpack_from(end + "h", section, at)[0]
+        if offset <= 0:
+            break
+        pos = at + offset
+    out = list(found.get(b"LABELS", []))
+    k = 2
+    while f"LABELS{k}".encode() in found:
+        out += found[f"LABELS{k}".encode()]
+        k += 1
+    return out
+
+
+def _quiet(fn: Callable[[Path], Any]) -> Callable[[Path], Any]:
+    def run(path: Path) -> Any:
+        try:
+            return fn(path)
+        except Exception:  # statics without the seed's markers fail, every time alike
+            return None
+    return run
+
+
+def configurations(mod: str, folder: Path, files: list[Path], tag: str
+                   ) -> dict[str, Callable[[], Any]]:
+    """The timed loops of one gaitangles package (``gaitangles`` or ``gaitangles_base``)."""
+    batch = importlib.import_module(f"{mod}.batch")
+    read = _quiet(lambda p: batch._read(p, "seed", "fast"))
+    tables = _quiet(lambda p: batch.trial_tables(p, p.name, "seed", False, "fast"))
+    chunks = batch.plan_chunks([(f, str(f.relative_to(folder))) for f in files], 1)
+
+    def worker() -> None:
+        out = Path(tempfile.mkdtemp(prefix="gaitangles-cost-"))
+        try:
+            for chunk in chunks:
+                batch.process_chunk(chunk, str(out), "seed", False, "fast")
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+
+    return {
+        f"read{tag}": lambda: [read(f) for f in files],
+        f"read + angles{tag}": lambda: [tables(f) for f in files],
+        f"worker{tag}": worker,
+    }
+
+
+def run_batch_once(folder: Path) -> float:
+    from gaitangles.batch import run_batch
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run_batch([folder], Path(tmp) / "ds", workers=1, progress=False)
+        return time.perf_counter() - t0
+
+
+def profile_typical(mod: str = "gaitangles") -> None:
+    import cProfile
+    import pstats
+
+    batch = importlib.import_module(f"{mod}.batch")
+    path = _synth.REAL_DATA / TYPICAL
+    for _ in range(3):
+        batch.trial_tables(path, path.name, "seed", False, "fast")
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(200):
+        batch.trial_tables(path, path.name, "seed", False, "fast")
+    prof.disable()
+    print(f"\ncProfile of read + angles of {TYPICAL} ({mod}), 200 calls:")
+    stats = pstats.Stats(prof)
+    total = stats.total_tt  # type: ignore[attr-defined]
+    print(f"  {total / 200 * 1e3:.3f} ms per call under the profiler")
+    stats.sort_stats("tottime").print_stats(15)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--copies", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--batch", action="store_true")
+    ap.add_argument("--compare-src", type=Path, default=None,
+                    help="a folder holding gaitangles_base/ (another checkout's package)")
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    folder, files = archive(args.copies)
+    n = len(files)
+    print(machine())
+    print(f"archive: {n} real C3D files ({args.copies} copies of {n // max(args.copies, 1)})")
+    configs: dict[str, Callable[[], Any]] = {
+        "floor": lambda: [floor_read(f) for f in files]}
+    configs.update(configurations("gaitangles", folder, files, ""))
+    if args.compare_src is not None:
+        sys.path.insert(0, str(args.compare_src))
+        configs.update(configurations("gaitangles_base", folder, files, " (base)"))
+    for fn in configs.values():  # warm up: imports, page cache
+        fn()
+    times: dict[str, list[float]] = {k: [] for k in configs}
+    for _ in range(args.repeat):
+        for name, fn in configs.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    best = {k: min(v) for k, v in times.items()}
+    print(f"\n{'best of ' + str(args.repeat) + ' rounds':<26} {'ms/trial':>9} {'x floor':>8} "
+          f"{'median ms/trial':>16}")
+    for name, t in best.items():
+        print(f"{name:<26} {t / n * 1e3:9.3f} {t / best['floor']:8.2f} "
+              f"{statistics.median(times[name]) / n * 1e3:16.3f}")
+    if args.compare_src is not None:
+        for step in ("read", "read + angles", "worker"):
+            print(f"{step}: base / now = {best[step + ' (base)'] / best[step]:.2f}x")
+    print(f"target: worker <= 3x floor and <= 2.5 ms per trial; now "
+          f"{best['worker'] / best['floor']:.2f}x, {best['worker'] / n * 1e3:.2f} ms")
+    if args.batch:
+        runs = [run_batch_once(folder) for _ in range(3)]
+        t = statistics.median(runs)
+        print(f"run_batch(workers=1), pool start-up included: {t:.2f} s, "
+              f"{t / n * 1e3:.2f} ms/trial, {t / best['floor']:.2f}x floor")
+    if args.profile:
+        profile_typical()
+
+
+if __name__ == "__main__":
+    main()
