@@ -8,6 +8,7 @@ treats residual -1 and exact 0,0,0 as gaps, and reads the EVENT group.
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from collections.abc import Mapping
@@ -219,13 +220,13 @@ def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict
     """Numeric PROCESSING values, and the MANUFACTURER software line."""
     subject: dict[str, float] = {}
     processing = params.get("PROCESSING", {})
-    # the fast reader's groups decode a first number alone (a Nexus file holds dozens)
-    first = getattr(processing, "scalar", None)
-    for name in processing:
-        v = first(name) if first is not None else None
+    # the fast reader's groups decode first numbers alone (a Nexus file holds dozens)
+    scalars = getattr(processing, "scalars", None)
+    firsts = scalars() if scalars is not None else dict.fromkeys(processing)
+    for name, v in firsts.items():
         if v is None:
             v = _scalar(processing[name])
-        if v is not None and np.isfinite(v):
+        if v is not None and math.isfinite(v):
             subject[name] = v
     manu = params.get("MANUFACTURER", {})
     names = _strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]

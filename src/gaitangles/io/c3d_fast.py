@@ -72,20 +72,14 @@ def _param_value(
     int8 / int16 as int, float32 as float64.
     """
     if kind == -1:
-        text = data.decode("utf-8", "surrogateescape")  # as ezc3d (bytes >= 128 kept)
-        if len(dims) == 0:
-            return [text.replace("\x00", "").rstrip(" ")]
-        width = dims[0]
-        if len(dims) == 1 and width == 0:
-            return []  # as ezc3d: a one-dimensional text of width 0 holds no entry
-        count = math.prod(dims[1:])
-        # as ezc3d: NUL bytes dropped wherever they are, trailing blanks removed
-        if "\x00" in text:
-            return [text[i * width : (i + 1) * width].replace("\x00", "").rstrip(" ")
-                    for i in range(count)]
-        if width == 0:
-            return [""] * count
-        return [text[i : i + width].rstrip(" ") for i in range(0, count * width, width)]
+        # the same labels, units and descriptions come back file after file (a lab's
+        # marker set): decoded once per process, each caller given its own list
+        cached = _TEXTS.get((dims, data))
+        if cached is None:
+            if len(_TEXTS) > 1024:
+                _TEXTS.clear()
+            cached = _TEXTS[dims, data] = _text_value(dims, data)
+        return list(cached)
     n = math.prod(dims)
     big = processor == PROCESSOR_SGI
     if kind == 1:
@@ -104,18 +98,50 @@ def _param_value(
     return arr
 
 
+#: Decoded text parameters by (dims, bytes), shared by the reads of one process.
+_TEXTS: dict[tuple[tuple[int, ...], bytes], tuple[str, ...]] = {}
+
+
+def _text_value(dims: tuple[int, ...], data: bytes) -> tuple[str, ...]:
+    """A text parameter as ezc3d presents it: one string per column of a 2-D array,
+    NUL bytes dropped wherever they are, trailing blanks removed."""
+    text = data.decode("utf-8", "surrogateescape")  # as ezc3d (bytes >= 128 kept)
+    if len(dims) == 0:
+        return (text.replace("\x00", "").rstrip(" "),)
+    width = dims[0]
+    if len(dims) == 1 and width == 0:
+        return ()  # as ezc3d: a one-dimensional text of width 0 holds no entry
+    count = math.prod(dims[1:])
+    if "\x00" in text:
+        return tuple(text[i * width : (i + 1) * width].replace("\x00", "").rstrip(" ")
+                     for i in range(count))
+    if width == 0:
+        return ("",) * count
+    return tuple([text[i : i + width].rstrip(" ") for i in range(0, count * width, width)])
+
+
 class _LazyGroup(Mapping[str, Any]):
     """One parameter group; each value is decoded on first access (batch jobs read a
     handful of the hundreds of parameters a Nexus file holds), straight from the
-    parameter section's bytes (no record objects, no copies until then)."""
+    parameter section's bytes (no record objects, no copies until then). The names are
+    decoded when the group is first used."""
 
-    __slots__ = ("_raw", "_done", "_processor", "_section")
+    __slots__ = ("_entries", "_by_name", "_done", "_processor", "_section")
 
     def __init__(self, processor: int, section: bytes = b"") -> None:
-        self._raw: dict[str, Entry] = {}
+        self._entries: list[Entry] = []
+        self._by_name: dict[str, Entry] | None = None
         self._done: dict[str, Any] = {}
         self._processor = processor
         self._section = section
+
+    @property
+    def _raw(self) -> dict[str, Entry]:
+        raw = self._by_name
+        if raw is None:
+            stored = _NAMES
+            raw = self._by_name = {stored.get(e[1]) or _name(e[1]): e for e in self._entries}
+        return raw
 
     def __getitem__(self, name: str) -> Any:
         try:
@@ -128,23 +154,13 @@ class _LazyGroup(Mapping[str, Any]):
 
     def scalar(self, name: str) -> float | None:
         """The first value of a numeric parameter as a float, decoded alone (what
-        ``float(np.ravel(group[name])[0])`` gives); None when it has none. Text is
-        decoded in full (its number, if any, is what the caller parses)."""
-        e = self._raw[name]
-        kind, start = e[7], e[3]
-        if kind == -1 or e[4] == start:
-            return None
+        ``float(np.ravel(group[name])[0])`` gives); None when it has none or is text."""
+        return _first_value(self._raw[name], self._section, self._processor)
+
+    def scalars(self) -> dict[str, float | None]:
+        """:meth:`scalar` of every parameter, in order."""
         sec, proc = self._section, self._processor
-        if kind == 4:
-            if proc == PROCESSOR_DEC:
-                return dec_float(sec[start : start + 4])
-            return float(_F32_BE.unpack_from(sec, start)[0] if proc == PROCESSOR_SGI
-                         else _F32_LE.unpack_from(sec, start)[0])
-        if kind == 2:
-            return float(_I16_BE.unpack_from(sec, start)[0] if proc == PROCESSOR_SGI
-                         else _I16_LE.unpack_from(sec, start)[0])
-        v = sec[start]
-        return float(v - 256 if v > 127 else v)
+        return {name: _first_value(e, sec, proc) for name, e in self._raw.items()}
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._raw)
@@ -152,8 +168,28 @@ class _LazyGroup(Mapping[str, Any]):
     def __len__(self) -> int:
         return len(self._raw)
 
+    def __contains__(self, name: object) -> bool:
+        return name in self._raw
+
     def __repr__(self) -> str:
         return f"<C3D parameter group: {', '.join(self._raw)}>"
+
+
+def _first_value(e: Entry, sec: bytes, proc: int) -> float | None:
+    """The first number of a numeric parameter's entry (None: text or no value)."""
+    kind, start = e[7], e[3]
+    if kind == -1 or e[4] == start:
+        return None
+    if kind == 4:
+        if proc == PROCESSOR_DEC:
+            return dec_float(sec[start : start + 4])
+        return float(_F32_BE.unpack_from(sec, start)[0] if proc == PROCESSOR_SGI
+                     else _F32_LE.unpack_from(sec, start)[0])
+    if kind == 2:
+        return float(_I16_BE.unpack_from(sec, start)[0] if proc == PROCESSOR_SGI
+                     else _I16_LE.unpack_from(sec, start)[0])
+    v = sec[start]
+    return float(v - 256 if v > 127 else v)
 
 
 _F32_LE, _F32_BE = struct.Struct("<f"), struct.Struct(">f")
@@ -174,12 +210,11 @@ def parameter_groups(layout: C3DLayout) -> dict[str, Mapping[str, Any]]:
     out: dict[str, _LazyGroup] = {}
     for _, gname in sorted(names.items()):
         out.setdefault(gname, _LazyGroup(layout.processor, layout.section))
-    by_id = {gid: out[gname]._raw for gid, gname in names.items()}
-    stored = _NAMES
+    by_id = {gid: out[gname]._entries for gid, gname in names.items()}
     for e in entries:
         group = by_id.get(e[0])
         if group is not None:
-            group[stored.get(e[1]) or _name(e[1])] = e
+            group.append(e)
     return dict(out)
 
 

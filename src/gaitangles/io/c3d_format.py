@@ -495,18 +495,48 @@ def _key(name: bytes) -> str:
 _KEYS: dict[bytes, str] = {}
 
 
-def _index(entries: list[Entry]) -> dict[str, dict[str, int]]:
+def _index(entries: list[Entry]) -> _Index:
     """``{GROUP: {PARAM: entry number}}``: :func:`parameter_lookup` over entries (a
-    repeated name keeps its last record, as ezc3d does)."""
+    repeated name keeps its last record, as ezc3d does); a group's names are converted
+    when the group is first looked up."""
     keys = _KEYS
     groups = {-e[0]: keys.get(e[1]) or _key(e[1]) for e in entries if e[0] < 0}
-    out: dict[str, dict[str, int]] = {g: {} for g in groups.values()}
-    by_id = {gid: out[g] for gid, g in groups.items()}
+    members: dict[str, list[int]] = {g: [] for g in groups.values()}
+    by_id = {gid: members[g] for gid, g in groups.items()}
     for k, e in enumerate(entries):
         group = by_id.get(e[0])
         if group is not None:
-            group[keys.get(e[1]) or _key(e[1])] = k
-    return out
+            group.append(k)
+    return _Index(entries, members)
+
+
+class _Index(Mapping[str, dict[str, int]]):
+    """:attr:`C3DLayout.index`: each group's ``{PARAM: entry number}`` made on first use."""
+
+    __slots__ = ("_entries", "_members", "_done")
+
+    def __init__(self, entries: list[Entry], members: dict[str, list[int]]) -> None:
+        self._entries = entries
+        self._members = members
+        self._done: dict[str, dict[str, int]] = {}
+
+    def __getitem__(self, group: str) -> dict[str, int]:
+        done = self._done.get(group)
+        if done is None:
+            entries, keys = self._entries, _KEYS
+            done = self._done[group] = {
+                keys.get(entries[k][1]) or _key(entries[k][1]): k
+                for k in self._members[group]}
+        return done
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._members)
+
+    def __len__(self) -> int:
+        return len(self._members)
+
+    def __contains__(self, group: object) -> bool:
+        return group in self._members
 
 
 class _RecordGroup(Mapping[str, ParamRecord]):
@@ -579,7 +609,7 @@ class C3DLayout:
         self.section = b""
         self.entries: list[Entry] = []
         #: ``{GROUP: {PARAM: entry number}}`` (upper-case names, the last of a repeat).
-        self.index: dict[str, dict[str, int]] = {}
+        self.index: Mapping[str, dict[str, int]] = {}
         self._records: dict[int, ParamRecord] = {}
         #: Some text parameter (a shadowed repeat included) has no dimensions.
         self.text_without_dims = False
