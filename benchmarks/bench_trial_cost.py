@@ -23,7 +23,9 @@ this process, interleaved, best of ``--repeat`` rounds per configuration:
 ``--compare-src DIR`` imports another checkout's ``src/gaitangles`` (e.g. ``git archive
 a7bc08f src | tar -x -C DIR``) as ``gaitangles_base`` and times its ``read``, ``read +
 angles`` and ``worker`` in the same rounds: the before/after ratio on a busy machine.
-``--profile`` prints cProfile's top functions for ``read + angles`` of a typical trial.
+``--cpu`` takes the ratios from this process's CPU time instead of wall-clock time (a
+shared machine: other processes' time on the core is not counted). ``--profile`` prints
+cProfile's top functions for ``read + angles`` of a typical trial.
 """
 
 from __future__ import annotations
@@ -93,26 +95,32 @@ def floor_read(path: Path, wanted: frozenset[str] = SEED_MARKER_SET) -> int:
 
 
 def _floor_labels(section: bytes, end: str) -> list[str]:
-    """POINT:LABELS (then LABELS2...) found by names and offsets alone."""
+    """POINT:LABELS (then LABELS2...) found by names and offsets alone (no checks)."""
     pos, point, found = 4, None, {}
-    while pos + 4 <= len(section):
-        n_chars = abs(struct.unpack_from("b", section, pos)[0])
-        gid = struct.unpack_from("b", section, pos + 1)[0]
+    big = end == ">"
+    n = len(section)
+    while pos + 4 <= n:
+        n_chars = section[pos]
+        gid = section[pos + 1]
         if n_chars == 0 or gid == 0:
             break
-        name = section[pos + 2 : pos + 2 + n_chars]
+        if n_chars > 127:
+            n_chars = 256 - n_chars
         at = pos + 2 + n_chars
-        if gid < 0 and name == b"POINT":
-            point = -gid
-        elif gid == point and name.startswith(b"LABELS"):
+        if gid > 127:
+            if section[pos + 2 : at] == b"POINT":
+                point = gid - 256
+        elif point is not None and gid == -point and section[pos + 2 : pos + 8] == b"LABELS":
             ndim = section[at + 3]
-            dims = section[at + 4 : at + 4 + ndim]
+            width = section[at + 4]
+            count = section[at + 5] if ndim > 1 else 1
             data = at + 4 + ndim
-            width, count = dims[0], int(np.prod(list(dims[1:]))) if ndim > 1 else 1
-            found[name] = [section[data + i * width : data + (i + 1) * width].decode(
-                "latin-1").strip() for i in range(count)]
-        offset = struct.unpack_from(end + "h", section, at)[0]
-        if offset <= 0:
+            text = section[data : data + width * count].decode("latin-1")
+            found[section[pos + 2 : at]] = [text[i : i + width].strip()
+                                            for i in range(0, width * count, width)]
+        offset = (section[at] << 8 | section[at + 1]) if big else (
+            section[at] | section[at + 1] << 8)
+        if offset == 0 or offset > 32767:
             break
         pos = at + offset
     out = list(found.get(b"LABELS", []))
@@ -190,6 +198,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--batch", action="store_true")
+    ap.add_argument("--cpu", action="store_true",
+                    help="ratios from the process's CPU time (a busy machine), not wall-clock")
     ap.add_argument("--compare-src", type=Path, default=None,
                     help="a folder holding gaitangles_base/ (another checkout's package)")
     args = ap.parse_args()
@@ -207,17 +217,22 @@ def main() -> None:
     for fn in configs.values():  # warm up: imports, page cache
         fn()
     times: dict[str, list[float]] = {k: [] for k in configs}
+    cpu: dict[str, list[float]] = {k: [] for k in configs}
     for _ in range(args.repeat):
         for name, fn in configs.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn()
             times[name].append(time.perf_counter() - t0)
-    best = {k: min(v) for k, v in times.items()}
-    print(f"\n{'best of ' + str(args.repeat) + ' rounds':<26} {'ms/trial':>9} {'x floor':>8} "
-          f"{'median ms/trial':>16}")
+            cpu[name].append(time.process_time() - c0)
+    # on a shared machine the process's CPU time is the steadier figure (wall-clock time
+    # includes the time other processes held the core); both are printed
+    best = {k: min(v) for k, v in (cpu if args.cpu else times).items()}
+    what = "CPU time of this process" if args.cpu else "wall-clock"
+    print(f"\n{what}, best of {args.repeat} rounds")
+    print(f"{'':<26} {'ms/trial':>9} {'x floor':>8} {'wall ms/trial':>14} {'CPU ms/trial':>13}")
     for name, t in best.items():
         print(f"{name:<26} {t / n * 1e3:9.3f} {t / best['floor']:8.2f} "
-              f"{statistics.median(times[name]) / n * 1e3:16.3f}")
+              f"{min(times[name]) / n * 1e3:14.3f} {min(cpu[name]) / n * 1e3:13.3f}")
     if args.compare_src is not None:
         for step in ("read", "read + angles", "worker"):
             print(f"{step}: base / now = {best[step + ' (base)'] / best[step]:.2f}x")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import math
 import re
 from collections import Counter
 from collections.abc import Iterable, Sequence
@@ -118,8 +120,10 @@ def zeros_to_nan(arr: NDArray[np.float64]) -> NDArray[np.float64]:
     return arr
 
 
+@functools.lru_cache(maxsize=1024)
 def normalise_event_label(label: str) -> str:
-    """``foot strike`` / ``FOOT_STRIKE`` -> ``Foot Strike``; others kept as stored."""
+    """``foot strike`` / ``FOOT_STRIKE`` -> ``Foot Strike``; others kept as stored
+    (a pure function of the label: converted once per process)."""
     key = re.sub(r"[\s_\-]+", " ", label.strip()).lower()
     if key in ("foot strike", "heel strike", "initial contact", "fs"):
         return "Foot Strike"
@@ -144,7 +148,7 @@ def make_events(
     out = []
     for lab, ctx, t in zip(labels, contexts, times, strict=False):
         t = float(t)
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             continue
         out.append(
             Event(

@@ -326,6 +326,9 @@ def _decode_data(
     """Map the data section once and decode the point ``columns`` and, when ``channels``,
     the analog words.
 
+    (Reading a short trial's data section into a reused buffer instead of mapping it was
+    measured no faster: ``benchmarks/bench_trial_cost.py``.)
+
     Returns
     -------
     points : list of ndarray, each (n_frames, 3) float64
@@ -339,7 +342,9 @@ def _decode_data(
     frame_bytes = layout.frame_bytes
     points: list[NDArray[np.float64]] = []
     raw = None
-    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+    with open(path, "rb") as fh:
+        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    try:
         frames = np.frombuffer(mm, dtype=np.uint8, count=n_frames * frame_bytes,
                                offset=layout.data_offset).reshape(n_frames, frame_bytes)
         if columns and layout.n_points > 0:
@@ -347,6 +352,11 @@ def _decode_data(
         if want_analogs:
             raw = _analog_words(frames, layout, int(channels or 0))
         del frames  # release the buffer before the map closes
+    finally:
+        try:
+            mm.close()
+        except BufferError:  # an error's traceback still holds views: unmapped with them
+            pass
     return points, raw
 
 
@@ -456,7 +466,7 @@ def _decode_point(
     if not is_float:
         xyz *= np.float64(np.float32(scale))
     bad = vals[:, 3] < 0
-    bad |= (vals[:, 0] == 0) & (vals[:, 1] == 0) & (vals[:, 2] == 0)
+    bad |= ~xyz.any(axis=1)  # x, y and z exactly 0 (NaN counts as non-zero)
     if bad.any():
         xyz[bad] = np.nan
     return xyz
