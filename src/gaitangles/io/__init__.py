@@ -54,7 +54,7 @@ def read_trial(
     """
     if engine not in ("auto", "ezc3d", "fast"):
         raise ValueError(f"engine must be 'auto', 'fast' or 'ezc3d', got {engine!r}")
-    p = Path(path)
+    p = path if isinstance(path, Path) else Path(path)
     try:
         mode = os.stat(p).st_mode  # one call for "exists" and "is a folder"
     except (FileNotFoundError, NotADirectoryError):

@@ -269,15 +269,15 @@ def read_c3d_fast(
     InvalidFileError, TruncatedFileError
         Not a C3D, a damaged parameter section, or cut short.
     """
-    path = Path(path)
+    path = path if isinstance(path, Path) else Path(path)
     layout = check_c3d_layout(path, big_endian=True)
     layout.warn()
     params = parameter_groups(layout)
     n_frames = frames_to_read(path, layout, allow_truncated)
     point = params.get("POINT", {})
-    all_labels, prefix, subjects = split_subjects(_point_labels(point, layout.n_points),
-                                                  subject_prefix, path)
-    index = _columns(all_labels, labels)
+    plan = _label_plan(tuple(_point_labels(point, layout.n_points)), subject_prefix,
+                       None if labels is None else frozenset(labels), path)
+    index, prefix, subjects, duplicate_labels = plan
     channels = _analog_channels(params, layout) if analogs else None
     points, raw_analogs = _decode_data(path, layout, n_frames, list(index.values()), channels)
     analog = None
@@ -287,8 +287,36 @@ def read_c3d_fast(
                           rate=float(layout.rate), first_frame=layout.capture_first,
                           n_frames=n_frames, units=_point_units(point), prefix=prefix,
                           storage="float" if layout.is_float else "integer", analog=analog,
-                          subjects=subjects, duplicate_labels=duplicates(all_labels),
+                          subjects=subjects, duplicate_labels=duplicate_labels,
                           chosen=subject_prefix is not None)
+
+
+_Plan = tuple[dict[str, int], "str | None", tuple[str, ...], tuple[str, ...]]
+
+
+def _label_plan(
+    stored: tuple[str, ...], subject_prefix: str | None, wanted: frozenset[str] | None,
+    path: Path,
+) -> _Plan:
+    """From the stored point labels: the columns to decode (label -> column,
+    :func:`_columns`), the subject prefix stripped, every subject, the repeated labels.
+
+    A pure function of its arguments but ``path`` (named in an error only), and the
+    files of an archive carry the same labels: the answer is kept per process (the
+    caller does not change it).
+    """
+    key = (stored, subject_prefix, wanted)
+    plan = _PLANS.get(key)
+    if plan is None:
+        all_labels, prefix, subjects = split_subjects(stored, subject_prefix, path)
+        plan = (_columns(all_labels, wanted), prefix, subjects, duplicates(all_labels))
+        if len(_PLANS) > 256:
+            _PLANS.clear()
+        _PLANS[key] = plan
+    return plan
+
+
+_PLANS: dict[tuple[tuple[str, ...], str | None, frozenset[str] | None], _Plan] = {}
 
 
 def _point_units(point: Mapping[str, Any]) -> str:

@@ -716,7 +716,7 @@ def check_c3d_layout(
         The file ends before its parameter section does; the readers also raise it when
         the data section is shorter than declared.
     """
-    path = Path(path)
+    path = path if isinstance(path, Path) else Path(path)
     with open(path, "rb") as fh:
         size = os.fstat(fh.fileno()).st_size
         head = fh.read(512)
