@@ -188,8 +188,14 @@ def profile_typical(mod: str = "gaitangles") -> None:
     print(f"\ncProfile of read + angles of {TYPICAL} ({mod}), 200 calls:")
     stats = pstats.Stats(prof)
     total = stats.total_tt  # type: ignore[attr-defined]
-    print(f"  {total / 200 * 1e3:.3f} ms per call under the profiler")
-    stats.sort_stats("tottime").print_stats(15)
+    calls = sum(v[1] for v in stats.stats.values()) / 200  # type: ignore[attr-defined]
+    print(f"  {total / 200 * 1e3:.3f} ms per call under the profiler, "
+          f"{calls:.0f} function calls per trial")
+    for (file, _, name), v in stats.stats.items():  # type: ignore[attr-defined]
+        if name in ("check_c3d_layout", "read_c3d_fast", "compute_angles", "assemble_trial",
+                    "parameter_groups", "segment_length_problem") and mod in file:
+            print(f"  {name:<24} {v[3] / total * 100:5.1f} % of the time (cumulative)")
+    stats.sort_stats("tottime").print_stats(12)
 
 
 def main() -> None:
@@ -245,6 +251,8 @@ def main() -> None:
               f"{t / n * 1e3:.2f} ms/trial, {t / best['floor']:.2f}x floor")
     if args.profile:
         profile_typical()
+        if args.compare_src is not None:
+            profile_typical("gaitangles_base")
 
 
 if __name__ == "__main__":

@@ -77,7 +77,7 @@ def _strings(value: Any) -> list[str]:
         return []
     if isinstance(value, str):
         return [value]
-    return [str(v) for v in list(value)]
+    return list(map(str, value))  # a new list (callers extend it)
 
 
 def _scalar(value: Any) -> float | None:
