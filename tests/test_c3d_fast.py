@@ -686,3 +686,37 @@ def test_segment_medians_equal_numpy_median(rng: np.random.Generator) -> None:
         assert list(got) == list(expected)
         for k, v in expected.items():
             assert got[k] == pytest.approx(v, rel=1e-12), (n, k)
+
+
+@pytest.mark.reference
+def test_lazy_lookup_is_the_record_lookup() -> None:
+    """The layout's lazy ``{GROUP: {PARAM: record}}`` (what the checks read) is
+    ``parameter_lookup`` over every record, record for record, on every real file."""
+    from gaitangles.io.c3d_format import check_c3d_layout, parameter_lookup
+
+    if not REAL_C3D:
+        pytest.skip("../shared/data is absent on this machine")
+    for path in REAL_C3D:
+        layout = check_c3d_layout(path, big_endian=True)
+        full = parameter_lookup(layout.records)
+        lazy = layout.lookup
+        assert list(lazy) == list(full), path
+        for g in full:
+            assert list(lazy[g]) == list(full[g]), (path, g)
+            for name, rec in full[g].items():
+                mine = lazy[g][name]
+                assert (mine.raw, mine.dtype, mine.dims, mine.data, mine.desc, mine.pos,
+                        mine.slack, mine.last) == (rec.raw, rec.dtype, rec.dims, rec.data,
+                                                   rec.desc, rec.pos, rec.slack, rec.last)
+
+
+def test_values_kept_per_process_are_not_shared(example_c3d: Path) -> None:
+    """Labels decoded once per process: every trial still gets lists of its own."""
+    a = read_c3d_fast(example_c3d)
+    b = read_c3d_fast(example_c3d)
+    la, lb = a.parameters["POINT"]["LABELS"], b.parameters["POINT"]["LABELS"]
+    assert la == lb and la is not lb
+    la.append("changed")
+    c = read_c3d_fast(example_c3d)
+    assert c.parameters["POINT"]["LABELS"] == lb
+    assert_same_trial(read_c3d(example_c3d), c)
