@@ -247,8 +247,9 @@ def main() -> None:
     if args.batch:
         runs = [run_batch_once(folder) for _ in range(3)]
         t = statistics.median(runs)
-        print(f"run_batch(workers=1), pool start-up included: {t:.2f} s, "
-              f"{t / n * 1e3:.2f} ms/trial, {t / best['floor']:.2f}x floor")
+        print(f"run_batch(workers=1), pool start-up included: {t:.2f} s wall-clock, "
+              f"{t / n * 1e3:.2f} ms/trial, {t / min(times['floor']):.2f}x the floor's "
+              "wall-clock time")
     if args.profile:
         profile_typical()
         if args.compare_src is not None:

@@ -101,7 +101,7 @@ def _point_labels(point: Mapping[str, Any], n_points: int) -> list[str]:
     return labels
 
 
-def _events(params: dict[str, dict[str, Any]], rate: float) -> tuple[Event, ...]:
+def _events(params: Mapping[str, Mapping[str, Any]], rate: float) -> tuple[Event, ...]:
     ev = params.get("EVENT", {})
     labels = _strings(ev.get("LABELS"))
     if not labels:
@@ -300,7 +300,7 @@ def assemble_trial(
         rate=rate,
         first_frame=first_frame,
         n_frames=n_frames,
-        events=_events({"EVENT": dict(params.get("EVENT", {}))}, rate),
+        events=_events({"EVENT": params.get("EVENT", {})}, rate),  # decodes what it uses
         subject=subject,
         parameters=params,
         point_units=units,
