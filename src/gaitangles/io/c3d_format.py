@@ -22,6 +22,7 @@ import struct
 import warnings
 from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -128,7 +129,7 @@ class ParamRecord:
         self.pos = 0  # offset of the record in its section
         self.slack = 0  # bytes between the record's end and the next record
         #: The name as looked up: upper case, blanks stripped.
-        self.key = name.decode("latin-1").strip().upper()
+        self.key = _key(name)
 
     @property
     def data_pos(self) -> int:
@@ -538,6 +539,9 @@ class _Index(Mapping[str, dict[str, int]]):
     def __contains__(self, group: object) -> bool:
         return group in self._members
 
+    def get(self, group: str, default: Any = None) -> Any:
+        return self[group] if group in self._members else default
+
 
 class _RecordGroup(Mapping[str, ParamRecord]):
     """One group of :attr:`C3DLayout.lookup`: records materialised on first access."""
@@ -550,6 +554,10 @@ class _RecordGroup(Mapping[str, ParamRecord]):
 
     def __getitem__(self, name: str) -> ParamRecord:
         return self._layout.record_at(self._names[name])
+
+    def get(self, name: str, default: Any = None) -> Any:  # the checks' lookups
+        k = self._names.get(name)
+        return default if k is None else self._layout.record_at(k)
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._names)
@@ -569,6 +577,10 @@ class _Lookup(Mapping[str, Mapping[str, ParamRecord]]):
 
     def __getitem__(self, group: str) -> Mapping[str, ParamRecord]:
         return _RecordGroup(self._layout, self._layout.index[group])
+
+    def get(self, group: str, default: Any = None) -> Any:
+        index = self._layout.index
+        return _RecordGroup(self._layout, index[group]) if group in index else default
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._layout.index)
