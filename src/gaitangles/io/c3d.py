@@ -8,6 +8,7 @@ treats residual -1 and exact 0,0,0 as gaps, and reads the EVENT group.
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from collections.abc import Mapping
@@ -76,7 +77,7 @@ def _strings(value: Any) -> list[str]:
         return []
     if isinstance(value, str):
         return [value]
-    return [str(v) for v in list(value)]
+    return list(map(str, value))  # a new list (callers extend it)
 
 
 def _scalar(value: Any) -> float | None:
@@ -89,7 +90,7 @@ def _scalar(value: Any) -> float | None:
     return float(arr[0]) if arr.size else None
 
 
-def _point_labels(point: dict[str, Any], n_points: int) -> list[str]:
+def _point_labels(point: Mapping[str, Any], n_points: int) -> list[str]:
     labels = _strings(point.get("LABELS"))
     k = 2
     while f"LABELS{k}" in point:
@@ -100,7 +101,7 @@ def _point_labels(point: dict[str, Any], n_points: int) -> list[str]:
     return labels
 
 
-def _events(params: dict[str, dict[str, Any]], rate: float) -> tuple[Event, ...]:
+def _events(params: Mapping[str, Mapping[str, Any]], rate: float) -> tuple[Event, ...]:
     ev = params.get("EVENT", {})
     labels = _strings(ev.get("LABELS"))
     if not labels:
@@ -218,9 +219,14 @@ def _sort_points(
 def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict[str, float], str]:
     """Numeric PROCESSING values, and the MANUFACTURER software line."""
     subject: dict[str, float] = {}
-    for name, value in params.get("PROCESSING", {}).items():
-        v = _scalar(value)
-        if v is not None and np.isfinite(v):
+    processing = params.get("PROCESSING", {})
+    # the fast reader's groups decode first numbers alone (a Nexus file holds dozens)
+    scalars = getattr(processing, "scalars", None)
+    firsts = scalars() if scalars is not None else dict.fromkeys(processing)
+    for name, v in firsts.items():
+        if v is None:
+            v = _scalar(processing[name])
+        if v is not None and math.isfinite(v):
             subject[name] = v
     manu = params.get("MANUFACTURER", {})
     names = _strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]
@@ -263,7 +269,8 @@ def assemble_trial(
 
     ``arrays`` are the points by label (prefix stripped), (n_frames, 3), in the file's
     unit with gaps already NaN; markers are scaled to mm, outputs are not. ``analog``
-    (:func:`gaitangles.io.analog.analogs_from_ezc3d`) fills the analog fields.
+    (:func:`gaitangles.io.analog.analog_block`, from either reader) fills the analog
+    fields; the trial keeps its arrays without copying them.
     ``subjects``: every subject prefix (the one read first); unless ``chosen``, more than
     one is warned about.
     """
@@ -293,7 +300,7 @@ def assemble_trial(
         rate=rate,
         first_frame=first_frame,
         n_frames=n_frames,
-        events=_events({"EVENT": dict(params.get("EVENT", {}))}, rate),
+        events=_events({"EVENT": params.get("EVENT", {})}, rate),  # decodes what it uses
         subject=subject,
         parameters=params,
         point_units=units,

@@ -1,4 +1,4 @@
-"""A vectorised, memory-mapped C3D point reader (``read_trial(path, engine="fast")``).
+"""A vectorised, memory-mapped C3D point and analog reader (``read_trial(path, engine="fast")``).
 
 ezc3d (the reference reader and the writer, :mod:`gaitangles.io.c3d`) decodes every
 point, analog sample and parameter into C++ then Python objects; for a batch job that
@@ -15,7 +15,11 @@ only needs some markers this costs 30-100 times the time of reading the bytes
   ``POINT:UNITS`` to mm, model outputs (``POINT:ANGLES``, ``FORCES``...) kept apart and
   unscaled, ``EVENT`` and ``PROCESSING`` read, and the capture frame numbering taken from
   ``TRIAL:ACTUAL_START_FIELD`` / ``ACTUAL_END_FIELD``, which also carry the frame count of
-  captures longer than 65535 frames (the 16-bit header cannot; ezc3d 1.7 stops at 65535).
+  captures longer than 65535 frames (the 16-bit header cannot; ezc3d 1.7 stops at 65535),
+* with ``analogs=True``, decodes the analog words out of the same map and scales them as
+  the C3D standard says (:mod:`gaitangles.io.analog`: ANALOG:SCALE, OFFSET, GEN_SCALE,
+  FORMAT, rate and samples per frame), and reads the FORCE_PLATFORM group, filling the
+  same ``Trial`` fields as the ezc3d path, value for value.
 
 It is checked value for value against ezc3d on every C3D of ``../shared/data`` and on
 synthetic files of every storage format and processor type (``tests/test_c3d_fast.py``).
@@ -26,6 +30,7 @@ from __future__ import annotations
 import math
 import mmap
 import os
+import struct
 from collections.abc import Collection, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -35,6 +40,7 @@ from numpy.typing import NDArray
 
 from ..trial import Trial
 from ._common import duplicates, split_subjects
+from .analog import AnalogBlock, analog_block, channel_parameter, scale_analogs
 from .c3d import (
     _point_labels,
     _strings,
@@ -45,7 +51,9 @@ from .c3d_format import (
     PROCESSOR_INTEL,
     PROCESSOR_SGI,
     C3DLayout,
+    Entry,
     check_c3d_layout,
+    dec_float,
     dec_to_ieee,
     frames_to_read,
 )
@@ -64,16 +72,14 @@ def _param_value(
     int8 / int16 as int, float32 as float64.
     """
     if kind == -1:
-        text = data.decode("utf-8", "surrogateescape")  # as ezc3d (bytes >= 128 kept)
-        if len(dims) == 0:
-            return [text.replace("\x00", "").rstrip(" ")]
-        width = dims[0]
-        count = math.prod(dims[1:])
-        # as ezc3d: NUL bytes dropped wherever they are, trailing blanks removed
-        if "\x00" in text:
-            return [text[i * width : (i + 1) * width].replace("\x00", "").rstrip(" ")
-                    for i in range(count)]
-        return [text[i * width : (i + 1) * width].rstrip(" ") for i in range(count)]
+        # the same labels, units and descriptions come back file after file (a lab's
+        # marker set): decoded once per process, each caller given its own list
+        cached = _TEXTS.get((dims, data))
+        if cached is None:
+            if len(_TEXTS) > 1024:
+                _TEXTS.clear()
+            cached = _TEXTS[dims, data] = _text_value(dims, data)
+        return list(cached)
     n = math.prod(dims)
     big = processor == PROCESSOR_SGI
     if kind == 1:
@@ -92,24 +98,69 @@ def _param_value(
     return arr
 
 
+#: Decoded text parameters by (dims, bytes), shared by the reads of one process.
+_TEXTS: dict[tuple[tuple[int, ...], bytes], tuple[str, ...]] = {}
+
+
+def _text_value(dims: tuple[int, ...], data: bytes) -> tuple[str, ...]:
+    """A text parameter as ezc3d presents it: one string per column of a 2-D array,
+    NUL bytes dropped wherever they are, trailing blanks removed."""
+    text = data.decode("utf-8", "surrogateescape")  # as ezc3d (bytes >= 128 kept)
+    if len(dims) == 0:
+        return (text.replace("\x00", "").rstrip(" "),)
+    width = dims[0]
+    if len(dims) == 1 and width == 0:
+        return ()  # as ezc3d: a one-dimensional text of width 0 holds no entry
+    count = math.prod(dims[1:])
+    if "\x00" in text:
+        return tuple(text[i * width : (i + 1) * width].replace("\x00", "").rstrip(" ")
+                     for i in range(count))
+    if width == 0:
+        return ("",) * count
+    return tuple([text[i : i + width].rstrip(" ") for i in range(0, count * width, width)])
+
+
 class _LazyGroup(Mapping[str, Any]):
     """One parameter group; each value is decoded on first access (batch jobs read a
-    handful of the hundreds of parameters a Nexus file holds)."""
+    handful of the hundreds of parameters a Nexus file holds), straight from the
+    parameter section's bytes (no record objects, no copies until then). The names are
+    decoded when the group is first used."""
 
-    __slots__ = ("_raw", "_done", "_processor")
+    __slots__ = ("_entries", "_by_name", "_done", "_processor", "_section")
 
-    def __init__(self, processor: int) -> None:
-        self._raw: dict[str, tuple[int, tuple[int, ...], bytes]] = {}
+    def __init__(self, processor: int, section: bytes = b"") -> None:
+        self._entries: list[Entry] = []
+        self._by_name: dict[str, Entry] | None = None
         self._done: dict[str, Any] = {}
         self._processor = processor
+        self._section = section
+
+    @property
+    def _raw(self) -> dict[str, Entry]:
+        raw = self._by_name
+        if raw is None:
+            stored = _NAMES
+            raw = self._by_name = {stored.get(e[1]) or _name(e[1]): e for e in self._entries}
+        return raw
 
     def __getitem__(self, name: str) -> Any:
         try:
             return self._done[name]
         except KeyError:
-            kind, dims, data = self._raw[name]
-            value = self._done[name] = _param_value(kind, dims, data, self._processor)
+            e = self._raw[name]
+            value = self._done[name] = _param_value(e[7], e[8], self._section[e[3] : e[4]],
+                                                    self._processor)
             return value
+
+    def scalar(self, name: str) -> float | None:
+        """The first value of a numeric parameter as a float, decoded alone (what
+        ``float(np.ravel(group[name])[0])`` gives); None when it has none or is text."""
+        return _first_value(self._raw[name], self._section, self._processor)
+
+    def scalars(self) -> dict[str, float | None]:
+        """:meth:`scalar` of every parameter, in order."""
+        sec, proc = self._section, self._processor
+        return {name: _first_value(e, sec, proc) for name, e in self._raw.items()}
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._raw)
@@ -117,8 +168,32 @@ class _LazyGroup(Mapping[str, Any]):
     def __len__(self) -> int:
         return len(self._raw)
 
+    def __contains__(self, name: object) -> bool:
+        return name in self._raw
+
     def __repr__(self) -> str:
         return f"<C3D parameter group: {', '.join(self._raw)}>"
+
+
+def _first_value(e: Entry, sec: bytes, proc: int) -> float | None:
+    """The first number of a numeric parameter's entry (None: text or no value)."""
+    kind, start = e[7], e[3]
+    if kind == -1 or e[4] == start:
+        return None
+    if kind == 4:
+        if proc == PROCESSOR_DEC:
+            return dec_float(sec[start : start + 4])
+        return float(_F32_BE.unpack_from(sec, start)[0] if proc == PROCESSOR_SGI
+                     else _F32_LE.unpack_from(sec, start)[0])
+    if kind == 2:
+        return float(_I16_BE.unpack_from(sec, start)[0] if proc == PROCESSOR_SGI
+                     else _I16_LE.unpack_from(sec, start)[0])
+    v = sec[start]
+    return float(v - 256 if v > 127 else v)
+
+
+_F32_LE, _F32_BE = struct.Struct("<f"), struct.Struct(">f")
+_I16_LE, _I16_BE = struct.Struct("<h"), struct.Struct(">h")
 
 
 def parameter_groups(layout: C3DLayout) -> dict[str, Mapping[str, Any]]:
@@ -127,18 +202,33 @@ def parameter_groups(layout: C3DLayout) -> dict[str, Mapping[str, Any]]:
 
     Names are as stored; a name repeated in a group keeps its last value, as in ezc3d.
     """
+    entries = layout.entries
     names: dict[int, str] = {}
-    for r in layout.records:
-        if r.is_group:
-            names.setdefault(-r.group_id, r.name.decode("utf-8", "surrogateescape"))
+    for e in entries:
+        if e[0] < 0:
+            names.setdefault(-e[0], _name(e[1]))
     out: dict[str, _LazyGroup] = {}
     for _, gname in sorted(names.items()):
-        out.setdefault(gname, _LazyGroup(layout.processor))
-    for r in layout.records:
-        if not r.is_group and r.group_id in names:
-            out[names[r.group_id]]._raw[r.name.decode("utf-8", "surrogateescape")] = (
-                r.dtype, r.dims, r.data)
+        out.setdefault(gname, _LazyGroup(layout.processor, layout.section))
+    by_id = {gid: out[gname]._entries for gid, gname in names.items()}
+    for e in entries:
+        group = by_id.get(e[0])
+        if group is not None:
+            group.append(e)
     return dict(out)
+
+
+def _name(raw: bytes) -> str:
+    """A parameter's name as stored, decoded as ezc3d does (once per process and name)."""
+    name = _NAMES.get(raw)
+    if name is None:
+        if len(_NAMES) > 100_000:
+            _NAMES.clear()
+        name = _NAMES[raw] = raw.decode("utf-8", "surrogateescape")
+    return name
+
+
+_NAMES: dict[bytes, str] = {}
 
 
 def read_c3d_fast(
@@ -147,6 +237,7 @@ def read_c3d_fast(
     labels: Collection[str] | None = None,
     allow_truncated: bool = False,
     subject_prefix: str | None = None,
+    analogs: bool = False,
 ) -> Trial:
     """Read a C3D file into a :class:`~gaitangles.Trial`, decoding only some points.
 
@@ -161,6 +252,11 @@ def read_c3d_fast(
         Read a file shorter than its header declares, keeping the complete frames.
     subject_prefix : str, optional
         The subject to read in a trial of several; default: the first (with a warning).
+    analogs : bool
+        Also decode the analog channels and the FORCE_PLATFORM group (``Trial.analogs``,
+        ``analog_rate``, ``analog_labels``, ``analog_units``, ``force_plates``), scaled as
+        :mod:`gaitangles.io.analog` says; the ezc3d path fills them the same, value for
+        value.
 
     Returns
     -------
@@ -173,53 +269,169 @@ def read_c3d_fast(
     InvalidFileError, TruncatedFileError
         Not a C3D, a damaged parameter section, or cut short.
     """
-    path = Path(path)
+    path = path if isinstance(path, Path) else Path(path)
     layout = check_c3d_layout(path, big_endian=True)
     layout.warn()
     params = parameter_groups(layout)
-    point = params.get("POINT", {})
     n_frames = frames_to_read(path, layout, allow_truncated)
-    n_points = layout.n_points
-    rate = float(layout.rate)
-    first = layout.capture_first
-    scale = layout.scale
-    is_float = layout.is_float
-    stride = 4 * n_points + layout.n_analog_per_frame
-    word = 4 if is_float else 2
-    data_start = layout.data_offset
-    processor = layout.processor
-
-    all_labels, prefix, subjects = split_subjects(_point_labels(dict(point), n_points),
-                                                  subject_prefix, path)
-    units = (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
-    wanted = None if labels is None else set(labels)
-    index: dict[str, int] = {}
-    for i, lab in enumerate(all_labels):
-        if lab not in index and (wanted is None or lab in wanted):
-            index[lab] = i
-
-    arrays: dict[str, NDArray[np.float64]] = {}
-    if index and n_frames > 0 and n_points > 0:
-        decoded = _read_points(path, data_start, n_frames, stride * word, n_points, is_float,
-                               processor, abs(scale), list(index.values()))
-        arrays = dict(zip(index, decoded, strict=True))
-    storage = "float" if is_float else "integer"
-    return assemble_trial(path, arrays, params, rate=rate, first_frame=first,
-                          n_frames=n_frames, units=units, prefix=prefix, storage=storage,
-                          subjects=subjects, duplicate_labels=duplicates(all_labels),
+    point = params.get("POINT", {})
+    plan = _label_plan(tuple(_point_labels(point, layout.n_points)), subject_prefix,
+                       None if labels is None else frozenset(labels), path)
+    index, prefix, subjects, duplicate_labels = plan
+    channels = _analog_channels(params, layout) if analogs else None
+    points, raw_analogs = _decode_data(path, layout, n_frames, list(index.values()), channels)
+    analog = None
+    if raw_analogs is not None:
+        analog = _scaled_analogs(raw_analogs, params, layout, n_frames)
+    return assemble_trial(path, dict(zip(index, points, strict=True)), params,
+                          rate=float(layout.rate), first_frame=layout.capture_first,
+                          n_frames=n_frames, units=_point_units(point), prefix=prefix,
+                          storage="float" if layout.is_float else "integer", analog=analog,
+                          subjects=subjects, duplicate_labels=duplicate_labels,
                           chosen=subject_prefix is not None)
 
 
-def _read_points(
+_Plan = tuple[dict[str, int], "str | None", tuple[str, ...], tuple[str, ...]]
+
+
+def _label_plan(
+    stored: tuple[str, ...], subject_prefix: str | None, wanted: frozenset[str] | None,
     path: Path,
-    offset: int,
+) -> _Plan:
+    """From the stored point labels: the columns to decode (label -> column,
+    :func:`_columns`), the subject prefix stripped, every subject, the repeated labels.
+
+    A pure function of its arguments but ``path`` (named in an error only), and the
+    files of an archive carry the same labels: the answer is kept per process (the
+    caller does not change it).
+    """
+    key = (stored, subject_prefix, wanted)
+    plan = _PLANS.get(key)
+    if plan is None:
+        all_labels, prefix, subjects = split_subjects(stored, subject_prefix, path)
+        plan = (_columns(all_labels, wanted), prefix, subjects, duplicates(all_labels))
+        if len(_PLANS) > 256:
+            _PLANS.clear()
+        _PLANS[key] = plan
+    return plan
+
+
+_PLANS: dict[tuple[tuple[str, ...], str | None, frozenset[str] | None], _Plan] = {}
+
+
+def _point_units(point: Mapping[str, Any]) -> str:
+    """``POINT:UNITS`` (``"mm"`` when absent or blank)."""
+    return (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
+
+
+def _columns(all_labels: list[str], wanted: Collection[str] | None) -> dict[str, int]:
+    """Label -> point column to decode: the first column of each label in ``wanted``
+    (every label when ``wanted`` is None), in file order."""
+    keep = None if wanted is None else set(wanted)
+    index: dict[str, int] = {}
+    for i, lab in enumerate(all_labels):
+        if lab not in index and (keep is None or lab in keep):
+            index[lab] = i
+    return index
+
+
+def _analog_channels(params: Mapping[str, Mapping[str, Any]], layout: C3DLayout) -> int:
+    """Analog channels per sample: ``ANALOG:USED`` (0 when the frames hold no analogs).
+
+    The layout checks have made ``USED`` x samples per frame equal the header's analog
+    words per frame.
+    """
+    if layout.n_analog_per_frame == 0:
+        return 0
+    used = params.get("ANALOG", {}).get("USED")
+    n = int(np.ravel(used)[0]) if used is not None and np.size(used) else 0
+    return n if n > 0 and layout.n_analog_per_frame % n == 0 else 0
+
+
+def _decode_data(
+    path: Path, layout: C3DLayout, n_frames: int, columns: list[int], channels: int | None
+) -> tuple[list[NDArray[np.float64]], NDArray[Any] | None]:
+    """Map the data section once and decode the point ``columns`` and, when ``channels``,
+    the analog words.
+
+    (Reading a short trial's data section into a reused buffer instead of mapping it was
+    measured no faster: ``benchmarks/bench_trial_cost.py``.)
+
+    Returns
+    -------
+    points : list of ndarray, each (n_frames, 3) float64
+        See :func:`_read_points`.
+    analogs : ndarray, shape (n_frames * samples_per_frame, channels), or None
+        The analog words as stored (float32, int16 or uint16), owning their memory.
+    """
+    want_analogs = bool(channels) and layout.n_analog_per_frame > 0
+    if n_frames <= 0 or not (want_analogs or (columns and layout.n_points > 0)):
+        return [], None
+    frame_bytes = layout.frame_bytes
+    points: list[NDArray[np.float64]] = []
+    raw = None
+    with open(path, "rb") as fh:
+        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    try:
+        frames = np.frombuffer(mm, dtype=np.uint8, count=n_frames * frame_bytes,
+                               offset=layout.data_offset).reshape(n_frames, frame_bytes)
+        if columns and layout.n_points > 0:
+            points = _read_points(frames, layout, columns)
+        if want_analogs:
+            raw = _analog_words(frames, layout, int(channels or 0))
+        del frames  # release the buffer before the map closes
+    finally:
+        try:
+            mm.close()
+        except BufferError:  # an error's traceback still holds views: unmapped with them
+            pass
+    return points, raw
+
+
+def _analog_words(frames: NDArray[np.uint8], layout: C3DLayout, channels: int) -> NDArray[Any]:
+    """The analog words of every frame, (n_frames * samples_per_frame, channels), as stored
+    (DEC floats converted to IEEE float32; integers signed, unsigned with
+    ``ANALOG:FORMAT`` ``UNSIGNED``: see :func:`_analog_dtype`)."""
+    word = 4 if layout.is_float else 2
+    start = 4 * layout.n_points * word
+    block = np.array(frames[:, start : start + layout.n_analog_per_frame * word])  # a copy
+    n = block.shape[0] * (layout.n_analog_per_frame // channels)
+    big = layout.processor == PROCESSOR_SGI
+    if layout.is_float and layout.processor == PROCESSOR_DEC:
+        return dec_to_ieee(block.view("<u2").reshape(n, 2 * channels))
+    if layout.is_float:
+        words = block.view(">f4" if big else "<f4")
+    else:
+        unsigned = _analog_format(layout) == "UNSIGNED"
+        words = block.view((">" if big else "<") + ("u2" if unsigned else "i2"))
+    return words.reshape(n, channels)
+
+
+def _analog_format(layout: C3DLayout) -> str:
+    """``ANALOG:FORMAT`` upper case (``"SIGNED"`` when absent)."""
+    rec = layout.lookup.get("ANALOG", {}).get("FORMAT")
+    values = rec.strings() if rec is not None else []
+    return values[0].decode("latin-1").strip().upper() if values else "SIGNED"
+
+
+def _scaled_analogs(
+    raw: NDArray[Any], params: Mapping[str, Mapping[str, Any]], layout: C3DLayout,
     n_frames: int,
-    frame_bytes: int,
-    n_points: int,
-    is_float: bool,
-    processor: int,
-    scale: float,
-    columns: list[int],
+) -> AnalogBlock:
+    """Scale the analog words (:func:`gaitangles.io.analog.scale_analogs`) and gather the
+    channel metadata and the plates (:func:`gaitangles.io.analog.analog_block`)."""
+    analog = params.get("ANALOG", {})
+    gen = analog.get("GEN_SCALE")
+    gen_scale = float(np.ravel(gen)[0]) if gen is not None and np.size(gen) else 1.0
+    values = scale_analogs(raw, channel_parameter(analog, "OFFSET"),
+                           channel_parameter(analog, "SCALE"), gen_scale)
+    spf = layout.n_analog_per_frame // raw.shape[1]
+    return analog_block(values, params, float(layout.rate), n_frames,
+                        default_rate=float(layout.rate) * spf)
+
+
+def _read_points(
+    frames: NDArray[np.uint8], layout: C3DLayout, columns: list[int]
 ) -> list[NDArray[np.float64]]:
     """Decode some points out of the memory-mapped data section.
 
@@ -234,6 +446,8 @@ def _read_points(
     list of ndarray, each shape (n_frames, 3), float64
         One per column, in order (see :func:`_decode_point`).
     """
+    is_float, processor = layout.is_float, layout.processor
+    n_frames = frames.shape[0]
     unit = 16 if is_float else 8
     big = processor == PROCESSOR_SGI
     word: np.dtype[Any]
@@ -243,23 +457,21 @@ def _read_points(
         word, per = np.dtype(">f4" if big else "<f4"), 4
     else:
         word, per = np.dtype(">i2" if big else "<i2"), 4
+    scale = abs(layout.scale)
     out: list[NDArray[np.float64]] = []
-    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-        raw = np.frombuffer(mm, dtype=np.uint8, count=n_frames * frame_bytes, offset=offset)
-        units = raw.reshape(n_frames, frame_bytes)[:, : n_points * unit].view(
-            np.complex128 if is_float else np.int64)
-        # columns are decoded in groups of up to _SMALL samples: one decode per group
-        # (per-call overhead dominates short trials), temporaries bounded for long ones
-        per_group = max(1, _SMALL // max(n_frames, 1))
-        for lo in range(0, len(columns), per_group):
-            group = columns[lo : lo + per_group]
-            block = np.empty((len(group), n_frames), dtype=units.dtype)
-            for j, c in enumerate(group):
-                block[j] = units[:, c]
-            xyz = _decode_point(block.view(word).reshape(len(group) * n_frames, per),
-                                is_float, processor, scale)
-            out.extend(xyz.reshape(len(group), n_frames, 3))
-        del units, raw  # release the buffer before the map closes
+    units = frames[:, : layout.n_points * unit].view(np.complex128 if is_float else np.int64)
+    # columns are decoded in groups of up to _SMALL samples: one decode per group
+    # (per-call overhead dominates short trials), temporaries bounded for long ones
+    per_group = max(1, _SMALL // max(n_frames, 1))
+    for lo in range(0, len(columns), per_group):
+        group = columns[lo : lo + per_group]
+        block = np.empty((len(group), n_frames), dtype=units.dtype)
+        for j, c in enumerate(group):
+            block[j] = units[:, c]
+        xyz = _decode_point(block.view(word).reshape(len(group) * n_frames, per),
+                            is_float, processor, scale)
+        out.extend(xyz.reshape(len(group), n_frames, 3))
+    del units
     return out
 
 
@@ -282,7 +494,7 @@ def _decode_point(
     if not is_float:
         xyz *= np.float64(np.float32(scale))
     bad = vals[:, 3] < 0
-    bad |= (vals[:, 0] == 0) & (vals[:, 1] == 0) & (vals[:, 2] == 0)
+    bad |= ~xyz.any(axis=1)  # x, y and z exactly 0 (NaN counts as non-zero)
     if bad.any():
         xyz[bad] = np.nan
     return xyz
