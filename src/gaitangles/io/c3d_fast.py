@@ -349,10 +349,12 @@ def _analog_channels(params: Mapping[str, Mapping[str, Any]], layout: C3DLayout)
 
 
 def _decode_data(
-    path: Path, layout: C3DLayout, n_frames: int, columns: list[int], channels: int | None
+    path: Path, layout: C3DLayout, n_frames: int, columns: list[int], channels: int | None,
+    start: int = 0,
 ) -> tuple[list[NDArray[np.float64]], NDArray[Any] | None]:
     """Map the data section once and decode the point ``columns`` and, when ``channels``,
-    the analog words.
+    the analog words, of ``n_frames`` frames from frame index ``start`` (a frame range:
+    :mod:`gaitangles.io.c3d_range`).
 
     (Reading a short trial's data section into a reused buffer instead of mapping it was
     measured no faster: ``benchmarks/bench_trial_cost.py``.)
@@ -374,7 +376,8 @@ def _decode_data(
         mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
     try:
         frames = np.frombuffer(mm, dtype=np.uint8, count=n_frames * frame_bytes,
-                               offset=layout.data_offset).reshape(n_frames, frame_bytes)
+                               offset=layout.data_offset + start * frame_bytes
+                               ).reshape(n_frames, frame_bytes)
         if columns and layout.n_points > 0:
             points = _read_points(frames, layout, columns)
         if want_analogs:

@@ -3,9 +3,9 @@
 ``gaitangles batch`` splits a long trial into frame ranges computed by different
 workers (:mod:`gaitangles.batch`); each reads only its range of the data section. This
 is :func:`gaitangles.io.c3d_fast.read_c3d_fast` with the data section's start moved to
-the range's first frame: the same layout checks, parameters, label rules and point
-decoder, so the range's points are those of the whole trial's decode, bit for bit
-(``tests/test_batch_split.py``).
+the range's first frame (``_decode_data(start=)``): the same layout checks, parameters,
+label plan and point decoder, so the range's points are those of the whole trial's
+decode, bit for bit (``tests/test_batch_split.py``).
 """
 
 from __future__ import annotations
@@ -15,12 +15,10 @@ from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..trial import Trial
-from ._common import duplicates, split_subjects
-from .c3d import _point_labels, _strings, assemble_trial
-from .c3d_fast import _read_points, parameter_groups
+from .c3d import _point_labels, assemble_trial
+from .c3d_fast import _decode_data, _label_plan, _point_units, parameter_groups
 from .c3d_format import check_c3d_layout, frames_to_read
 
 __all__ = ["piece_bounds", "read_c3d_piece"]
@@ -78,28 +76,18 @@ def read_c3d_piece(
     point = params.get("POINT", {})
     total = frames_to_read(path, layout, False)
     start, stop = piece_bounds(total, piece, pieces)
-    n_points = layout.n_points
-    word = 4 if layout.is_float else 2
-    frame_bytes = (4 * n_points + layout.n_analog_per_frame) * word
-    all_labels, prefix, subjects = split_subjects(_point_labels(dict(point), n_points),
-                                                  None, path)
-    units = (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
-    wanted = None if labels is None else set(labels)
-    index: dict[str, int] = {}
-    for i, lab in enumerate(all_labels):
-        if lab not in index and (wanted is None or lab in wanted):
-            index[lab] = i
-    arrays: dict[str, NDArray[np.float64]] = {}
-    if index and stop > start and n_points > 0:
-        decoded = _read_points(path, layout.data_offset + start * frame_bytes, stop - start,
-                               frame_bytes, n_points, layout.is_float, layout.processor,
-                               abs(layout.scale), list(index.values()))
-        arrays = dict(zip(index, decoded, strict=True))
-    elif index and n_points > 0:  # an empty range: the points, without frames
-        arrays = {lab: np.empty((0, 3)) for lab in index}
+    index, prefix, subjects, duplicate_labels = _label_plan(
+        tuple(_point_labels(point, layout.n_points)), None,
+        None if labels is None else frozenset(labels), path)
+    points, _ = _decode_data(path, layout, stop - start, list(index.values()), None,
+                             start=start)
+    if points:
+        arrays = dict(zip(index, points, strict=True))
+    else:  # an empty range (or no points): the labels, without frames
+        arrays = {lab: np.empty((0, 3)) for lab in index} if layout.n_points > 0 else {}
     trial = assemble_trial(path, arrays, params, rate=float(layout.rate),
                            first_frame=layout.capture_first + start, n_frames=stop - start,
-                           units=units, prefix=prefix,
+                           units=_point_units(point), prefix=prefix,
                            storage="float" if layout.is_float else "integer",
-                           subjects=subjects, duplicate_labels=duplicates(all_labels))
+                           subjects=subjects, duplicate_labels=duplicate_labels)
     return trial, start, total
