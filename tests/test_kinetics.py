@@ -147,11 +147,79 @@ def test_spline_second_derivative() -> None:
     np.testing.assert_allclose(d2g[103:296, 0], 6.0, atol=1e-6)
 
 
+def test_gcv_spline_second_derivative() -> None:
+    """Woltring's spline with p by GCV: on exact samples of a smooth curve the GCV goes
+    to interpolation (the natural quintic spline's derivative to 1e-5 of the amplitude:
+    p = 1e-6, the grid's end, at the trial's ends); on a noisy sine it
+    smooths (the second derivative within 5 % of the amplitude inside, where the
+    interpolating spline's is off by more than the amplitude); NaN runs as the
+    interpolating spline."""
+    from gaitangles.kinetics.dynamics import (
+        gcv_log10p,
+        gcv_spline_second_derivative,
+        spline_second_derivative,
+    )
+
+    rate = 100.0
+    t = np.arange(300) / rate
+    x = np.stack([3.0 * t**2 - t + 2.0, np.sin(2 * np.pi * t), np.cos(2 * np.pi * t)], axis=1)
+    np.testing.assert_allclose(gcv_spline_second_derivative(x, rate),
+                               spline_second_derivative(x, rate), atol=1e-5 * 40)
+    rng = np.random.default_rng(3)
+    noisy = 100.0 * x[:, 1:] + rng.normal(0.0, 0.05, (300, 2))  # mm, 0.05 mm noise
+    assert gcv_log10p(noisy) > -4.0
+    want = -100.0 * (2 * np.pi) ** 2 * x[:, 1:]
+    amp = 100.0 * (2 * np.pi) ** 2
+    d2 = gcv_spline_second_derivative(noisy, rate)
+    assert np.abs(d2[20:-20] - want[20:-20]).max() < 0.05 * amp
+    d2i = spline_second_derivative(noisy, rate)
+    assert np.abs(d2i[20:-20] - want[20:-20]).max() > amp
+    gap = x.copy()
+    gap[100:103] = np.nan
+    d2g = gcv_spline_second_derivative(gap, rate)
+    assert np.isnan(d2g[100:103]).all() and np.isfinite(d2g[:100]).all()
+
+
+#: Feet whose Nexus ankle force the five-point differences miss (measured, relative to
+#: the range: five-point / gcv-spline); the gcv-spline bound 1e-3 (the goal).
+GCV_FEET = (
+    ("BTKData/others/FunctionalWalk.c3d", "L"),       # 7.1e-2 / 3.4e-4
+    ("BTKData/others/FunctionalWalk.c3d", "R"),       # 3.7e-1 / 1.2e-4
+    ("BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d", "R"),  # 1.4e-1 / 2.2e-4
+    ("BTKData/PiG/PiG_Motion-FlatFoot-One.c3d", "L"),   # 7.4e-2 / 1.7e-5
+    ("BTKData/PiG/PiG_Motion-FlatFoot-One.c3d", "R"),   # 8.4e-3 / 2.6e-6
+    ("BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d", "L"),  # 2.6e-3 / 3.3e-5
+    ("openma-data/plugingait/PiGKad_Motion.c3d", "L"),  # 2.2e-2 / 8.2e-5
+    ("openma-data/plugingait/PiGKad_Motion.c3d", "R"),  # 1.3e-2 / 2.4e-5
+)
+
+
+@pytest.mark.parametrize(("rel", "side"), GCV_FEET)
+def test_gcv_spline_reproduces_nexus_ankle_force(rel: str, side: str) -> None:
+    """The ankle force is a force equation with the exact GRF: the foot's CoM
+    acceleration alone. With the default (gcv-spline) it is Nexus's to 1e-3 of its range
+    on feet where the five-point differences miss by 1e-2 - 0.4 and the interpolating
+    spline by 0.1 - 0.9."""
+    t = read_trial(shared_file(rel), analogs=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", KineticsWarning)
+        r = compute_kinetics(t)
+        five = compute_kinetics(t, acceleration="five-point")
+    ref = vicon_kinetics(t)[f"{side}AnkleForce"]
+
+    def worst(out: np.ndarray) -> float:
+        ok = np.isfinite(out[:, 0]) & np.isfinite(ref[:, 0])
+        return float((np.abs(out[ok] - ref[ok]).max(axis=0) / np.ptp(ref[ok], axis=0)).max())
+
+    assert worst(r.outputs[f"{side}AnkleForce"]) <= 1e-3
+    assert worst(five.outputs[f"{side}AnkleForce"]) > 2e-3
+
+
 def test_acceleration_option() -> None:
     """compute_kinetics(acceleration=...): the quintic spline changes the joint forces
     (not the ground reaction); an unknown name is a ValueError naming the choices."""
     t = read_trial(shared_file(SMALL), analogs=True)
-    a = compute_kinetics(t)
+    a = compute_kinetics(t, acceleration="five-point")
     b = compute_kinetics(t, acceleration="quintic-spline")
     np.testing.assert_array_equal(a.outputs["LGroundReactionForce"],
                                   b.outputs["LGroundReactionForce"])
@@ -216,8 +284,8 @@ def test_ground_reaction_equals_nexus(rel: str, plates: str | None) -> None:
 
 def test_joint_forces_of_test_small() -> None:
     """Joint forces: the force equations with Nexus's frames, centres of mass and twice-
-    differentiated accelerations; measured 9.0e-4 / 1.5e-3 / 3.8e-3 of the range (ankle,
-    knee, hip; the largest at the trial's first frames)."""
+    differentiated accelerations (gcv-spline); measured 3.0e-4 / 7e-4 / 3e-3 of the range
+    (ankle, knee, hip; five-point: 9.0e-4 / 1.5e-3 / 3.8e-3)."""
     t = read_trial(shared_file(SMALL), analogs=True)
     r = compute_kinetics(t)
     ref = vicon_kinetics(t)

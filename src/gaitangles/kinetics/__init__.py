@@ -117,7 +117,7 @@ def compute_kinetics(
     *,
     plates: Mapping[int, str | None] | str | None = None,
     body_mass: float | None = None,
-    acceleration: str = "five-point",
+    acceleration: str = "gcv-spline",
 ) -> KineticsResult:
     """Plug-in Gait kinetics of a trial, as Nexus computes them.
 
@@ -130,10 +130,12 @@ def compute_kinetics(
         string; plates not named are assigned automatically.
     body_mass : float, optional
         kg; default PROCESSING:Bodymass.
-    acceleration : {"five-point", "quintic-spline"}
+    acceleration : {"gcv-spline", "five-point", "quintic-spline"}
         How the segments' centres of mass are differentiated twice
-        (:func:`gaitangles.kinetics.dynamics.solve_segment`); the default reproduces
-        Nexus 2 and most files (docs/validation-kinetics.md compares both).
+        (:func:`gaitangles.kinetics.dynamics.solve_segment`): the default, Woltring's
+        quintic smoothing spline with its smoothing chosen by GCV for each segment,
+        reproduces Nexus on 21 of the 22 files (docs/validation-kinetics.md compares
+        the three).
 
     Returns
     -------
@@ -269,7 +271,7 @@ def _side_kinetics(
     on: list[tuple[PlateReaction, NDArray[np.bool_]]],
     bm: float,
     outputs: dict[str, NDArray[np.float64]],
-    acceleration: str = "five-point",
+    acceleration: str = "gcv-spline",
 ) -> None:
     n = trial.n_frames
     force = np.zeros((n, 3))

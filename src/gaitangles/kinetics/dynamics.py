@@ -120,7 +120,7 @@ def second_derivative(x: Array, rate: float) -> Array:
 
 
 #: How the centres of mass are differentiated twice (``solve_segment(acceleration=...)``).
-ACCELERATIONS = ("five-point", "quintic-spline")
+ACCELERATIONS = ("five-point", "quintic-spline", "gcv-spline")
 
 
 def spline_second_derivative(x: Array, rate: float) -> Array:
@@ -154,6 +154,103 @@ def spline_second_derivative(x: Array, rate: float) -> Array:
             continue
         t = np.arange(a, b, dtype=np.float64) / rate
         out[a:b] = make_interp_spline(t, y[a:b], k=5, bc_type=natural)(t, 2)
+    return out
+
+
+#: ``log10 p`` grid of :func:`gcv_log10p` (samples one unit apart). At its lower end the
+#: spline interpolates.
+GCV_GRID = np.arange(-6.0, 6.0001, 0.25)
+
+
+def _woltring_coefficients(y: Array, p: float) -> Array:
+    """B-spline coefficients of Woltring's quintic smoothing spline of ``y`` (n, k)."""
+    from scipy.linalg import solveh_banded
+
+    from ..preprocess.woltring import smoothing_matrices
+
+    b, c, g = smoothing_matrices(len(y))
+    rhs = b.T @ y  # type: ignore[attr-defined]
+    return np.asarray(solveh_banded(c + p * g, rhs, check_finite=False))
+
+
+def gcv_log10p(y: Array) -> float:
+    """``log10 p`` of Woltring's spline by generalised cross-validation, searched as GCVSPL.
+
+    ``GCV(p) = RSS(p) / (n k) / (1 - tr A(p) / n)**2`` for the ``k`` columns of ``y``
+    smoothed with one ``p`` (GCVSPL's mode 2, the three coordinates of a point as one
+    signal; ``p`` weighs the integral of the squared third derivative, samples one unit
+    apart). The search starts where the spline has ``n / 2`` degrees of freedom
+    (``tr A = n / 2``) and goes downhill to the first local minimum (on
+    :data:`GCV_GRID`, then a bounded Brent search between its grid neighbours), not to
+    the lowest one: a walk's GCV often also falls towards interpolation (p -> 0), and
+    Nexus's accelerations are those of the local minimum (PiG_Motion-FlatFoot-Full's
+    left foot, -One's right foot; docs/kinetics.md).
+
+    Parameters
+    ----------
+    y : ndarray, shape (n, k), n >= 6
+    """
+    from scipy.optimize import minimize_scalar
+
+    from ..preprocess.woltring import influence_trace, smoothing_matrices
+
+    y = np.asarray(y, dtype=np.float64)
+    n, k = y.shape
+    b = smoothing_matrices(n)[0]
+
+    def gcv(logp: float) -> float:
+        s = np.asarray(b @ _woltring_coefficients(y, 10.0**logp))  # type: ignore[operator]
+        dof = 1.0 - influence_trace(n, logp) / n
+        return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
+
+    values = np.array([gcv(float(lp)) for lp in GCV_GRID])
+    half = np.array([influence_trace(n, float(lp)) / n for lp in GCV_GRID])
+    j = int(np.argmin(np.abs(half - 0.5)))
+    last = len(GCV_GRID) - 1
+    step = -1 if j > 0 and values[j - 1] < values[j] else 1
+    while 0 <= j + step <= last and values[j + step] < values[j]:
+        j += step
+    best, value = float(GCV_GRID[j]), float(values[j])
+    lo, hi = GCV_GRID[max(j - 1, 0)], GCV_GRID[min(j + 1, last)]
+    res = minimize_scalar(gcv, bounds=(float(lo), float(hi)), method="bounded",
+                          options={"xatol": 0.01})
+    if res.fun <= value:
+        best = float(res.x)
+    return best
+
+
+def gcv_spline_second_derivative(x: Array, rate: float) -> Array:
+    """Second derivative along axis 0 of Woltring's quintic smoothing spline, ``p`` by GCV.
+
+    Each run of finite rows is smoothed with one ``p`` for its ``k`` columns
+    (:func:`gcv_log10p`); runs shorter than 6 rows and NaN rows give NaN. Where the GCV
+    chooses no smoothing this is :func:`spline_second_derivative` (the natural quintic
+    spline through the samples).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, k)
+    rate : float
+        Samples per second.
+
+    Returns
+    -------
+    ndarray, shape (n, k)
+        Per second squared.
+    """
+    from scipy.interpolate import BSpline
+
+    y = np.asarray(x, dtype=np.float64)
+    out = np.full_like(y, np.nan)
+    ok = np.isfinite(y).all(axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        n = int(b - a)
+        if n < 6:
+            continue
+        coef = _woltring_coefficients(y[a:b], 10.0 ** gcv_log10p(y[a:b]))
+        knots = np.concatenate((np.zeros(6), np.arange(1.0, n - 1.0), np.full(6, n - 1.0)))
+        out[a:b] = BSpline(knots, coef, 5)(np.arange(n, dtype=np.float64), 2) * rate * rate
     return out
 
 
@@ -274,7 +371,7 @@ def solve_segment(
     rate: float,
     f_dist: Array,
     m_dist_origin: Array,
-    acceleration: str = "five-point",
+    acceleration: str = "gcv-spline",
 ) -> tuple[Array, Array, Array]:
     """Newton-Euler for one segment: the proximal joint's force and moment.
 
@@ -293,12 +390,13 @@ def solve_segment(
         the segment below).
     m_dist_origin : ndarray, shape (n, 3), N.mm
         Its moment about the lab origin.
-    acceleration : {"five-point", "quintic-spline"}
-        The centre of mass's acceleration: the five-point central difference applied
-        twice (Nexus 2's figures, the default), or the second derivative of the natural
-        quintic spline through it (:func:`spline_second_derivative`; closer to Nexus on
-        files whose stored bones are the trajectories Nexus differentiated, see
-        docs/kinetics.md).
+    acceleration : {"gcv-spline", "five-point", "quintic-spline"}
+        The centre of mass's acceleration: the second derivative of Woltring's quintic
+        smoothing spline with ``p`` by GCV (:func:`gcv_spline_second_derivative`, the
+        default: what Nexus does, docs/kinetics.md), the five-point central difference
+        applied twice, or the natural quintic spline through it
+        (:func:`spline_second_derivative`). The first and last four frames of the
+        gcv-spline and five-point accelerations are NaN, as Nexus leaves them.
 
     Returns
     -------
@@ -310,10 +408,13 @@ def solve_segment(
         The segment's angular velocity, lab.
     """
     g = np.array([0.0, 0.0, -GRAVITY])
-    # Nexus differentiates twice (velocity, then acceleration), five points each: the
-    # result is defined from the fifth frame to the fifth-last, as Nexus's outputs are
+    # Nexus's outputs are defined from the fifth frame to the fifth-last (the five-point
+    # differences applied twice give exactly that; the gcv-spline is cut to it)
     if acceleration == "quintic-spline":
         acc = spline_second_derivative(com, rate) / 1000.0  # m/s^2
+    elif acceleration == "gcv-spline":
+        acc = gcv_spline_second_derivative(com, rate) / 1000.0  # m/s^2
+        acc[:4] = acc[len(acc) - 4:] = np.nan  # Nexus's outputs start at the fifth frame
     elif acceleration == "five-point":
         acc = derivative(derivative(com, rate), rate) / 1000.0  # m/s^2
     else:
