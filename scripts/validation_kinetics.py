@@ -307,9 +307,68 @@ def _side_figure(result: Any, reference: dict[str, Any], name: str) -> float | N
     return best
 
 
+def _foot_smoothing(trial: Any, result: Any, reference: dict[str, Any],
+                    side: str) -> tuple[float, float] | None:
+    """``log10 p`` of the foot's centre of mass: the one GCV chooses (the default) and the
+    one whose Woltring-spline acceleration fits Nexus's best (Nexus's acceleration
+    recovered from its ankle force, a force equation with the exact GRF)."""
+    from scipy.interpolate import BSpline
+    from scipy.optimize import minimize_scalar
+
+    from gaitangles.kinetics import _model_foot_scale
+    from gaitangles.kinetics.dynamics import (
+        DEMPSTER,
+        OUTPUT_AXES,
+        _woltring_coefficients,
+        gcv_log10p,
+        leg_geometry,
+    )
+
+    name = side + "AnkleForce"
+    if name not in reference:
+        return None
+    g = leg_geometry(trial.markers, side, _model_foot_scale(trial, side))
+    c = g["c_foot"]
+    ok = np.isfinite(c).all(axis=1)
+    if not ok.any():
+        return None
+    i0, i1 = np.flatnonzero(ok)[[0, -1]]
+    if not ok[i0:i1 + 1].all():
+        return None
+    y = c[i0:i1 + 1]
+    n = len(y)
+    knots = np.concatenate((np.zeros(6), np.arange(1.0, n - 1.0), np.full(6, n - 1.0)))
+    rate = trial.rate
+
+    def accel(logp: float) -> Any:
+        coef = _woltring_coefficients(y, 10.0**logp)
+        return BSpline(knots, coef, 5)(np.arange(n, dtype=np.float64), 2) * rate * rate
+
+    lp = gcv_log10p(y)
+    diff = (result.outputs[name] - reference[name])[i0:i1 + 1]
+    local = np.zeros_like(diff)
+    for j, (axis, sign) in enumerate(OUTPUT_AXES[name]):
+        local[:, axis] = sign * diff[:, j]
+    lab = np.einsum("nij,nj->ni", g["R_foot"][i0:i1 + 1], local)
+    nexus = accel(lp) - lab / DEMPSTER["foot"][0] * 1000.0  # mm/s^2
+    use = np.isfinite(nexus).all(axis=1)
+    if use.sum() < 10:
+        return None
+
+    def err(logp: float) -> float:
+        return float(np.abs(accel(logp) - nexus)[use].max())
+
+    grid = np.arange(-6.0, 3.0001, 0.25)
+    j = int(np.argmin([err(float(v)) for v in grid]))
+    res = minimize_scalar(err, bounds=(float(grid[max(j - 1, 0)]),
+                                       float(grid[min(j + 1, len(grid) - 1)])),
+                          method="bounded", options={"xatol": 0.01})
+    return lp, float(res.x)
+
+
 def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
-    """The figures of one file (see the module docstring), with the five-point
-    accelerations (the default) and, to compare, the quintic-spline ones."""
+    """The figures of one file (see the module docstring), with the default (gcv-spline)
+    accelerations and, to compare, the five-point and interpolating-spline ones."""
     import gaitangles as ga
     from gaitangles.kinetics import compute_kinetics
     from gaitangles.kinetics.reference import vicon_kinetics
@@ -318,10 +377,13 @@ def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = compute_kinetics(trial, plates=plates)
+        five = compute_kinetics(trial, plates=plates, acceleration="five-point")
         spline = compute_kinetics(trial, plates=plates, acceleration="quintic-spline")
     reference = vicon_kinetics(trial)
     worst, interior, where, vicon_only = _figures(trial, result, reference)
+    worst_five = _figures(trial, five, reference)[0]
     worst_spline = _figures(trial, spline, reference)[0]
+    smoothing = {side: _foot_smoothing(trial, result, reference, side) for side in "LR"}
     return {
         "file": rel,
         "software": trial.software,
@@ -331,66 +393,46 @@ def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
         "interior": interior,
         "where": where,
         "vicon_only": vicon_only,
+        "worst_five": worst_five,
         "worst_spline": worst_spline,
-        "ankle_force": {side: [_side_figure(result, reference, side + "AnkleForce"),
-                               _side_figure(spline, reference, side + "AnkleForce")]
+        "ankle_force": {side: [_side_figure(r, reference, side + "AnkleForce")
+                               for r in (result, five, spline)]
                         for side in "LR"},
+        "foot_log10p": {side: (None if v is None else [round(v[0], 2), round(v[1], 2)])
+                        for side, v in smoothing.items()},
     }
 
 
 #: Measured causes of the files whose differences are not at the goal (see docs/kinetics.md).
 NOTES: dict[str, str] = {
-    "BTKData/others/FunctionalWalk.c3d":
-        "Vicon Workstation 5.2.9: the ground reaction is exact (4e-8) and the ankle moment "
-        "about the foot's long axis (no inertial term) too, so not the plates, CoP or "
-        "threshold; the right ankle force, a force equation with the exact GRF, is off by "
-        "0.37 with the five-point differences and 5.5e-5 with the quintic spline: "
-        "Workstation differentiates the right foot's stored trajectory with a quintic "
-        "spline. The left foot misses with both (7.1e-2 / 0.57, on every frame of the "
-        "trial): its stored bones are not the trajectories Workstation differentiated",
     "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d":
-        "the largest differences sit on the trial's first 3 and last 5 defined frames "
-        "(152-154, 454-458), alternating in sign, where no plate is loaded (GRF empty), so "
-        "not the CoP, threshold or analog-to-frame mapping (the GRF is exact on every "
-        "frame, the ankle moment about the foot's axis to 1e-6); the right ankle force goes "
-        "from 0.17 to 7.3e-5 with the quintic spline, ends included (Nexus 1.4 "
-        "differentiated the right foot with a quintic spline); the left one misses only "
-        "on those end frames with the spline (3.4e-2 there, 1e-3 inside): consistent with "
-        "Nexus's spline running over more frames than the file holds (a cropped export), "
-        "not verifiable here",
+        "the right foot: its centre of mass's GCV has two minima, a local one at log10 p "
+        "-0.15 and a lower one towards interpolation; the search from n/2 degrees of "
+        "freedom takes the local one, Nexus took interpolation (the right ankle force "
+        "7.3e-5 with the interpolating spline, trial ends included). The left foot is "
+        "the opposite case: Nexus took the local minimum (log10 p -1.6) the search finds "
+        "(3.3e-5; the lowest minimum gives 3.4e-2 on the trial's end frames), and so it did "
+        "on PiG_Motion-FlatFoot-One's right foot (local -0.3). A start between log10 p "
+        "-1.8 and -1.5 (where these three GCV curves have their local maxima) would "
+        "take all three as Nexus does: measured on three feet, not adopted (it would be "
+        "fitted, GCVSPL's own start is not known here). GRF exact on every frame, the "
+        "ankle moment about the foot's axis to 1e-6, so not the plates",
     "BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d":
-        "as PiG_Motion-FlatFoot-Full: GRF exact, differences at heel strikes and the "
-        "trial's ends; the left ankle force goes from 2.7e-2 to 9.5e-5 with the quintic "
-        "spline, the right one gets worse (0.14 to 0.62, in runs of frames 229-273 and "
-        "352-458): the right foot's stored bones are not the trajectories Nexus "
-        "differentiated there (re-processed after the kinetics, not verifiable here)",
-    "BTKData/PiG/PiG_Motion-FlatFoot-One.c3d":
-        "as PiG_Motion-FlatFoot-Hole: GRF exact; neither foot's ankle force is "
-        "reproduced by the five-point differences or the quintic spline (sections of "
-        "frames 422-592 miss with both)",
-    "openma-data/plugingait/PiGKad_Motion.c3d":
-        "the differences sit on the frames around each foot's contact onset and end, "
-        "alternating in sign frame to frame (the ankle centre's stored trajectory is jerky "
-        "there: 5.7, 2.8, 8.5, 8.1 mm per frame); the GRF and the ankle moment about the "
-        "foot's axis are exact there, so not the CoP or threshold; the quintic spline is "
-        "off on every frame (ankle force 0.4): the stored bones are not what Nexus "
-        "differentiated (its PiGKad_Motion_FootFlat and PiGKadMed_Motion, same subject "
-        "and session, reach the goal)",
-    "openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d":
-        "Nexus 1.7: the hip force's 1.9e-2 is spread over the trial; with the quintic "
-        "spline every output reaches the goal (4.6e-4): Nexus 1.7 differentiated these "
-        "centres of mass with a quintic spline. The spline is not the default: it takes "
-        "HC002D06 and HC030A05 (Nexus 1.8.4, at the goal with the five-point differences) "
-        "above the goal and the files whose stored bones are not what Nexus "
-        "differentiated (FlatFoot-Hole, FunctionalWalk, PiGKad_Motion) far above",
-    "biomechZoo/HC040A/Turn/HC040A40.c3d":
-        "Nexus 1.8.1: as PiG_Motion4, the quintic spline takes every output to the goal "
-        "(4.9e-4)",
-    "biomechZoo/HC039A/Turn/HC039A31.c3d":
-        "Nexus 1.8.4: the quintic spline brings the hip force within the acceptance "
-        "(every output 4.3e-3), not to the goal; on the same Nexus version HC002D06, "
-        "HC030A05 and HC030A22 are closer with the five-point differences",
+        "the hip force (1.1e-3) adds the thigh's acceleration to the knee force (2.8e-4); "
+        "the feet reach 9.5e-5 / "
+        "2.2e-4 (five-point 2.7e-2 / 0.14, the interpolating spline 9.5e-5 / 0.62: GCV "
+        "smooths the right foot, whose stored trajectory is rough, and not the left)",
 }
+
+#: The cause of the rows above the goal with none in NOTES: GCV's ``p`` is not Nexus's.
+SMOOTHING_CAUSE = (
+    "the smoothing GCV picks on the stored bones' centres of mass is not Nexus's (the "
+    "foot's log10 p below: fitted to Nexus's ankle force it is 0.7 to 4 above GCV's): on "
+    "trajectories this smooth GCV's choice depends on the stored bones' last digits, and "
+    "they are not Nexus's internal trajectories (our model's bones differ from them by up "
+    "to 2e-3 mm). From the physical markers (our model, second table) the same GCV "
+    "takes this file to the goal, its joint forces within 1e-5 of the range (measured on "
+    "the four files this cause names): Nexus's smoothing is GCV's on its own trajectories")
 
 
 def causes(row: dict[str, Any]) -> list[str]:
@@ -405,18 +447,18 @@ def causes(row: dict[str, Any]) -> list[str]:
         for f in above
     ]
     out.append("above the goal: " + ", ".join(parts))
-    note = NOTES.get(row["file"])
-    out.append(note if note else
-               "cause not found yet (the differences are spread over the trial, not at its "
-               "ends)" if all((row["interior"][f] or 0) > GOAL for f in above) else
-               "mostly at the trial's first/last frames, where the twice-differentiated stored "
-               "bones depart from Nexus's internal trajectories")
+    out.append(NOTES.get(row["file"], SMOOTHING_CAUSE))
+    lp = row["foot_log10p"]
+    out.append(
+        "the foot's log10 p, GCV / fitted to Nexus's ankle force: "
+        + ", ".join(f"{side} " + ("-" if lp[side] is None else
+                                  f"{lp[side][0]:.2f} / {lp[side][1]:.2f}")
+                    for side in "LR"))
     af = row["ankle_force"]
     out.append(
-        "ankle force (a force equation with the exact GRF) five-point / quintic-spline "
-        "accelerations: " + ", ".join(f"{side} {fmt(af[side][0])} / {fmt(af[side][1])}"
-                                      for side in "LR")
-        + f"; every output with the quintic spline: {fmt(_max(row['worst_spline']))}")
+        "ankle force (a force equation with the exact GRF) gcv-spline / five-point / "
+        "interpolating-spline accelerations: "
+        + ", ".join(f"{side} " + " / ".join(fmt(v) for v in af[side]) for side in "LR"))
     if row["vicon_only"]:
         out.append(f"{row['vicon_only']} values Vicon defines are empty here (see contacts)")
     return out
@@ -460,20 +502,22 @@ def markdown(rows: list[dict[str, Any]], pairs: list[dict[str, Any]] | None = No
         "output family, the largest |ours - Vicon| over both sides, the three components "
         "(powers: Z) and the frames both define, **relative to Vicon's range of that output "
         "over the trial**. Our kinetics are computed from Nexus's stored bones. Acceptance "
-        f"{ACCEPT:g}, goal {GOAL:g} (float32 floor). Last column: the largest of the row's "
-        "figures when the centres of mass are differentiated with the natural quintic "
-        "spline through them (`compute_kinetics(acceleration='quintic-spline')`) instead "
-        "of the five-point differences (the default and the row's figures).",
+        f"{ACCEPT:g}, goal {GOAL:g} (float32 floor). The centres of mass are "
+        "differentiated with Woltring's quintic smoothing spline, its smoothing chosen by "
+        "GCV for each segment (the default, `acceleration='gcv-spline'`, the row's "
+        "figures); the last two columns give the largest of the row's figures with the "
+        "five-point differences applied twice (`'five-point'`, the default before) and "
+        "with the natural quintic spline through the samples (`'quintic-spline'`).",
         "",
         "| file | plates | " + " | ".join(SHORT[f] for f in FAMILIES)
-        + " | status | all, quintic spline |",
-        "|---|---|" + "---|" * len(FAMILIES) + "---|---|",
+        + " | status | all, five-point | all, quintic spline |",
+        "|---|---|" + "---|" * len(FAMILIES) + "---|---|---|",
     ]
     lines = list(head)
     for r in rows:
         cells = " | ".join(fmt(r["worst"][f]) for f in FAMILIES)
         lines.append(f"| {r['file']} | {r['plates']} | {cells} | {status(r)} | "
-                     f"{fmt(_max(r['worst_spline']))} |")
+                     f"{fmt(_max(r['worst_five']))} | {fmt(_max(r['worst_spline']))} |")
     lines += ["", "## Causes, per file", ""]
     for r in rows:
         text = "; ".join(([r["note"]] if r["note"] else []) + r["causes"]) or "at the goal"
@@ -532,6 +576,12 @@ def _summary(lines: list[str], rows: list[dict[str, Any]]) -> str:
         "",
         f"- {len(rows)} files; {n_goal} at the goal, {n_acc} within the acceptance only, "
         f"{len(rows) - n_goal - n_acc} above it.",
+        "- With the five-point differences (the default before): "
+        f"{sum(1 for r in rows if (_max(r['worst_five']) or 0) <= GOAL)} at the goal, "
+        f"{sum(1 for r in rows if GOAL < (_max(r['worst_five']) or 0) <= ACCEPT)} within "
+        "the acceptance only; with the interpolating spline: "
+        f"{sum(1 for r in rows if (_max(r['worst_spline']) or 0) <= GOAL)} and "
+        f"{sum(1 for r in rows if GOAL < (_max(r['worst_spline']) or 0) <= ACCEPT)}.",
         f"- Ground reaction: GRF to {grf:.1e} and NormalisedGRF to {ngrf:.1e} of the range on "
         "every file (the float32 floor).",
         "",

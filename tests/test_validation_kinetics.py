@@ -36,11 +36,16 @@ def test_kinetics_table_reproduces() -> None:
                 assert a == pytest.approx(b, rel=1e-6, abs=1e-12), (new["file"], fam)
         assert new["contacts"] == old["contacts"]
         assert new["causes"] == old["causes"]
-        for fam in mod.FAMILIES:  # the quintic-spline column
-            a, b = new["worst_spline"][fam], old["worst_spline"][fam]
-            assert (a is None) == (b is None), (new["file"], fam)
-            if a is not None:
-                assert a == pytest.approx(b, rel=1e-6, abs=1e-12), (new["file"], fam)
+        for key in ("worst_five", "worst_spline"):  # the five-point and quintic columns
+            for fam in mod.FAMILIES:
+                a, b = new[key][fam], old[key][fam]
+                assert (a is None) == (b is None), (new["file"], key, fam)
+                if a is not None:
+                    assert a == pytest.approx(b, rel=1e-6, abs=1e-12), (new["file"], key, fam)
+        for side in "LR":  # the foot's GCV and fitted smoothing
+            a, b = new["foot_log10p"][side], old["foot_log10p"][side]
+            assert (a is None) == (b is None) and (
+                a is None or a == pytest.approx(b, abs=0.011)), new["file"]
         for side in "LR":
             for a, b in zip(new["ankle_force"][side], old["ankle_force"][side], strict=True):
                 assert (a is None) == (b is None) and (
@@ -76,27 +81,38 @@ def test_ground_reaction_at_the_float32_floor_everywhere() -> None:
         assert p["worst"]["GroundReactionForce"] <= 1e-6, p["file"]
 
 
-def test_quintic_spline_findings() -> None:
-    """The docs' claims about the quintic-spline accelerations, on the stored figures:
-    they take PiG_Motion4 and HC040A40 (five-point: above the acceptance) to the goal and
-    the right ankle force of PiG_Motion-FlatFoot-Full and FunctionalWalk (0.17, 0.37) to
-    1e-4, but HC002D06 and HC030A05 from the goal to above it."""
+def test_differentiation_findings() -> None:
+    """The docs' claims about the three differentiations, on the stored figures: the
+    default (gcv-spline) keeps the five files at the goal with the five-point differences
+    there and takes PiG_Motion4, HC040A40, FunctionalWalk, PiGKad_Motion and
+    PiG_Motion-FlatFoot-One (five-point: above the acceptance) to it; no file but
+    PiG_Motion-FlatFoot-Full is above the acceptance; the interpolating spline takes
+    HC002D06 and HC030A05 above the goal; on the right foot of FlatFoot-Full the
+    interpolating spline is the one at 1e-4 (the GCV's local minimum is not Nexus's)."""
     rows = {r["file"]: r for r in
             json.loads((REPO / "docs" / "validation-kinetics.json").read_text())["files"]}
 
     def worst(r: dict, key: str) -> float:
         return max(v for v in r[key].values() if v is not None)
 
+    for r in rows.values():
+        if worst(r, "worst_five") <= 1e-3:
+            assert worst(r, "worst") <= 1e-3, r["file"]
     for rel in ("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d",
-                "biomechZoo/HC040A/Turn/HC040A40.c3d"):
-        assert worst(rows[rel], "worst") > 1e-2, rel
-        assert worst(rows[rel], "worst_spline") <= 1e-3, rel
-    for rel in ("BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d", "BTKData/others/FunctionalWalk.c3d"):
-        five, spline = rows[rel]["ankle_force"]["R"]
-        assert five > 0.1 and spline < 1e-4, rel
+                "biomechZoo/HC040A/Turn/HC040A40.c3d", "BTKData/others/FunctionalWalk.c3d",
+                "openma-data/plugingait/PiGKad_Motion.c3d",
+                "BTKData/PiG/PiG_Motion-FlatFoot-One.c3d"):
+        assert worst(rows[rel], "worst_five") > 1e-2, rel
+        assert worst(rows[rel], "worst") <= 1e-3, rel
+    above = [f for f, r in rows.items() if worst(r, "worst") > 1e-2]
+    assert above == ["BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"]
     for rel in ("biomechZoo/HC002D/Straight/HC002D06.c3d",
                 "biomechZoo/HC030A/Straight/HC030A05.c3d"):
         assert worst(rows[rel], "worst") <= 1e-3 < worst(rows[rel], "worst_spline"), rel
+    gcv, five, spline = rows["BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"]["ankle_force"]["R"]
+    assert spline < 1e-4 and gcv > 0.1 and five > 0.1
+    gcv, five, spline = rows["BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"]["ankle_force"]["L"]
+    assert gcv < 1e-4 < spline
 
 
 def test_every_file_above_the_goal_names_a_cause() -> None:
