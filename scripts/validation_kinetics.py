@@ -429,8 +429,8 @@ SMOOTHING_CAUSE = (
     "the smoothing GCV picks on the stored bones' centres of mass is not Nexus's (the "
     "foot's log10 p below: fitted to Nexus's ankle force it is 0.7 to 4 above GCV's): on "
     "trajectories this smooth GCV's choice depends on the stored bones' last digits, and "
-    "they are not Nexus's internal trajectories (our model's bones differ from them by up "
-    "to 2e-3 mm). From the physical markers (our model, second table) the same GCV "
+    "they are not Nexus's internal trajectories (our model's bones differ from them by "
+    "1e-3 - 3e-3 mm). From the physical markers (our model, second table) the same GCV "
     "takes this file to the goal, its joint forces within 1e-5 of the range (measured on "
     "the four files this cause names): Nexus's smoothing is GCV's on its own trajectories")
 
