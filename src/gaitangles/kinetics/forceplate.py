@@ -214,32 +214,53 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
 def _saturated(ch: Array, spf: int, n_frames: int) -> NDArray[np.bool_]:
     """Frames holding 3+ consecutive samples at a channel's extreme (clipped amplifier).
 
-    Two passes over the samples (per-frame maxima and minima); only the frames that hold a
-    channel's extreme are then looked at sample by sample.
+    For each channel and each of its two extremes (skipped when the channel is flat or the
+    extreme is 0): every frame block (``spf`` samples from the frame's first; the last
+    block runs to the end of the samples) holding the extreme is searched, from 2 samples
+    before it to 2 after, for the first run of 3 samples at the extreme, and the frames
+    of that run's samples are marked. Vectorised over the blocks: one comparison pass per
+    channel and extreme (a column-major ``ch`` makes the passes contiguous).
     """
     out = np.zeros(n_frames, dtype=bool)
     n = ch.shape[0]
     spf = max(int(spf), 1)
     if n < 3 or n_frames == 0:
         return out
-    starts = np.arange(0, min(n, n_frames * spf), spf)
-    bmax = np.maximum.reduceat(ch, starts, axis=0)
-    bmin = np.minimum.reduceat(ch, starts, axis=0)
-    gmax, gmin = bmax.max(axis=0), bmin.min(axis=0)
+    n_blocks = -(-min(n, n_frames * spf) // spf)
+    gmax, gmin = ch.max(axis=0), ch.min(axis=0)
     for j in range(ch.shape[1]):
         if gmax[j] == gmin[j]:
             continue  # a flat (or empty) channel
-        for extreme, blocks in ((gmax[j], bmax[:, j]), (gmin[j], bmin[:, j])):
+        col = ch[:, j]
+        for extreme in (gmax[j], gmin[j]):
             if extreme == 0:
                 continue
-            for f in np.flatnonzero(blocks == extreme):
-                lo, hi = max(f * spf - 2, 0), min((f + 1) * spf + 2, n)
-                seg = np.asarray(ch[lo:hi, j]) == extreme
-                run3 = seg[2:] & seg[1:-1] & seg[:-2]
-                if run3.any():
-                    first = lo + int(np.flatnonzero(run3)[0])
-                    frames = np.arange(first, first + 3) // spf
-                    out[frames[frames < n_frames]] = True
+            at = col == extreme
+            run3 = np.flatnonzero(at[2:] & at[1:-1] & at[:-2])  # a run's first sample
+            if not run3.size:
+                continue
+            blocks = np.unique(np.minimum(np.flatnonzero(at) // spf, n_blocks - 1))
+            lo = np.maximum(blocks * spf - 2, 0)
+            hi = np.minimum((blocks + 1) * spf + 2, n)
+            k = np.searchsorted(run3, lo)
+            first = run3[np.minimum(k, run3.size - 1)]
+            first = first[(k < run3.size) & (first + 2 < hi)]
+            frames = (first[:, None] + np.arange(3)).ravel() // spf
+            out[frames[frames < n_frames]] = True
+    return out
+
+
+def _rows_times(a: Array, m: Array, chunk: int = 4096) -> Array:
+    """``a @ m`` for a long (n, 3) ``a`` and a 3x3 ``m``, in blocks of ``chunk`` rows:
+    the same products row for row (the same figures, bit for bit), but one matrix
+    product over 10^5 rows costs ~0.3 us a row (BLAS's threads on a busy machine) and
+    the blocks ~0.01."""
+    n = a.shape[0]
+    if n <= chunk:
+        return np.asarray(a @ m, dtype=np.float64)
+    out = np.empty((n, m.shape[1]))
+    for i in range(0, n, chunk):
+        np.matmul(a[i : i + chunk], m, out=out[i : i + chunk])
     return out
 
 
@@ -271,6 +292,10 @@ def ground_reaction(
     PlateReaction
     """
     raw = _channels(plate, analogs)  # a view when the channels are consecutive
+    # one pass over the (row-major, all-channel) analog block to lay the plate's channels
+    # out column-major: every later pass over the samples is then contiguous (the
+    # reductions are the same, sample for sample, so the figures do not change)
+    raw = np.asfortranarray(raw)
     sat = _saturated(raw, samples_per_frame, n_frames)
     z0, z1 = plate.zero
     zero_range = None
@@ -308,13 +333,13 @@ def ground_reaction(
     y = np.where(ok, y, np.nan)
     tz = m[:, 2] - x * f[:, 1] + y * f[:, 0]
     local = np.stack([x, y, np.full_like(x, h)], axis=1)
-    cop = transducer + local @ R.T
+    cop = transducer + _rows_times(local, R.T)
     # the CoP lies on the surface plane: project out any numerical offset along the normal
     n_lab = R[:, 2]
     cop = cop - ((cop - centre) @ n_lab)[:, None] * n_lab
     # the channels hold the plate's reaction on the foot (a loaded AMTI plate reads a
     # negative Fz along its downward z): turning them into the lab is all it takes
-    reaction = f @ R.T
+    reaction = _rows_times(f, R.T)
     free = tz[:, None] * n_lab[None, :]
     vertical = reaction[:, 2]
     loaded = np.abs(vertical) > threshold

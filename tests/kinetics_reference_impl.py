@@ -1,0 +1,189 @@
+"""Frozen copies of the kinetics code as it was before it was made faster (main a7bc08f+).
+
+tests/test_kinetics_speed.py checks that the faster code computes the same figures, bit
+for bit, as these copies. Do not "fix" or speed these up: they are the oracle. Helpers
+that were not changed by the speed work (plate_wrench, plate_axes, _channels) are
+imported from the package.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitangles.io.analog import ForcePlate
+from gaitangles.kinetics.forceplate import (
+    DEFAULT_THRESHOLD,
+    PlateReaction,
+    _channels,
+    plate_axes,
+    plate_wrench,
+)
+
+Array = NDArray[np.float64]
+
+
+def old_frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
+    """Analog samples to video frames as Nexus does: the mean of ``2 * (spf // 2) + 1``
+    samples centred on each frame's first sample (truncated at the ends of the trial).
+
+    Parameters
+    ----------
+    samples : ndarray, shape (n_samples, k)
+    samples_per_frame : int
+    n_frames : int
+
+    Returns
+    -------
+    ndarray, shape (n_frames, k)
+    """
+    spf = max(int(samples_per_frame), 1)
+    half = spf // 2
+    n = samples.shape[0]
+    k = samples.shape[1]
+    out = np.full((n_frames, k), np.nan)
+    if n_frames == 0 or n == 0:
+        return out
+    # window i: samples i*spf - half ... i*spf + half (2*half + 1 of them), cut at the ends
+    lo = np.arange(n_frames) * spf - half
+    hi = lo + 2 * half + 1
+    inner = (lo >= 0) & (hi <= n)
+    idx = np.flatnonzero(inner)
+    if idx.size:
+        # sums over the non-overlapping blocks [lo, lo + spf) without copying the samples,
+        # plus the block's last sample when the window is one longer than a block
+        starts = lo[idx]
+        sums = np.add.reduceat(samples, starts, axis=0)
+        # reduceat's last block runs to the end of the array: redo the ones that overrun
+        ends = np.append(starts[1:], n)
+        over = ends - starts != spf
+        for j in np.flatnonzero(over):
+            sums[j] = samples[starts[j] : starts[j] + spf].sum(axis=0)
+        if 2 * half + 1 > spf:
+            sums = sums + samples[starts + spf]
+        out[idx] = sums / float(2 * half + 1)
+    for i in np.flatnonzero(~inner):
+        a, b = max(int(lo[i]), 0), min(int(hi[i]), n)
+        if b > a:
+            out[i] = samples[a:b].mean(axis=0)
+    return np.asarray(out, dtype=np.float64)
+
+
+def old_saturated(ch: Array, spf: int, n_frames: int) -> NDArray[np.bool_]:
+    """Frames holding 3+ consecutive samples at a channel's extreme (clipped amplifier).
+
+    Two passes over the samples (per-frame maxima and minima); only the frames that hold a
+    channel's extreme are then looked at sample by sample.
+    """
+    out = np.zeros(n_frames, dtype=bool)
+    n = ch.shape[0]
+    spf = max(int(spf), 1)
+    if n < 3 or n_frames == 0:
+        return out
+    starts = np.arange(0, min(n, n_frames * spf), spf)
+    bmax = np.maximum.reduceat(ch, starts, axis=0)
+    bmin = np.minimum.reduceat(ch, starts, axis=0)
+    gmax, gmin = bmax.max(axis=0), bmin.min(axis=0)
+    for j in range(ch.shape[1]):
+        if gmax[j] == gmin[j]:
+            continue  # a flat (or empty) channel
+        for extreme, blocks in ((gmax[j], bmax[:, j]), (gmin[j], bmin[:, j])):
+            if extreme == 0:
+                continue
+            for f in np.flatnonzero(blocks == extreme):
+                lo, hi = max(f * spf - 2, 0), min((f + 1) * spf + 2, n)
+                seg = np.asarray(ch[lo:hi, j]) == extreme
+                run3 = seg[2:] & seg[1:-1] & seg[:-2]
+                if run3.any():
+                    first = lo + int(np.flatnonzero(run3)[0])
+                    frames = np.arange(first, first + 3) // spf
+                    out[frames[frames < n_frames]] = True
+    return out
+
+
+def old_ground_reaction(
+    plate: ForcePlate,
+    analogs: Array,
+    samples_per_frame: int,
+    n_frames: int,
+    threshold: float = DEFAULT_THRESHOLD,
+) -> PlateReaction:
+    """One plate's ground reaction at the video frames, in lab coordinates.
+
+    The channels are zeroed on FORCE_PLATFORM:ZERO when it names frames (a first frame of
+    0, or last < first, means no baseline; Nexus writes ``[1, 0]``), averaged to frames
+    (:func:`frame_means`) and turned into the lab; the CoP is where the horizontal moment
+    about the surface vanishes and the free moment is what is left about the normal.
+
+    Parameters
+    ----------
+    plate : ForcePlate
+    analogs : ndarray, shape (n_samples, n_channels)
+    samples_per_frame : int
+    n_frames : int
+    threshold : float
+        Contact threshold on |vertical force|, N.
+
+    Returns
+    -------
+    PlateReaction
+    """
+    raw = _channels(plate, analogs)  # a view when the channels are consecutive
+    sat = old_saturated(raw, samples_per_frame, n_frames)
+    z0, z1 = plate.zero
+    zero_range = None
+    if z0 >= 1 and z1 >= z0:
+        lo, hi = (z0 - 1) * samples_per_frame, min(z1 * samples_per_frame, raw.shape[0])
+        zero_range = (lo, hi) if hi > lo else None
+    if plate.type == 1:
+        # type 1 channels are not linear in the wrench (they hold the CoP): per sample
+        force, moment, h = plate_wrench(plate, analogs, np.asarray(raw))
+        wrench = np.hstack([force, moment])
+        if zero_range is not None:
+            wrench = wrench - wrench[zero_range[0] : zero_range[1]].mean(axis=0)
+        fm = old_frame_means(wrench, samples_per_frame, n_frames)
+    else:
+        # types 2-4 are linear in the channels: average the channels to frames first
+        ch = old_frame_means(raw, samples_per_frame, n_frames)
+        if zero_range is not None:
+            ch = ch - np.asarray(raw[zero_range[0] : zero_range[1]]).mean(axis=0)
+        force, moment, h = plate_wrench(plate, analogs, ch)
+        fm = np.hstack([force, moment])
+    f, m = fm[:, :3], fm[:, 3:]
+    R, centre = plate_axes(plate.corners)
+    o = np.asarray(plate.origin, dtype=np.float64)
+    if plate.type in (2, 4):
+        o_up = o if o[2] <= 0 else -o  # transducer -> surface centre, plate axes
+        transducer = centre - R @ o_up
+    else:
+        transducer = centre.copy()
+    fz = f[:, 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x = (h * f[:, 0] - m[:, 1]) / fz
+        y = (m[:, 0] + h * f[:, 1]) / fz
+    ok = np.abs(fz) > 1e-9
+    x = np.where(ok, x, np.nan)
+    y = np.where(ok, y, np.nan)
+    tz = m[:, 2] - x * f[:, 1] + y * f[:, 0]
+    local = np.stack([x, y, np.full_like(x, h)], axis=1)
+    cop = transducer + local @ R.T
+    # the CoP lies on the surface plane: project out any numerical offset along the normal
+    n_lab = R[:, 2]
+    cop = cop - ((cop - centre) @ n_lab)[:, None] * n_lab
+    # the channels hold the plate's reaction on the foot (a loaded AMTI plate reads a
+    # negative Fz along its downward z): turning them into the lab is all it takes
+    reaction = f @ R.T
+    free = tz[:, None] * n_lab[None, :]
+    vertical = reaction[:, 2]
+    loaded = np.abs(vertical) > threshold
+    return PlateReaction(plate=plate, force=reaction, cop=cop, free_moment=free,
+                         loaded=loaded, saturated=sat)
+
+
+def old_plate_reactions(plates, analogs, analog_rate, rate, n_frames,  # type: ignore[no-untyped-def]
+                        threshold=DEFAULT_THRESHOLD):
+    from gaitangles.io.analog import CHANNELS_PER_TYPE
+
+    spf = int(round(analog_rate / rate)) if rate > 0 else 1
+    return [old_ground_reaction(p, analogs, spf, n_frames, threshold)
+            for p in plates if p.type in CHANNELS_PER_TYPE]

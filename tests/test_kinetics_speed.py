@@ -1,0 +1,88 @@
+"""The faster kinetics code computes the same figures, bit for bit, as before.
+
+The oracle is a frozen copy of the code as it was (tests/kinetics_reference_impl.py),
+run on real trials and on synthetic clipped channels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import shared_file
+from kinetics_reference_impl import old_plate_reactions, old_saturated
+
+from gaitangles import read_trial
+from gaitangles.kinetics.forceplate import _saturated, plate_reactions
+
+REAL = ["pyCGM/Test_Files/Movement_trial.c3d", "biomechZoo/HC039A/Straight/HC039A17.c3d",
+        "gaitalytics/test_small.c3d"]
+
+
+def _clipped(seed: int, n: int, k: int) -> np.ndarray:
+    """Quantised noise with runs held at each channel's extremes (some shorter than 3)."""
+    rng = np.random.default_rng(seed)
+    x = np.round(rng.normal(size=(n, k)) * 50.0)
+    for j in range(k):
+        hi, lo = x[:, j].max() + 7.0, x[:, j].min() - 7.0
+        for value in (hi, lo):
+            for _ in range(int(rng.integers(0, 12))):
+                a = int(rng.integers(0, n))
+                x[a : a + int(rng.integers(1, 30)), j] = value
+    if k > 2:
+        x[:, 1] = 3.0  # flat
+        x[rng.integers(0, n, 5), 2] = 0.0
+    return x
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_saturation_as_before(seed: int) -> None:
+    rng = np.random.default_rng(1000 + seed)
+    spf = int(rng.choice([1, 2, 3, 10, 20]))
+    n_frames = int(rng.integers(1, 300))
+    n = int(rng.choice([n_frames * spf, n_frames * spf + int(rng.integers(1, 2 * spf + 3)),
+                        max(n_frames * spf - int(rng.integers(1, 3 * spf + 1)), 3)]))
+    x = _clipped(seed, n, 6)
+    if seed % 5 == 0:
+        x[: n // 3, 4] = np.nan  # a channel with missing samples
+    old = old_saturated(x, spf, n_frames)
+    for layout in (x, np.asfortranarray(x)):
+        assert np.array_equal(_saturated(layout, spf, n_frames), old)
+
+
+def test_saturation_oracle_marks_frames() -> None:
+    """The synthetic channels do clip (the comparison above is not between two empties)."""
+    marked = sum(int(old_saturated(_clipped(s, 3000, 6), 10, 300).sum()) for s in range(10))
+    assert marked > 50
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
+
+
+@pytest.mark.parametrize("rel", REAL)
+def test_plate_reactions_as_before(rel: str) -> None:
+    t = read_trial(shared_file(rel), analogs=True)
+    assert t.analogs is not None
+    new = plate_reactions(t.force_plates, t.analogs, t.analog_rate, t.rate, t.n_frames)
+    old = old_plate_reactions(t.force_plates, t.analogs, t.analog_rate, t.rate, t.n_frames)
+    assert len(new) == len(old) > 0
+    for a, b in zip(new, old, strict=True):
+        assert a.plate is b.plate
+        for field in ("force", "cop", "free_moment", "loaded", "saturated"):
+            assert _same(getattr(a, field), getattr(b, field)), (rel, a.plate.number, field)
+
+
+def test_plate_reactions_as_before_clipped_and_long() -> None:
+    """A real trial tiled past one BLAS block (4096 rows), with clipped channels."""
+    t = read_trial(shared_file(REAL[2]), analogs=True)
+    assert t.analogs is not None
+    a = np.tile(t.analogs, (15, 1))
+    a[1000:1008, 2] = a[:, 2].max() + 100.0  # plate 1 Fz clipped
+    a[20000:20004, 7] = a[:, 7].min() - 100.0
+    n = t.n_frames * 15
+    new = plate_reactions(t.force_plates, a, t.analog_rate, t.rate, n)
+    old = old_plate_reactions(t.force_plates, a, t.analog_rate, t.rate, n)
+    assert old[0].saturated.any() and old[1].saturated.any()
+    for x, y in zip(new, old, strict=True):
+        for field in ("force", "cop", "free_moment", "loaded", "saturated"):
+            assert _same(getattr(x, field), getattr(y, field)), (x.plate.number, field)
