@@ -2,16 +2,28 @@
 
 tests/test_kinetics_speed.py checks that the faster code computes the same figures, bit
 for bit, as these copies. Do not "fix" or speed these up: they are the oracle. Helpers
-that were not changed by the speed work (plate_wrench, plate_axes, _channels) are
+that were not changed by the speed work (plate_wrench, plate_axes, _channels, runs,
+_spans, _over, _span) are
 imported from the package.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
 from gaitangles.io.analog import ForcePlate
+from gaitangles.kinetics.assign import (
+    CONTACT_FORCE,
+    STRIKE_FORCE,
+    Contact,
+    _over,
+    _span,
+    _spans,
+    runs,
+)
 from gaitangles.kinetics.forceplate import (
     DEFAULT_THRESHOLD,
     PlateReaction,
@@ -21,6 +33,106 @@ from gaitangles.kinetics.forceplate import (
 )
 
 Array = NDArray[np.float64]
+
+
+def old_runs_touching(mask: NDArray[np.bool_], first: int, last: int,
+                   spans: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
+                   ) -> NDArray[np.bool_]:
+    """The runs of ``mask`` that overlap frames ``first..last`` (``spans``: the runs'
+    starts and ends, when already known)."""
+    if spans is None:
+        rr = runs(mask)
+        starts = np.array([a for a, _ in rr], dtype=np.int64)
+        ends = np.array([b for _, b in rr], dtype=np.int64)
+    else:
+        starts, ends = spans
+    out = np.zeros(mask.shape[0], dtype=bool)
+    lo = int(np.searchsorted(ends, first))  # first run ending at or after ``first``
+    for k in range(lo, starts.size):
+        if starts[k] > last:
+            break
+        out[starts[k] : ends[k] + 1] = True
+    return out
+
+
+def old_assign_contacts(
+    reactions: Sequence[PlateReaction],
+    markers: Mapping[str, NDArray[np.float64]],
+    ajc: Mapping[str, NDArray[np.float64]],
+    manual: Mapping[int, str | None] | None = None,
+) -> tuple[list[Contact], dict[str, list[tuple[PlateReaction, NDArray[np.bool_]]]]]:
+    """Assign every strike on every plate to a foot (or reject it).
+
+    Parameters
+    ----------
+    reactions : sequence of PlateReaction
+    markers : mapping of str to ndarray, shape (n, 3)
+        The trial's markers (the decision uses the ankle centres only).
+    ajc : mapping ``{"L": (n, 3), "R": (n, 3)}``
+        Ankle joint centres, mm.
+    manual : mapping of int to "L" / "R" / None, optional
+        Plate number -> foot, from ``--plates``; plates not named are assigned
+        automatically.
+
+    Returns
+    -------
+    contacts : list of Contact
+    per_side : dict ``{"L": [(reaction, frames mask)], "R": [...]}``
+        The plates each foot stands on and the frames where each counts.
+    """
+    manual = dict(manual or {})
+    contacts: list[Contact] = []
+    per_side: dict[str, list[tuple[PlateReaction, NDArray[np.bool_]]]] = {"L": [], "R": []}
+    for r in reactions:
+        n = r.force.shape[0]
+        vertical = np.nan_to_num(r.force[:, 2])
+        loaded = np.linalg.norm(np.nan_to_num(r.force), axis=1) > CONTACT_FORCE
+        over = {s: _over(ajc[s], r.plate.corners) for s in ("L", "R") if s in ajc}
+        spans = {s: _spans(m) for s, m in over.items()}
+        only = {s: over[s] & ~over["R" if s == "L" else "L"] for s in over
+                if ("R" if s == "L" else "L") in over}
+        only_spans = {s: _spans(m) for s, m in only.items()}
+        for first, last in runs(vertical > STRIKE_FORCE):
+            peak = first + int(np.argmax(vertical[first : last + 1]))
+            counts = {s: int(np.count_nonzero(m[first : last + 1])) for s, m in over.items()}
+            side: str | None
+            if r.plate.number in manual:
+                side = manual[r.plate.number]
+                reason = "manual" if side else "set invalid by hand"
+            else:
+                at_peak = [s for s, m in over.items() if m[peak]]
+                if len(at_peak) == 1:
+                    side, reason = at_peak[0], "auto"
+                elif any(counts.values()):
+                    side, reason = max(counts, key=lambda k: counts[k]), "auto"
+                else:
+                    side, reason = None, "no foot over the plate"
+            window: tuple[int, int] | tuple[()] = ()
+            if side is not None:
+                own = over.get(side, np.zeros(n, dtype=bool))
+                if r.plate.number in manual and not own[first : last + 1].any():
+                    frames = np.zeros(n, dtype=bool)
+                    frames[first : last + 1] = True  # by hand: the strike itself
+                else:
+                    frames = old_runs_touching(own, first, last, spans[side])
+                window_mask = frames.copy()
+                frames &= loaded
+                per_side[side].append((r, frames))
+                if frames.any():
+                    idx = np.flatnonzero(window_mask)
+                    window = (int(idx[0]), int(idx[-1]))
+                other = "R" if side == "L" else "L"
+                if r.plate.number not in manual and other in over:
+                    # the other foot takes the strike's frames where only its ankle is over
+                    extra = old_runs_touching(only[other], first, last, only_spans[other])
+                    extra &= loaded & ~own
+                    extra[: max(first - 1, 0)] = False
+                    extra[last + 2 :] = False
+                    if extra.any():
+                        per_side[other].append((r, extra))
+                        reason = f"auto; {other} on frames {_span(extra)} of it"
+            contacts.append(Contact(r.plate.number, side, first, last, window, reason))
+    return contacts, per_side
 
 
 def old_frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:

@@ -86,3 +86,47 @@ def test_plate_reactions_as_before_clipped_and_long() -> None:
     for x, y in zip(new, old, strict=True):
         for field in ("force", "cop", "free_moment", "loaded", "saturated"):
             assert _same(getattr(x, field), getattr(y, field)), (x.plate.number, field)
+
+
+def _by_plate(per_side):  # type: ignore[no-untyped-def]
+    """Each foot's frames per plate (the union, as compute_kinetics uses them), in the
+    order the plates first appear."""
+    out: dict[str, list[tuple[int, np.ndarray]]] = {}
+    for side, items in per_side.items():
+        merged: dict[int, np.ndarray] = {}
+        for r, frames in items:
+            k = r.plate.number
+            merged[k] = frames.copy() if k not in merged else merged[k] | frames
+        out[side] = list(merged.items())
+    return out
+
+
+@pytest.mark.parametrize(("rel", "manual"), [
+    ("pyCGM/Test_Files/Movement_trial.c3d", None),
+    ("biomechZoo/HC039A/Straight/HC039A17.c3d", None),
+    ("openma-data/plugingait/PiGKadMed_Motion.c3d", None),  # the other foot takes frames
+    ("BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d", None),
+    ("openma-data/plugingait/PiGKadMed_Motion.c3d", {1: "L", 2: "R", 3: None}),
+    ("gaitalytics/test_small.c3d", {1: "R", 2: "R", 4: "L"}),
+])
+def test_assignment_as_before(rel: str, manual: dict[int, str | None] | None) -> None:
+    from kinetics_reference_impl import old_assign_contacts
+
+    from gaitangles.kinetics.assign import assign_contacts
+    from gaitangles.kinetics.dynamics import leg_geometry
+
+    t = read_trial(shared_file(rel), analogs=True)
+    assert t.analogs is not None
+    reactions = plate_reactions(t.force_plates, t.analogs, t.analog_rate, t.rate, t.n_frames)
+    ajc = {s: leg_geometry(t.markers, s)["ajc"] for s in "LR"}
+    new_c, new_p = assign_contacts(reactions, t.markers, ajc, manual)
+    old_c, old_p = old_assign_contacts(reactions, t.markers, ajc, manual)
+    assert new_c == old_c and len(old_c) > 0
+    a, b = _by_plate(new_p), _by_plate(old_p)
+    assert [k for k, _ in a["L"]] == [k for k, _ in b["L"]]
+    assert [k for k, _ in a["R"]] == [k for k, _ in b["R"]]
+    for side in "LR":
+        for (_, x), (_, y) in zip(a[side], b[side], strict=True):
+            assert np.array_equal(x, y)
+    if rel.endswith("PiGKadMed_Motion.c3d") and manual is None:
+        assert any("on frames" in c.reason for c in old_c)

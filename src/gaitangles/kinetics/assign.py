@@ -201,7 +201,9 @@ def assign_contacts(
     -------
     contacts : list of Contact
     per_side : dict ``{"L": [(reaction, frames mask)], "R": [...]}``
-        The plates each foot stands on and the frames where each counts.
+        The plates each foot stands on and the frames where each counts: one entry per
+        plate and foot (the union of the foot's contacts on that plate), in the order the
+        plates are first given to the foot.
     """
     manual = dict(manual or {})
     contacts: list[Contact] = []
@@ -215,6 +217,17 @@ def assign_contacts(
         only = {s: over[s] & ~over["R" if s == "L" else "L"] for s in over
                 if ("R" if s == "L" else "L") in over}
         only_spans = {s: _spans(m) for s, m in only.items()}
+        # one frames mask per foot on this plate, the union of its contacts' frames (each
+        # contact's work is confined to the frames it spans, not the whole trial)
+        masks: dict[str, NDArray[np.bool_]] = {}
+
+        def mask_of(foot: str, r: PlateReaction = r, n: int = n,
+                    masks: dict[str, NDArray[np.bool_]] = masks) -> NDArray[np.bool_]:
+            if foot not in masks:
+                masks[foot] = np.zeros(n, dtype=bool)
+                per_side[foot].append((r, masks[foot]))
+            return masks[foot]
+
         for first, last in runs(vertical > STRIKE_FORCE):
             peak = first + int(np.argmax(vertical[first : last + 1]))
             counts = {s: int(np.count_nonzero(m[first : last + 1])) for s, m in over.items()}
@@ -232,30 +245,47 @@ def assign_contacts(
                     side, reason = None, "no foot over the plate"
             window: tuple[int, int] | tuple[()] = ()
             if side is not None:
-                own = over.get(side, np.zeros(n, dtype=bool))
-                if r.plate.number in manual and not own[first : last + 1].any():
-                    frames = np.zeros(n, dtype=bool)
-                    frames[first : last + 1] = True  # by hand: the strike itself
+                own = over.get(side)
+                if r.plate.number in manual and (own is None
+                                                 or not own[first : last + 1].any()):
+                    lo, piece = first, np.ones(last + 1 - first, dtype=bool)  # the strike
                 else:
-                    frames = _runs_touching(own, first, last, spans[side])
-                window_mask = frames.copy()
-                frames &= loaded
-                per_side[side].append((r, frames))
-                if frames.any():
-                    idx = np.flatnonzero(window_mask)
-                    window = (int(idx[0]), int(idx[-1]))
+                    assert own is not None
+                    lo, piece = _runs_touching_span(own, first, last, spans[side])
+                loaded_piece = piece & loaded[lo : lo + piece.size]
+                mask_of(side)[lo : lo + piece.size] |= loaded_piece
+                if loaded_piece.any():
+                    idx = np.flatnonzero(piece)
+                    window = (lo + int(idx[0]), lo + int(idx[-1]))
                 other = "R" if side == "L" else "L"
                 if r.plate.number not in manual and other in over:
                     # the other foot takes the strike's frames where only its ankle is over
-                    extra = _runs_touching(only[other], first, last, only_spans[other])
-                    extra &= loaded & ~own
-                    extra[: max(first - 1, 0)] = False
-                    extra[last + 2 :] = False
+                    assert own is not None
+                    lo2, extra = _runs_touching_span(only[other], first, last,
+                                                     only_spans[other])
+                    a, b = max(lo2, max(first - 1, 0)), min(lo2 + extra.size, last + 2)
+                    extra = extra[a - lo2 : max(b - lo2, 0)] & loaded[a:b] & ~own[a:b]
                     if extra.any():
-                        per_side[other].append((r, extra))
-                        reason = f"auto; {other} on frames {_span(extra)} of it"
+                        mask_of(other)[a:b] |= extra
+                        idx = np.flatnonzero(extra)
+                        reason = f"auto; {other} on frames {a + idx[0]}-{a + idx[-1]} of it"
             contacts.append(Contact(r.plate.number, side, first, last, window, reason))
     return contacts, per_side
+
+
+def _runs_touching_span(mask: NDArray[np.bool_], first: int, last: int,
+                        spans: tuple[NDArray[np.int64], NDArray[np.int64]],
+                        ) -> tuple[int, NDArray[np.bool_]]:
+    """:func:`_runs_touching` as ``(lo, piece)``: the runs' mask is ``piece`` on frames
+    ``lo .. lo + len(piece) - 1`` and False elsewhere (``piece`` empty when no run of
+    ``mask`` overlaps ``first..last``)."""
+    starts, ends = spans
+    k0 = int(np.searchsorted(ends, first))  # first run ending at or after ``first``
+    k1 = int(np.searchsorted(starts, last, side="right"))  # runs starting after ``last``
+    if k1 <= k0:
+        return first, np.zeros(0, dtype=bool)
+    lo, hi = int(starts[k0]), int(ends[k1 - 1]) + 1
+    return lo, mask[lo:hi].copy()
 
 
 def _span(mask: NDArray[np.bool_]) -> str:
