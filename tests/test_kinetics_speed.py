@@ -130,3 +130,41 @@ def test_assignment_as_before(rel: str, manual: dict[int, str | None] | None) ->
             assert np.array_equal(x, y)
     if rel.endswith("PiGKadMed_Motion.c3d") and manual is None:
         assert any("on frames" in c.reason for c in old_c)
+
+
+@pytest.mark.parametrize("rel", ["pyCGM/Test_Files/Movement_trial.c3d",
+                                 "openma-data/plugingait/PiGKadMed_Motion.c3d"])
+def test_compute_kinetics_as_before(rel: str) -> None:
+    """The whole path against the old assembly: the frozen reactions and assignment, each
+    side's kinetics computing its own pelvis velocity and progression, NaN defaults."""
+    import warnings
+
+    from kinetics_reference_impl import old_assign_contacts
+
+    from gaitangles.kinetics import (
+        KINETIC_OUTPUTS,
+        KINETIC_POWERS,
+        _model_foot_scale,
+        _side_kinetics,
+        compute_kinetics,
+    )
+    from gaitangles.kinetics.dynamics import leg_geometry
+
+    t = read_trial(shared_file(rel), analogs=True)
+    assert t.analogs is not None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        new = compute_kinetics(t)
+    reactions = old_plate_reactions(t.force_plates, t.analogs, t.analog_rate, t.rate,
+                                    t.n_frames)
+    geo = {s: leg_geometry(t.markers, s, _model_foot_scale(t, s)) for s in "LR"}
+    _, per_side = old_assign_contacts(reactions, t.markers,
+                                      {s: geo[s]["ajc"] for s in "LR"}, None)
+    old: dict[str, np.ndarray] = {side + name: np.full((t.n_frames, 3), np.nan)
+                                  for side in "LR" for name in KINETIC_OUTPUTS + KINETIC_POWERS}
+    for side in "LR":
+        _side_kinetics(t, side, geo[side], per_side[side], float(t.subject["Bodymass"]), old)
+    assert list(new.outputs) == list(old)
+    for k in old:
+        assert _same(new.outputs[k], old[k]), (rel, k)
+    assert np.isfinite(new.outputs["LKneeMoment"]).any()

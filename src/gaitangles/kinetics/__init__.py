@@ -207,12 +207,14 @@ def compute_kinetics(
             "plates by hand with plates='1=L,2=R'"
         )
     outputs: dict[str, NDArray[np.float64]] = {}
-    nan3 = np.full((n, 3), np.nan)
-    for side in "LR":
-        for name in KINETIC_OUTPUTS + KINETIC_POWERS:
-            outputs[side + name] = nan3.copy()
+    # the pelvis's angular velocity and the progression direction serve both sides
+    w_pelvis = _pelvis_omega(trial, trial.rate)
+    forward = progression_direction(trial)
     for side in sides:
-        _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration)
+        _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration,
+                       w_pelvis, forward)
+    names = [side + name for side in "LR" for name in KINETIC_OUTPUTS + KINETIC_POWERS]
+    outputs = {k: outputs[k] if k in outputs else np.full((n, 3), np.nan) for k in names}
     for side in "LR":
         if side in sides and not per_side[side]:
             warnings.warn(KineticsWarning(
@@ -270,6 +272,8 @@ def _side_kinetics(
     bm: float,
     outputs: dict[str, NDArray[np.float64]],
     acceleration: str = "five-point",
+    w_pelvis: NDArray[np.float64] | None = None,
+    forward: NDArray[np.float64] | None = None,
 ) -> None:
     n = trial.n_frames
     force = np.zeros((n, 3))
@@ -300,7 +304,8 @@ def _side_kinetics(
     fh, mh, w_thigh = solve_segment(g["R_thigh"], g["c_thigh"], g["L_thigh"], g["hjc"],
                                     mt * bm, kt, rate, -fk,
                                     -(mk + np.cross(g["kjc"], fk)), acceleration)
-    w_pelvis = _pelvis_omega(trial, rate)
+    if w_pelvis is None:
+        w_pelvis = _pelvis_omega(trial, rate)
     unknown = _stance_without_plate(trial, side, defined)
 
     def put(name: str, value: NDArray[np.float64], mask: NDArray[np.bool_]) -> None:
@@ -309,7 +314,7 @@ def _side_kinetics(
         outputs[side + name] = v
 
     put("GroundReactionForce", force / bm, ~defined)
-    put("NormalisedGRF", _normalised_grf(trial, force, side) / (bm * GRAVITY) * 100.0,
+    put("NormalisedGRF", _normalised_grf(trial, force, side, forward) / (bm * GRAVITY) * 100.0,
         ~defined)
     put("AnkleForce", express(g["R_foot"], fa / bm, f"{side}AnkleForce"), unknown)
     put("KneeForce", express(g["R_shank"], fk / bm, f"{side}KneeForce"), unknown)
@@ -403,13 +408,14 @@ def fore_aft_grf(grf: NDArray[np.float64], forward: NDArray[np.float64]) -> NDAr
     return np.asarray((g[..., 0] * f[0] + g[..., 1] * f[1]) / GRAVITY * 100.0)
 
 
-def _normalised_grf(trial: Trial, force: NDArray[np.float64], side: str) -> NDArray[np.float64]:
+def _normalised_grf(trial: Trial, force: NDArray[np.float64], side: str,
+                    forward: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """The GRF turned about the vertical by the progression axis's angle, the left side's
     lateral component mirrored: what Nexus stores as NormalisedGRF (measured on every
     file: walking along +X it is (Fx, Fy) right and (Fx, -Fy) left, along -X both are
     negated, along +Y it is (-Fy, Fx) right - a turn by +90 deg, the inverse of the
     progression frame's own coordinates, which only shows on the +-Y walks)."""
-    fwd = progression_direction(trial)
+    fwd = progression_direction(trial) if forward is None else forward
     c, s = float(fwd[0]), float(fwd[1])
     out = np.stack([c * force[:, 0] - s * force[:, 1], s * force[:, 0] + c * force[:, 1],
                     force[:, 2]], axis=1)
