@@ -1,55 +1,91 @@
-"""Throughput of Plug-in Gait kinetics, as a ratio to the angle computation.
+"""Throughput of Plug-in Gait kinetics and of the gait parameters, as ratios to the angles.
 
 Usage::
 
-    python benchmarks/bench_kinetics.py [--frames 10000 100000] [--repeat 3]
+    python benchmarks/bench_kinetics.py [--frames 10000 100000] [--repeat 5]
 
 The input is the shipped real trial (gaitangles.example_path(): 4 force plates, 1000 Hz
-analogs) with its markers and analog samples tiled to n frames (events dropped, so every
-frame is computed). The baseline, in the same process on the same trial, is the nexus
-angle computation (``compute_angles(trial, "nexus")``); the ratio is kinetics time over
-angle time (issue 12 asks for no more than 3).
+analogs) with its markers and analog samples tiled to n frames. Kinetics get the trial
+without events (so every frame is computed); the gait parameters get the events tiled
+with the markers and ``all_cycles=True`` (every cycle of the tiled trial). The baseline,
+in the same process on the same trial, is the nexus angle computation
+(``compute_angles(trial, "nexus")``). The three are timed in turn, ``--repeat`` rounds,
+best of each; the ratio is the time over the angles' time (issue 12 asks for kinetics
+<= 3; issue 15 item 5 for kinetics, gait parameters and gap filling to keep the figures:
+gap filling's ratio is ``bench_fill.py``'s).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import time
 import warnings
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from _common import machine
-from _timing import best_of
 
 import gaitangles as ga
+from gaitangles.gait_params import gait_parameters
 from gaitangles.kinetics import compute_kinetics
 from gaitangles.pipeline import compute_angles
 
 
-def tiled_trial(n: int) -> ga.Trial:
+def tiled_trial(n: int, events: bool = False) -> ga.Trial:
     t = ga.read_trial(ga.example_path(), analogs=True)
     reps = -(-n // t.n_frames)
     markers = {k: np.ascontiguousarray(np.tile(v, (reps, 1))[:n]) for k, v in t.markers.items()}
     spf = int(round(t.analog_rate / t.rate))
     assert t.analogs is not None
     analogs = np.ascontiguousarray(np.tile(t.analogs, (reps, 1))[: n * spf])
+    tiled = ()
+    if events:
+        tiled = tuple(
+            dataclasses.replace(e, frame=e.frame + k * t.n_frames,
+                                time=e.time + k * t.n_frames / t.rate)
+            for k in range(reps) for e in t.events
+            if e.frame + k * t.n_frames < t.first_frame + n)
     return t.with_changes(markers=markers, analogs=analogs, n_frames=n, outputs={},
-                          output_types={}, events=())
+                          output_types={}, events=tiled)
+
+
+def interleaved(fns: dict[str, Callable[[], Any]], repeat: int) -> dict[str, float]:
+    """Best wall-clock seconds of each function, timed in turn ``repeat`` rounds (after
+    one warm-up round), so that a busy machine slows all of them alike."""
+    best = dict.fromkeys(fns, float("inf"))
+    for k in range(repeat + 1):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            if k:
+                best[name] = min(best[name], time.perf_counter() - t0)
+    return best
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, nargs="+", default=[10_000, 100_000])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     print(f"machine: {machine()}")
-    print(f"{'frames':>9} {'kinetics frames/s':>18} {'angles frames/s':>16} {'ratio':>7}")
+    print(f"{'frames':>9} {'computation':<28} {'ms':>9} {'frames/s':>11} {'ratio':>7}")
     for n in args.frames:
         trial = tiled_trial(n)
+        walked = tiled_trial(n, events=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            t_kin = best_of(lambda trial=trial: compute_kinetics(trial), args.repeat)
-            t_ang = best_of(lambda trial=trial: compute_angles(trial, "nexus"), args.repeat)
-        print(f"{n:>9} {n / t_kin:>18,.0f} {n / t_ang:>16,.0f} {t_kin / t_ang:>7.2f}")
+            best = interleaved({
+                "angles (nexus, baseline)": lambda t=trial: compute_angles(t, "nexus"),
+                "kinetics": lambda t=trial: compute_kinetics(t),
+                "gait parameters (all cycles)": lambda t=walked: gait_parameters(
+                    t, all_cycles=True),
+            }, args.repeat)
+        base = best["angles (nexus, baseline)"]
+        for name, sec in best.items():
+            print(f"{n:>9} {name:<28} {sec * 1e3:>9.1f} {n / sec:>11,.0f} "
+                  f"{sec / base:>7.2f}")
 
 
 if __name__ == "__main__":
