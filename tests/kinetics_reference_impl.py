@@ -35,6 +35,30 @@ from gaitangles.kinetics.forceplate import (
 Array = NDArray[np.float64]
 
 
+def old_inside_plate(points: NDArray[np.float64], corners: NDArray[np.float64],
+                 margin: float = 0.0) -> NDArray[np.bool_]:
+    """Whether points are over the plate, seen from above (lab x-y), shape (n,).
+
+    The plate's corners are taken as a convex quadrilateral; ``margin`` (mm) grows it.
+    NaN points are outside.
+    """
+    p = np.asarray(points, dtype=np.float64)[:, :2]
+    c = np.asarray(corners, dtype=np.float64)[:, :2]
+    centre = c.mean(axis=0)
+    ok = np.ones(p.shape[0], dtype=bool)
+    for k in range(4):
+        a, b = c[k], c[(k + 1) % 4]
+        edge = b - a
+        normal = np.array([edge[1], -edge[0]])
+        normal /= np.linalg.norm(normal)
+        if (centre - a) @ normal > 0:
+            normal = -normal  # outward
+        with np.errstate(invalid="ignore"):
+            ok &= (p - a) @ normal <= margin
+    ok &= np.isfinite(p).all(axis=1)
+    return ok
+
+
 def old_runs_touching(mask: NDArray[np.bool_], first: int, last: int,
                    spans: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
                    ) -> NDArray[np.bool_]:

@@ -168,3 +168,20 @@ def test_compute_kinetics_as_before(rel: str) -> None:
     for k in old:
         assert _same(new.outputs[k], old[k]), (rel, k)
     assert np.isfinite(new.outputs["LKneeMoment"]).any()
+
+
+def test_inside_plate_as_before() -> None:
+    from kinetics_reference_impl import old_inside_plate
+
+    from gaitangles.kinetics.assign import inside_plate
+
+    rng = np.random.default_rng(7)
+    corners = np.array([[250.0, 300.0, 0.0], [-250.0, 300.0, 0.0], [-250.0, -300.0, 0.0],
+                        [250.0, -300.0, 0.0]]) + rng.normal(size=(4, 3))
+    pts = rng.uniform(-400, 400, size=(20_000, 3))
+    pts[::97] = np.nan
+    pts[5, :2] = corners[0, :2]  # on a corner
+    for margin in (0.0, 12.5):
+        old = old_inside_plate(pts, corners, margin)
+        assert np.array_equal(inside_plate(pts, corners, margin), old)
+        assert 0 < old.sum() < old.size

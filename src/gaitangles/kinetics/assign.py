@@ -109,8 +109,12 @@ def inside_plate(points: NDArray[np.float64], corners: NDArray[np.float64],
         normal /= np.linalg.norm(normal)
         if (centre - a) @ normal > 0:
             normal = -normal  # outward
+        d = p - a
         with np.errstate(invalid="ignore"):
-            ok &= (p - a) @ normal <= margin
+            # the matrix-vector product in blocks of rows: the same figures, without
+            # BLAS's per-call cost over 10^5 rows
+            for i in range(0, d.shape[0], 4096):
+                ok[i : i + 4096] &= d[i : i + 4096] @ normal <= margin
     ok &= np.isfinite(p).all(axis=1)
     return ok
 
