@@ -185,3 +185,42 @@ def test_inside_plate_as_before() -> None:
         old = old_inside_plate(pts, corners, margin)
         assert np.array_equal(inside_plate(pts, corners, margin), old)
         assert 0 < old.sum() < old.size
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_frame_means_of_column_major_as_before(seed: int) -> None:
+    """The column-major copy of the channels is averaged to frames as the row-major view
+    was, the trial's ends and the last block (summed row by row) included."""
+    from kinetics_reference_impl import old_frame_means
+
+    from gaitangles.kinetics.forceplate import frame_means
+
+    rng = np.random.default_rng(seed)
+    spf = int(rng.choice([1, 2, 3, 9, 10, 20]))
+    n_frames = int(rng.integers(1, 80))
+    n = max(n_frames * spf + int(rng.integers(-spf + 1, 3 * spf)), 1)
+    view = (rng.normal(size=(n, 30)) * 1e3)[:, 3:9]
+    assert np.array_equal(frame_means(np.asfortranarray(view), spf, n_frames),
+                          old_frame_means(view, spf, n_frames), equal_nan=True)
+
+
+@pytest.mark.parametrize("kind", [1, 2, 3, 4])
+def test_every_plate_type_and_zero_baseline_as_before(tmp_path, kind: int) -> None:  # type: ignore[no-untyped-def]
+    from dataclasses import replace
+
+    from kinetics_builders import write_plate_c3d
+    from kinetics_reference_impl import old_ground_reaction
+
+    from gaitangles.kinetics.forceplate import ground_reaction
+
+    write_plate_c3d(tmp_path / f"type{kind}.c3d", kind, n_frames=60)
+    t = read_trial(tmp_path / f"type{kind}.c3d", analogs=True)
+    assert t.analogs is not None
+    rng = np.random.default_rng(kind)
+    analogs = t.analogs + rng.normal(size=t.analogs.shape) * 0.37  # no exact sums
+    for zero in ((1, 0), (1, 7), (3, 40)):
+        plate = replace(t.force_plates[0], zero=zero)
+        a = ground_reaction(plate, analogs, 10, 60)
+        b = old_ground_reaction(plate, analogs, 10, 60)
+        for field in ("force", "cop", "free_moment", "loaded", "saturated"):
+            assert _same(getattr(a, field), getattr(b, field)), (kind, zero, field)

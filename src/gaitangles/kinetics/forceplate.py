@@ -200,14 +200,16 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
         ends = np.append(starts[1:], n)
         over = ends - starts != spf
         for j in np.flatnonzero(over):
-            sums[j] = samples[starts[j] : starts[j] + spf].sum(axis=0)
+            # row-major, as a row-major ``samples`` would be summed (a column-major block
+            # would be summed pairwise: another rounding)
+            sums[j] = np.ascontiguousarray(samples[starts[j] : starts[j] + spf]).sum(axis=0)
         if 2 * half + 1 > spf:
             sums = sums + samples[starts + spf]
         out[idx] = sums / float(2 * half + 1)
     for i in np.flatnonzero(~inner):
         a, b = max(int(lo[i]), 0), min(int(hi[i]), n)
         if b > a:
-            out[i] = samples[a:b].mean(axis=0)
+            out[i] = np.ascontiguousarray(samples[a:b]).mean(axis=0)
     return np.asarray(out, dtype=np.float64)
 
 
@@ -295,7 +297,8 @@ def ground_reaction(
     # one pass over the (row-major, all-channel) analog block to lay the plate's channels
     # out column-major: every later pass over the samples is then contiguous (the
     # reductions are the same, sample for sample, so the figures do not change)
-    raw = np.asfortranarray(raw)
+    rows = raw
+    raw = np.asfortranarray(rows)
     sat = _saturated(raw, samples_per_frame, n_frames)
     z0, z1 = plate.zero
     zero_range = None
@@ -304,7 +307,7 @@ def ground_reaction(
         zero_range = (lo, hi) if hi > lo else None
     if plate.type == 1:
         # type 1 channels are not linear in the wrench (they hold the CoP): per sample
-        force, moment, h = plate_wrench(plate, analogs, np.asarray(raw))
+        force, moment, h = plate_wrench(plate, analogs, np.asarray(rows))
         wrench = np.hstack([force, moment])
         if zero_range is not None:
             wrench = wrench - wrench[zero_range[0] : zero_range[1]].mean(axis=0)
@@ -313,7 +316,7 @@ def ground_reaction(
         # types 2-4 are linear in the channels: average the channels to frames first
         ch = frame_means(raw, samples_per_frame, n_frames)
         if zero_range is not None:
-            ch = ch - np.asarray(raw[zero_range[0] : zero_range[1]]).mean(axis=0)
+            ch = ch - np.asarray(rows[zero_range[0] : zero_range[1]]).mean(axis=0)
         force, moment, h = plate_wrench(plate, analogs, ch)
         fm = np.hstack([force, moment])
     f, m = fm[:, :3], fm[:, 3:]
