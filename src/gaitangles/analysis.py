@@ -326,12 +326,17 @@ def _sources(out: Mapping[str, float], values: Mapping[str, float], subject_file
 
 
 # --------------------------------------------------------------------------- prepare
-def _read(path: Trial | PathLike) -> Trial:
+def _read(path: Trial | PathLike, subject_prefix: str | None = None) -> Trial:
     if isinstance(path, Trial):
         return path
     from .io import read_trial
 
-    return read_trial(path)
+    return read_trial(path, subject_prefix=subject_prefix)
+
+
+def _is_c3d(source: object) -> bool:
+    """Whether ``source`` is the path of a C3D (a file that a subject prefix applies to)."""
+    return isinstance(source, str | os.PathLike) and Path(source).suffix.lower() == ".c3d"
 
 
 def prepare(
@@ -344,6 +349,7 @@ def prepare(
     vsk: PathLike | Mapping[str, float] | None = None,
     mp: PathLike | Mapping[str, float] | None = None,
     definition: str | None = None,
+    subject_prefix: str | None = None,
 ) -> Prepared:
     """The trial to compute angles on: with computed virtual markers when the model runs.
 
@@ -365,6 +371,9 @@ def prepare(
     definition : str, optional
         The definition the angles will use (names what it needs in a missing-marker
         error).
+    subject_prefix : str, optional
+        The subject to read in a ``static`` C3D whose labels carry several (``B`` for
+        ``B:LASI``); only with a static C3D path.
 
     Returns
     -------
@@ -378,12 +387,21 @@ def prepare(
         A subject value the model needs comes from no source.
     InvalidFileError
         A label the model needs appears twice; a subject value is not ``NAME=VALUE``.
+    UnsupportedParameterError
+        ``subject_prefix`` without a static C3D to read.
 
     Warns
     -----
     GaitAnglesWarning
         Subject sources were given but the trial's Nexus bones are used.
     """
+    if subject_prefix is not None and not _is_c3d(static):
+        from .errors import UnsupportedParameterError
+
+        raise UnsupportedParameterError(
+            f"subject_prefix={subject_prefix!r}: prepare() reads no C3D (static is "
+            f"{'a Trial' if isinstance(static, Trial) else repr(static)}); it picks the "
+            "subject of a static C3D whose labels carry several")
     values, subject_file = _split_subject(subject, subject_file)  # a typo fails early
     given = [name for name, v in (("static", static), ("vsk", vsk), ("mp", mp),
                                   ("subject_file", subject_file), ("subject", values))
@@ -408,7 +426,7 @@ def prepare(
     if not any_physical_marker(trial):
         raise virtual_only_error(trial, definition)
     refuse_duplicate_labels(trial, PHYSICAL_MARKERS)
-    static_trial = _read(static) if static is not None else None
+    static_trial = _read(static, subject_prefix) if static is not None else None
     if static_trial is not None:
         refuse_duplicate_labels(static_trial, PHYSICAL_MARKERS)
     out, sources = resolve_model_subject(subject=values, subject_file=subject_file, vsk=vsk,
@@ -495,14 +513,17 @@ def analyse(
     allow_truncated : bool
         Read the complete frames of a C3D cut short (path input only).
     subject_prefix : str, optional
-        In a C3D whose labels carry several subjects (``NAME:LKNE``), the one to read.
+        In a C3D whose labels carry several subjects (``NAME:LKNE``), the one to read: in
+        ``trial`` when it is a C3D path, and in ``static`` when it is one (the static of a
+        multi-subject session is read as the same subject).
     fill_gaps : int, optional
         Fill marker gaps up to this many frames (``fill_method``: ``"auto"``, ``"spline"``,
         ``"pattern"``, ``"rigid"``) before the model.
     filter : FilterSpec or str, optional
         ``"woltring:MSE"`` or ``"butterworth:HZ"``: smooth the markers after filling.
     analogs : bool
-        Also read the analog channels and force plates (for the kinetics).
+        Also read the analog channels and force plates (for the kinetics; path input
+        only).
     gap_warning : bool
         Warn (:class:`~gaitangles.errors.GapWarning`) about frames without a value
         (``Results.gaps`` holds them either way; ``gaitangles cycles`` flags gappy cycles
@@ -517,6 +538,10 @@ def analyse(
     GaitAnglesError
         Bad input (the subclass says which: a missing marker, a subject value, a damaged
         file); messages name the parameters of this function.
+    UnsupportedParameterError
+        A reading option with nothing to read: ``allow_truncated`` or ``analogs`` with a
+        :class:`Trial`, ``subject_prefix`` when neither ``trial`` nor ``static`` is a C3D
+        path (an option is refused, never ignored).
 
     Warns
     -----
@@ -558,9 +583,12 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
     get_definition(definition)  # an unknown name: UnknownDefinitionError, before any read
     _check_model(model)
     _split_subject(subject, subject_file)  # a typo fails before the file is read
+    _refuse_reading_options(trial, static, allow_truncated=allow_truncated,
+                            subject_prefix=subject_prefix, analogs=analogs)
     if not isinstance(trial, Trial):
         trial = _read_input(Path(trial), allow_truncated=allow_truncated,
-                            subject_prefix=subject_prefix, analogs=analogs)
+                            subject_prefix=subject_prefix if _is_c3d(trial) else None,
+                            analogs=analogs)
     spec = filter
     if isinstance(spec, str):
         from .preprocess.filters import parse_filter
@@ -581,7 +609,8 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
         trial = filter_trial(trial, spec,
                              labels=filter_labels(trial, needs_model(trial, model, asked=asked)))
     prep = prepare(trial, model=model, static=static, subject=subject,
-                   subject_file=subject_file, vsk=vsk, mp=mp, definition=definition)
+                   subject_file=subject_file, vsk=vsk, mp=mp, definition=definition,
+                   subject_prefix=subject_prefix if _is_c3d(static) else None)
     warn_seed_torsion(prep.trial, definition)
     angles = compute_angles(prep.trial, definition)  # type: ignore[arg-type]
     gaps = gap_causes(prep.trial, angles, definition)
@@ -597,13 +626,31 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
             "fill_report": report}
 
 
+def _refuse_reading_options(trial: Trial | PathLike, static: Trial | PathLike | None, *,
+                            allow_truncated: bool, subject_prefix: str | None,
+                            analogs: bool) -> None:
+    """Refuse, by name, a reading option that no file read here would take."""
+    from .errors import UnsupportedParameterError
+
+    if isinstance(trial, Trial):
+        given = [f"{name}=True" for name, v in (("allow_truncated", allow_truncated),
+                                                ("analogs", analogs)) if v]
+        if given:
+            raise UnsupportedParameterError(
+                f"{trial.source or trial.name}: {', '.join(given)}: trial is a Trial, "
+                "already read; these options apply to reading a file (pass its path, or "
+                "give them to read_trial)")
+    if subject_prefix is not None and not (_is_c3d(trial) or _is_c3d(static)):
+        what = (trial.source or trial.name) if isinstance(trial, Trial) else str(trial)
+        raise UnsupportedParameterError(
+            f"{what}: subject_prefix={subject_prefix!r}: no C3D is read here (neither "
+            "trial nor static is a C3D path); it picks the subject of a C3D whose labels "
+            "carry several")
+
+
 def _read_input(path: Path, *, allow_truncated: bool, subject_prefix: str | None,
                 analogs: bool) -> Trial:
     from .io import read_trial
 
-    kwargs: dict[str, Any] = {}
-    if allow_truncated:
-        kwargs["allow_truncated"] = True
-    if subject_prefix is not None and path.suffix.lower() == ".c3d":
-        kwargs["subject_prefix"] = subject_prefix
-    return read_trial(path, analogs=analogs, **kwargs)
+    return read_trial(path, analogs=analogs, allow_truncated=allow_truncated,
+                      subject_prefix=subject_prefix)

@@ -261,7 +261,9 @@ def _read(path: Path, definition: str, engine: str, gait_params: bool = False,
         return read_trial(path, engine="fast", labels=labels)
     # the kinetics need the analog channels: read_trial(analogs=True) decodes them (fast
     # reader for engine 'auto', ezc3d for 'ezc3d')
-    return read_trial(path, engine="auto" if engine == "fast" else engine, analogs=kinetics)
+    c3d = path.suffix.lower() == ".c3d"  # a CSV or TRC has one reader: no engine to choose
+    return read_trial(path, engine="auto" if engine == "fast" or not c3d else engine,
+                      analogs=kinetics)
 
 
 def _preprocess(trial: Any, fill_gaps: int | None, filter_spec: str | None,

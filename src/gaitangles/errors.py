@@ -149,7 +149,9 @@ class FilterSpecError(GaitAnglesError, ValueError):
 
 class UnsupportedParameterError(GaitAnglesError, TypeError):
     """A parameter the chosen angle definition does not take (``tibial_torsion`` with the
-    seed definition); the message names the parameter, the definition and those it takes."""
+    seed definition), or an option that does not apply to the input (``subject_prefix``
+    for a Nexus CSV, ``allow_truncated`` for a trial already read); the message names the
+    parameter and why it does not apply."""
 
 
 class UnknownDefinitionError(GaitAnglesError, ValueError):

@@ -17,7 +17,7 @@ from typing import Any
 from ..analysis import BONES, any_physical_marker, has_physical_markers, virtual_only_error
 from ..trial import Trial
 
-__all__ = ["add_model_options", "model_kwargs", "prepare_trial", "model_subject",
+__all__ = ["add_model_options", "model_kwargs", "prepare_trial", "model_subject", "static_prefix",
            "needs_model", "has_physical_markers", "any_physical_marker", "virtual_only_error",
            "BONES"]
 
@@ -93,4 +93,14 @@ def prepare_trial(trial: Trial, args: argparse.Namespace) -> Trial:
     from ..analysis import prepare
 
     return prepare(trial, definition=getattr(args, "definition", None),
-                   **model_kwargs(args)).trial
+                   **model_kwargs(args), **static_prefix(args)).trial
+
+
+def static_prefix(args: argparse.Namespace) -> dict[str, Any]:
+    """``subject_prefix`` for reading ``--static`` (a C3D): the static of a multi-subject
+    session is read as the subject ``--subject-prefix`` names, like the dynamic trial."""
+    prefix = getattr(args, "subject_prefix", None)
+    static = getattr(args, "static", None)
+    if prefix is not None and static is not None and Path(static).suffix.lower() == ".c3d":
+        return {"subject_prefix": prefix}
+    return {}

@@ -34,11 +34,17 @@ def add_input(p: argparse.ArgumentParser, *, example: bool = True) -> None:
 
 
 def subject_kwargs(args: argparse.Namespace, path: Path) -> dict[str, Any]:
-    """``read_trial`` keywords for the command line's ``--subject-prefix`` (C3D only)."""
+    """``read_trial`` keywords for the command line's ``--subject-prefix``: given for a C3D
+    input; for a CSV / TRC too (read_trial refuses it, naming it), unless a ``--static``
+    C3D is what it applies to."""
     prefix = getattr(args, "subject_prefix", None)
-    if prefix is not None and path.suffix.lower() == ".c3d":
-        return {"subject_prefix": prefix}
-    return {}
+    if prefix is None:
+        return {}
+    static = getattr(args, "static", None)
+    if path.suffix.lower() != ".c3d" and static is not None \
+            and Path(static).suffix.lower() == ".c3d":
+        return {}
+    return {"subject_prefix": prefix}
 
 
 

@@ -12,7 +12,7 @@ from ..errors import EventError, GapWarning
 from ..events import check_events, gait_events
 from ..io import read_trial
 from ..io.writers import write_table
-from ._model import add_model_options, model_kwargs
+from ._model import add_model_options, model_kwargs, static_prefix
 from ._shared import (
     add_definition,
     add_input,
@@ -88,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
             f"{path}: no plausible gait cycle ({source}): every cycle failed the event "
             "checks (see the warning); correct the events, or give them with --events FILE"
         )
-    res = analyse(trial, args.definition, gap_warning=False, **model_kwargs(args))
+    res = analyse(trial, args.definition, gap_warning=False, **model_kwargs(args),
+                  **static_prefix(args))
     trial = res.trial
     table = cycle_table(trial, res.angles, cycles)
     if getattr(args, "kinetics", False):

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ._shared import add_input, check_files, check_output_suffix, resolve_input
+from ._shared import add_input, check_files, check_output_suffix, resolve_input, subject_kwargs
 
 #: This command's option for each library parameter an error names (``hint_params``).
 FLAG_HINTS = {"events": "use --detect-events or --events FILE",
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     path = resolve_input(args, "gait-params")
     check_output_suffix(args.output, TABLE_SUFFIXES)
     check_files(args, [("-o", args.output)])
-    trial = read_trial(path)
+    trial = read_trial(path, **subject_kwargs(args, path))
     events, _ = gait_events(trial, detect=args.detect_events, events_file=args.events)
     result = gait_parameters(trial, events, foot_marker=args.foot_marker,
                              support_unit=args.support_unit, all_cycles=args.all_cycles)

@@ -12,7 +12,14 @@ from ..io import read_trial
 from ..io.writers import TABLE_SUFFIXES, write_table
 from ._model import add_model_options, prepare_trial
 from ._preprocess import add_fill_options, add_force_filter_option, force_filter, preprocess
-from ._shared import UsageError, add_input, check_files, check_output_suffix, resolve_input
+from ._shared import (
+    UsageError,
+    add_input,
+    check_files,
+    check_output_suffix,
+    resolve_input,
+    subject_kwargs,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -55,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
             plates = parse_plates(args.plates)
         except ValueError as exc:
             raise UsageError(f"--plates: {exc}") from None
-    trial = preprocess(read_trial(path, analogs=True), args)[1]
+    trial = preprocess(read_trial(path, analogs=True, **subject_kwargs(args, path)), args)[1]
     trial = force_filter(trial, args)
     trial = prepare_trial(trial, args)
     try:
