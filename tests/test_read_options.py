@@ -157,3 +157,42 @@ def test_analyse_refuses_reading_options_with_a_trial() -> None:
         ga.analyse(t, subject_prefix="X")
     with pytest.raises(UnsupportedParameterError, match="subject_prefix='X': prepare"):
         ga.analysis.prepare(t, subject_prefix="X")
+
+
+def test_fill_on_stored_bones_warns_and_names_the_fix(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A processed trial keeps Nexus's bones (model auto): filling RASI 292-300 left the
+    bones' gaps, the angles NaN there, while the report said 'filled RASI frames 292-300'.
+    Now a FillWarning names the frames and model='plugingait', which recomputes the bones
+    from the filled markers and gives those frames a value."""
+    import warnings
+
+    from gaitangles.cli import main
+    from gaitangles.errors import FillWarning
+
+    path = shared_file("BTKData/PiG/PiG_Calibration-FlatFoot-Hole.c3d")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = ga.analyse(path, fill_gaps=20)
+    fills = [w.message for w in caught if isinstance(w.message, FillWarning)]
+    assert len(fills) == 1
+    assert "frames 292-300" in str(fills[0]) and "model='plugingait'" in str(fills[0])
+    assert [(r.marker, r.first_frame, r.last_frame) for r in res.fill_report if r.filled] \
+        == [("RASI", 292, 300)]
+    hole = slice(292 - res.trial.first_frame, 301 - res.trial.first_frame)
+    assert np.isnan(res.angles["LHipAngles"][hole]).all()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fixed = ga.analyse(path, fill_gaps=20, model="plugingait",
+                           subject=[*SUBJECT, "InterAsisDistance=250"])
+    assert not any(isinstance(w.message, FillWarning) for w in caught)
+    assert np.isfinite(fixed.angles["LHipAngles"][hole]).all()
+    with warnings.catch_warnings(record=True) as caught:  # nothing filled: no warning
+        warnings.simplefilter("always")
+        ga.analyse(path)
+    assert not any(isinstance(w.message, FillWarning) for w in caught)
+    assert main(["angles", str(path), "--fill-gaps", "20",
+                 "-o", str(tmp_path / "a.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "gaps in frames 292-300" in err and "--model plugingait" in err

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -205,6 +205,41 @@ def filter_labels(trial: Trial, model_runs: bool) -> list[str] | None:
     if model_runs:
         return None
     return [k for k in trial.markers if not k.startswith("*")]
+
+
+def warn_unfilled_bones(trial: Trial, report: Sequence[Any]) -> None:
+    """Warn once (:class:`~gaitangles.errors.FillWarning`) when filled physical markers
+    leave the trial's stored bones with gaps over the same frames.
+
+    Called when the model does not run: the angles then come from Nexus's bones, which the
+    fill does not touch (a rigid segment's origin and axis points are not filled point by
+    point), so the filled frames stay without a value. The warning names the frames and
+    the fix, ``model='plugingait'`` (the virtual markers recomputed from the filled ones).
+    """
+    from .plugin_gait.model import PHYSICAL_MARKERS
+
+    frames = np.zeros(trial.n_frames, dtype=bool)
+    for rec in report:
+        if rec.filled and rec.marker in PHYSICAL_MARKERS:
+            frames[rec.first_frame - trial.first_frame: rec.last_frame - trial.first_frame + 1] \
+                = True
+    bones = [f"{s}{k}" for s in BONES for k in "OALP" if f"{s}{k}" in trial.markers]
+    holed = [b for b in bones if np.isnan(trial.markers[b][frames]).any()]
+    if not holed:
+        return
+    gap = frames & np.isnan(np.stack([trial.markers[b] for b in holed])).any(axis=(0, 2))
+    idx = np.flatnonzero(gap) + trial.first_frame
+    cuts = np.flatnonzero(np.diff(idx) > 1)
+    runs = [f"{a}-{b}" if a != b else f"{a}" for a, b in
+            zip(idx[np.r_[0, cuts + 1]], idx[np.r_[cuts, len(idx) - 1]], strict=True)]
+    from .errors import FillWarning
+
+    warnings.warn(FillWarning(
+        f"{trial.source or trial.name}: the filled markers leave Nexus's stored bones "
+        f"({', '.join(holed[:4])}{'...' if len(holed) > 4 else ''}) with gaps in frames "
+        f"{', '.join(runs)}: the angles use the bones, so those frames stay without a "
+        "value; pass model='plugingait' to recompute the virtual markers from the filled "
+        "markers"), stacklevel=3)
 
 
 def _check_model(model: str) -> None:
@@ -602,6 +637,9 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
 
         trial, records = fill_trial(trial, max_gap=fill_gaps, method=fill_method)
         report = tuple(records)
+        asked = any(v is not None for v in (static, subject, subject_file, vsk, mp))
+        if not needs_model(trial, model, asked=asked):
+            warn_unfilled_bones(trial, report)
     if spec is not None:
         from .preprocess.filters import filter_trial
 
