@@ -196,3 +196,18 @@ def test_fill_on_stored_bones_warns_and_names_the_fix(
                  "-o", str(tmp_path / "a.csv")]) == 0
     err = capsys.readouterr().err
     assert "gaps in frames 292-300" in err and "--model plugingait" in err
+
+
+def test_kinetics_fill_on_stored_bones_warns(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """The kinetics use the stored bones too (model auto): the same warning."""
+    from gaitangles.cli import main
+
+    path = shared_file("BTKData/PiG/PiG_Calibration-FlatFoot-Hole.c3d")
+    assert main(["kinetics", str(path), "--fill-gaps", "20", "--body-mass", "70",
+                 "-o", str(tmp_path / "k.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "gaps in frames 292-300" in err and "--model plugingait" in err
+    assert main(["kinetics", str(path), "--body-mass", "70",
+                 "-o", str(tmp_path / "k2.csv")]) == 0
+    assert "stored bones" not in capsys.readouterr().err

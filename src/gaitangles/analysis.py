@@ -237,9 +237,9 @@ def warn_unfilled_bones(trial: Trial, report: Sequence[Any]) -> None:
     warnings.warn(FillWarning(
         f"{trial.source or trial.name}: the filled markers leave Nexus's stored bones "
         f"({', '.join(holed[:4])}{'...' if len(holed) > 4 else ''}) with gaps in frames "
-        f"{', '.join(runs)}: the angles use the bones, so those frames stay without a "
-        "value; pass model='plugingait' to recompute the virtual markers from the filled "
-        "markers"), stacklevel=3)
+        f"{', '.join(runs)}: the angles and kinetics use the bones, so those frames stay "
+        "without a value; pass model='plugingait' to recompute the virtual markers from "
+        "the filled markers"), stacklevel=3)
 
 
 def _check_model(model: str) -> None:

@@ -166,8 +166,13 @@ def preprocess(
     *,
     max_gap: int | None = None,
     method: str | None = None,
+    warn_bones: bool = False,
 ) -> tuple[Trial, Trial]:
     """Fill (when asked) then filter (when asked) ``trial``'s markers.
+
+    ``warn_bones``: the command computes from the trial's bones when the model does not
+    run (kinetics): warn when the fill leaves the stored bones with gaps
+    (:func:`gaitangles.analysis.warn_unfilled_bones`).
 
     Returns
     -------
@@ -190,6 +195,12 @@ def preprocess(
         name = trial.source or trial.name
         for rec in report:
             print(f"gaitangles: fill: {name}: {flag_words(rec.line())}", file=sys.stderr)
+        if warn_bones:
+            from ..analysis import warn_unfilled_bones
+            from ._model import needs_model
+
+            if not needs_model(filled, args):
+                warn_unfilled_bones(filled, report)
         n_ok = sum(r.filled for r in report)
         print(f"gaitangles: fill: {name}: {n_ok} of {len(report)} gaps filled",
               file=sys.stderr)
