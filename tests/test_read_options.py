@@ -211,3 +211,16 @@ def test_kinetics_fill_on_stored_bones_warns(tmp_path: Path,
     assert main(["kinetics", str(path), "--body-mass", "70",
                  "-o", str(tmp_path / "k2.csv")]) == 0
     assert "stored bones" not in capsys.readouterr().err
+
+
+def test_report_kinetics_of_a_csv_is_left_out_not_refused(tmp_path: Path) -> None:
+    """A CSV among the report's trials is read without analogs (it holds no plates): the
+    kinetics leave it out as before, not read_trial's refusal of analogs=True."""
+    from gaitangles.kinetics import NoForcePlatesError
+    from gaitangles.report import kinematics_data
+
+    events = tmp_path / "events.csv"
+    events.write_text("side,event,frame\nL,FS,720\nL,FO,800\nL,FS,850\n")
+    with pytest.warns(ga.errors.GaitAnglesWarning), \
+            pytest.raises(NoForcePlatesError, match="no kinetics to report"):
+        kinematics_data([CSV], definition="nexus", kinetics=True, events_files=[events])

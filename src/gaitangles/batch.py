@@ -263,7 +263,7 @@ def _read(path: Path, definition: str, engine: str, gait_params: bool = False,
     # reader for engine 'auto', ezc3d for 'ezc3d')
     c3d = path.suffix.lower() == ".c3d"  # a CSV or TRC has one reader: no engine to choose
     return read_trial(path, engine="auto" if engine == "fast" or not c3d else engine,
-                      analogs=kinetics)
+                      analogs=kinetics and c3d)  # a CSV's missing plates: the kinetics say
 
 
 def _preprocess(trial: Any, fill_gaps: int | None, filter_spec: str | None,

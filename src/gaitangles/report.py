@@ -137,7 +137,10 @@ def kinematics_data(
     skipped: list[EventError] = []
     support_unit: str | None = None
     for k, item in enumerate(trials):
-        trial = item if isinstance(item, Trial) else read_trial(item, analogs=kinetics)
+        # a CSV holds no force plates: read without analogs, left out of the kinetics page
+        # with a warning (_add_kinetics), not refused
+        trial = item if isinstance(item, Trial) else read_trial(
+            item, analogs=kinetics and Path(item).suffix.lower() == ".c3d")
         ev_file = events_files[k] if events_files is not None else None
         found = found_events[k] if found_events is not None else None
         with warnings.catch_warnings(record=True) as caught:
