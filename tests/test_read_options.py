@@ -224,3 +224,22 @@ def test_report_kinetics_of_a_csv_is_left_out_not_refused(tmp_path: Path) -> Non
     with pytest.warns(ga.errors.GaitAnglesWarning), \
             pytest.raises(NoForcePlatesError, match="no kinetics to report"):
         kinematics_data([CSV], definition="nexus", kinetics=True, events_files=[events])
+
+
+def test_commands_read_a_csv_without_analogs(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """compare, kinetics and cycles --kinetics ask for the analogs of a C3D only: on a CSV
+    compare runs, and the kinetics give their own message (a CSV carries no analog
+    channels), in the command line's words."""
+    from gaitangles.cli import main
+
+    assert main(["compare", str(CSV), "--definition", "nexus"]) == 0
+    capsys.readouterr()
+    events = tmp_path / "events.csv"
+    events.write_text("side,event,frame\nL,FS,720\nL,FO,800\nL,FS,850\n")
+    for argv in (["kinetics", str(CSV)],
+                 ["cycles", str(CSV), "--kinetics", "--definition", "nexus",
+                  "--events", str(events)]):
+        assert main([*argv, "-o", str(tmp_path / "out.csv")]) == 1
+        err = capsys.readouterr().err
+        assert "a CSV file carries no analog channels" in err and "analogs=" not in err

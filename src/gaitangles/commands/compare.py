@@ -35,8 +35,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
 
 def run(args: argparse.Namespace) -> int:
     path = resolve_input(args, "compare")
-    # the analogs too: the kinetic outputs the file stores are compared
-    trial = read_trial(path, analogs=True, **subject_kwargs(args, path))
+    # the analogs too (a C3D's; a CSV holds none): the kinetic outputs the file stores are
+    # compared
+    trial = read_trial(path, analogs=path.suffix.lower() == ".c3d",
+                       **subject_kwargs(args, path))
     result, notes = compare_with_notes(trial, args.definition)
     for note in notes:  # the cause, on stderr, in both modes
         warnings.warn(StoredOutputsWarning(note), stacklevel=1)

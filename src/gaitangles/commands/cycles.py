@@ -78,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     spath = summary_path(args.output, args.summary)
     check_output_suffix(spath, allowed)
     check_files(args, [("-o", args.output), ("--summary", spath)])
-    trial = read_trial(path, analogs=bool(getattr(args, "kinetics", False)),
+    trial = read_trial(path, analogs=bool(getattr(args, "kinetics", False))
+                       and path.suffix.lower() == ".c3d",  # a CSV: the kinetics say why not
                        **subject_kwargs(args, path))
     events, source = gait_events(trial, detect=args.detect_events, events_file=args.events)
     check_events(trial, events, source)

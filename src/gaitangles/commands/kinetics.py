@@ -62,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
             plates = parse_plates(args.plates)
         except ValueError as exc:
             raise UsageError(f"--plates: {exc}") from None
-    trial = preprocess(read_trial(path, analogs=True, **subject_kwargs(args, path)), args,
+    c3d = path.suffix.lower() == ".c3d"  # a CSV has no plates: compute_kinetics says so
+    trial = preprocess(read_trial(path, analogs=c3d, **subject_kwargs(args, path)), args,
                        warn_bones=True)[1]
     trial = force_filter(trial, args)
     trial = prepare_trial(trial, args)
