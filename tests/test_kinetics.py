@@ -290,11 +290,86 @@ def test_saturated_channel_is_left_out() -> None:
     assert t.analogs is not None
     a = np.array(t.analogs)
     fz = 8  # Force.Fz2 (plate 2, the left foot), 0-based
-    a[1200:1210, fz] = a[:, fz].min()
+    assert t.analog_limits is not None
+    a[1200:1210, fz] = t.analog_limits[fz, 0]  # the converter's lower rail
     with pytest.warns(KineticsWarning, match=r"force plate\(s\) \[2\] saturate"):
         r = compute_kinetics(t.with_changes(analogs=a))
     grf = r.outputs["LGroundReactionForce"]
     assert np.isnan(grf[120]).all() and np.isfinite(grf[110]).all()
+
+
+def test_plateau_at_the_trials_extreme_is_not_saturation() -> None:
+    """Clipping is a run at the converter's rail, not at the channel's own extreme over the
+    trial: a 10-sample plateau at the recorded minimum (an ordinary quantisation plateau)
+    leaves the frames computed, no warning."""
+    t = read_trial(shared_file(SMALL), analogs=True)
+    assert t.analogs is not None
+    a = np.array(t.analogs)
+    fz = 8
+    a[1200:1210, fz] = a[:, fz].min()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", KineticsWarning)
+        r = compute_kinetics(t.with_changes(analogs=a))
+    assert np.isfinite(r.outputs["LGroundReactionForce"][120]).all()
+    # without known rails (a trial built by hand) nothing is called clipped
+    r = compute_kinetics(t.with_changes(analogs=a, analog_limits=None))
+    assert np.isfinite(r.outputs["LGroundReactionForce"][120]).all()
+
+
+@pytest.mark.parametrize("name", ["c3d.org/sample23/Vicon_analysis.c3d",
+                                  "c3d.org/sample03/gait-pig-nz.c3d",
+                                  "c3d.org/sample03/gait-pig.c3d",
+                                  "c3d.org/sample09/PlugInC3D.c3d"])
+def test_c3d_org_plates_do_not_saturate(name: str) -> None:
+    """The c3d.org files' plateaus of 3+ samples at their own maxima (offset-removed
+    counts such as 1003 or 718 of a 12-bit converter) are quantisation, not clipping: no
+    sample of any plate channel reaches a rail, no frame is blanked."""
+    from gaitangles.io.analog import clipped_samples
+
+    t = read_trial(shared_file(name), analogs=True)
+    assert t.analogs is not None and t.analog_limits is not None
+    chans = sorted({c - 1 for p in t.force_plates for c in p.channels})
+    assert not clipped_samples(t.analogs[:, chans], t.analog_limits[chans]).any()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        r = compute_kinetics(t, body_mass=70.0)
+    assert not [w for w in caught if "saturate" in str(w.message)]
+    assert not any(x.saturated.any() for x in r.reactions)
+    if name.endswith("Vicon_analysis.c3d"):  # frame 378: mid-stance of the right foot
+        assert np.isfinite(r.outputs["RGroundReactionForce"][378 - t.first_frame]).all()
+
+
+def test_clipped_samples_rule() -> None:
+    """Runs of 3+ samples at a rail, either rail, within a channel; NaN rail: never."""
+    from gaitangles.io.analog import clipped_samples
+
+    x = np.array([[0.0, 5.0], [10.0, 5.0], [10.0, 5.0], [10.0, 5.0], [-10.0, 5.0],
+                  [-10.0, 0.0], [9.0, 0.0]])
+    lim = np.array([[-10.0, 10.0], [np.nan, np.nan]])
+    got = clipped_samples(x, lim)
+    np.testing.assert_array_equal(got[:, 0], [0, 1, 1, 1, 0, 0, 0])
+    assert not got[:, 1].any()
+    assert not clipped_samples(x, None).any()
+
+
+def test_converter_limits_from_bits_and_format() -> None:
+    """Rails: +-2**(BITS-1) counts when ANALOG:BITS is stored, else the 16-bit word
+    (UNSIGNED: 0..65535 before the offset); scaled by SCALE * GEN_SCALE, sorted; a float
+    channel past its rails stores no counts (NaN)."""
+    from gaitangles.io.analog import converter_limits
+
+    v = np.zeros((4, 2))
+    base = {"SCALE": [0.5, -2.0], "OFFSET": [0, 2048], "GEN_SCALE": [1.0]}
+    lim = converter_limits({"ANALOG": {**base, "BITS": [12]}, "POINT": {"SCALE": [0.1]}}, v)
+    np.testing.assert_array_equal(lim, [[-1024.0, 1023.5], [-4094.0, 4096.0]])
+    lim = converter_limits({"ANALOG": base, "POINT": {"SCALE": [0.1]}}, v)
+    np.testing.assert_array_equal(lim, [[-16384.0, 16383.5], [-65534.0, 65536.0]])
+    lim = converter_limits({"ANALOG": {**base, "FORMAT": ["UNSIGNED"]},
+                            "POINT": {"SCALE": [0.1]}}, v)
+    np.testing.assert_array_equal(lim[1], [-(65535 - 2048) * 2.0, 2048 * 2.0])
+    far = np.array([[0.0, 0.0], [1e6, 0.0]])
+    lim = converter_limits({"ANALOG": base, "POINT": {"SCALE": [-0.1]}}, far)
+    assert np.isnan(lim[0]).all() and np.isfinite(lim[1]).all()
 
 
 def test_missing_analog_channel() -> None:

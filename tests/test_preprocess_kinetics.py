@@ -135,7 +135,8 @@ def test_filter_force_plates_keeps_other_channels_and_saturation() -> None:
     # a clipped Fz channel: still found saturated after the filter, frames left empty
     a = np.array(t.analogs)
     fz = 8  # Force.Fz2 (plate 2, the left foot), 0-based
-    a[1200:1210, fz] = a[:, fz].min()
+    assert t.analog_limits is not None
+    a[1200:1210, fz] = t.analog_limits[fz, 0]  # the converter's lower rail
     clipped = filter_force_plates(t.with_changes(analogs=a), 10.0)
     with pytest.warns(KineticsWarning, match=r"force plate\(s\) \[2\] saturate"):
         r = compute_kinetics(clipped)

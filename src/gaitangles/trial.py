@@ -100,6 +100,10 @@ class Trial:
         and ``analog_units`` per channel (:mod:`gaitangles.io.analog`).
     force_plates : tuple of ForcePlate
         The FORCE_PLATFORM group (:class:`gaitangles.io.analog.ForcePlate`).
+    analog_limits : ndarray, shape (n_channels, 2), or None
+        The scaled values at each analog channel's converter rails, NaN where unknown
+        (:func:`gaitangles.io.analog.converter_limits`): what saturation is measured
+        against.
     resolution : float
         The storage resolution of the marker coordinates in mm: ``POINT:SCALE`` (in mm)
         of an integer C3D, 0 for float storage and CSV. Frames built from markers
@@ -132,6 +136,7 @@ class Trial:
     analog_labels: tuple[str, ...] = ()
     analog_units: tuple[str, ...] = ()
     force_plates: tuple[Any, ...] = ()
+    analog_limits: NDArray[np.float64] | None = dataclasses.field(default=None, repr=False)
     resolution: float = 0.0
     duplicate_labels: tuple[str, ...] = ()
     subjects: tuple[str, ...] = ()

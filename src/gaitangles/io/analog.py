@@ -44,6 +44,8 @@ __all__ = [
     "analog_block",
     "channel_parameter",
     "CHANNELS_PER_TYPE",
+    "converter_limits",
+    "clipped_samples",
 ]
 
 #: Analog channels each plate type uses (C3D standard).
@@ -105,6 +107,8 @@ class AnalogBlock:
     labels, units : tuple of str
         Per channel (ANALOG:LABELS, ANALOG:UNITS).
     force_plates : tuple of ForcePlate
+    limits : ndarray, shape (n_channels, 2), or None
+        The scaled values at the converter's rails per channel (:func:`converter_limits`).
     """
 
     values: NDArray[np.float64]
@@ -112,6 +116,7 @@ class AnalogBlock:
     labels: tuple[str, ...]
     units: tuple[str, ...]
     force_plates: tuple[ForcePlate, ...]
+    limits: NDArray[np.float64] | None = None
 
 
 def scale_analogs(
@@ -259,7 +264,101 @@ def analog_block(
         labels=tuple(labels),
         units=tuple(units),
         force_plates=force_plates_from_parameters(params),
+        limits=converter_limits(params, values),
     )
+
+
+def converter_limits(
+    params: Mapping[str, Mapping[str, Any]], values: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The scaled values at each channel's analog-to-digital converter rails.
+
+    The rail is a count, offset removed: ``-2**(BITS-1)`` and ``2**(BITS-1) - 1`` when
+    ``ANALOG:BITS`` is stored, else the 16-bit word's limits (signed: -32768 and 32767;
+    ``UNSIGNED``: 0 and 65535 before the offset is removed). Scaled as the samples are
+    (``count * SCALE * GEN_SCALE``) and sorted, so column 0 is the lower rail whatever the
+    scale's sign. A float-stored channel whose samples go past its rails does not store
+    converter counts: it has no rail (NaN), as has a channel with a zero scale.
+
+    Parameters
+    ----------
+    params : mapping
+        ``{group: {name: value}}``.
+    values : ndarray, shape (n_samples, n_channels)
+        The scaled samples (to find float channels that are not counts).
+
+    Returns
+    -------
+    ndarray, shape (n_channels, 2)
+        Lower and upper rail per channel, in the channel's units (NaN: no rail).
+    """
+    analog = params.get("ANALOG", {})
+    n = values.shape[1]
+    off = np.abs(_padded(channel_parameter(analog, "OFFSET"), n, 0.0))
+    sc = _padded(channel_parameter(analog, "SCALE"), n, 1.0) * _first(
+        analog.get("GEN_SCALE"), 1.0)
+    bits = int(_first(analog.get("BITS"), 0.0))
+    fmt = [str(v).strip().upper() for v in channel_parameter(analog, "FORMAT")]
+    if 1 < bits <= 32:
+        lo = np.full(n, -(2.0 ** (bits - 1)))
+        hi = np.full(n, 2.0 ** (bits - 1) - 1)
+    elif fmt[:1] == ["UNSIGNED"]:
+        lo, hi = -off, 65535.0 - off
+    else:
+        lo, hi = np.full(n, -32768.0), np.full(n, 32767.0)
+    with np.errstate(invalid="ignore"):
+        rails = np.sort(np.stack([lo * sc, hi * sc], axis=1), axis=1)
+    rails[sc == 0] = np.nan
+    if _first(params.get("POINT", {}).get("SCALE"), 1.0) < 0 and values.shape[0]:
+        half = 0.5 * np.abs(sc)
+        with np.errstate(invalid="ignore"):
+            beyond = (np.nanmin(values, axis=0, initial=np.inf) < rails[:, 0] - half) | (
+                np.nanmax(values, axis=0, initial=-np.inf) > rails[:, 1] + half)
+        rails[beyond] = np.nan
+    return rails
+
+
+def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
+                    min_run: int = 3) -> NDArray[np.bool_]:
+    """Samples of a clipped converter: runs of ``min_run`` or more consecutive samples at
+    one of the channel's rails (:func:`converter_limits`; within 1e-6 of the rail span,
+    less than half a count).
+
+    This is the one saturation rule: the kinetics leave frames holding such samples empty
+    and the force-plate filter keeps them as recorded. A plateau anywhere else (a
+    quantisation step at the trial's own maximum, an unloaded plate) is not clipping.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n_samples, n_channels)
+        Scaled samples.
+    limits : ndarray, shape (n_channels, 2), or None
+        Lower and upper rail per channel in the same units (NaN or None: no rail).
+    min_run : int
+
+    Returns
+    -------
+    ndarray of bool, shape (n_samples, n_channels)
+    """
+    x = np.asarray(values, dtype=np.float64)
+    out = np.zeros(x.shape, dtype=bool)
+    if limits is None or x.shape[0] < min_run:
+        return out
+    lim = np.asarray(limits, dtype=np.float64)
+    tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])  # < half a count up to 19-bit converters
+    known = np.isfinite(lim).all(axis=1)
+    with np.errstate(invalid="ignore"):
+        rails = ((x <= (lim[:, 0] + tol)) & known, (x >= (lim[:, 1] - tol)) & known)
+    for at in rails:  # a run stays at one rail
+        if not at.any():
+            continue
+        # a sample is clipped when some window of min_run samples holding it is all at it
+        c = np.concatenate([np.zeros((1, x.shape[1]), dtype=np.int64),
+                            np.cumsum(at, axis=0, dtype=np.int64)])
+        full = (c[min_run:] - c[:-min_run]) == min_run  # windows starting at 0..n-min_run
+        for k in range(min_run):
+            out[k : k + full.shape[0]] |= full
+    return out
 
 
 def analogs_from_ezc3d(ez: Any, params: Mapping[str, Mapping[str, Any]], n_frames: int,

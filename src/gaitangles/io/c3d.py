@@ -325,6 +325,7 @@ def _analog_fields(analog: AnalogBlock | None) -> dict[str, Any]:
         "analog_labels": analog.labels,
         "analog_units": analog.units,
         "force_plates": analog.force_plates,
+        "analog_limits": analog.limits,
     }
 
 

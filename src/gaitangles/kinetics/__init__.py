@@ -191,7 +191,8 @@ def compute_kinetics(
         )
     try:
         reactions = plate_reactions(trial.force_plates, trial.analogs, trial.analog_rate,
-                                    trial.rate, trial.n_frames)
+                                    trial.rate, trial.n_frames,
+                                    limits=trial.analog_limits)
     except InvalidFileError as exc:
         raise InvalidFileError(f"{where}: {exc}") from None
     _check_missing_samples(where, reactions, trial.first_frame)
@@ -227,8 +228,8 @@ def compute_kinetics(
     saturated = [r.plate.number for r in reactions if r.saturated.any()]
     if saturated:
         warnings.warn(KineticsWarning(
-            f"{where}: force plate(s) {saturated} saturate (a channel stays at its extreme "
-            "for 3+ samples): those frames are left empty"), stacklevel=2)
+            f"{where}: force plate(s) {saturated} saturate (a channel stays at its converter's "
+            "rail for 3+ samples): those frames are left empty"), stacklevel=2)
     return KineticsResult(outputs=outputs, contacts=contacts, reactions=reactions,
                           frames=trial.frames, times=trial.times)
 

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InvalidFileError
-from ..io.analog import CHANNELS_PER_TYPE, ForcePlate
+from ..io.analog import CHANNELS_PER_TYPE, ForcePlate, clipped_samples
 
 __all__ = [
     "PlateReaction",
@@ -58,8 +58,8 @@ class PlateReaction:
     loaded : ndarray of bool, shape (n_frames,)
         |vertical force| above the contact threshold.
     saturated : ndarray of bool, shape (n_frames,)
-        A channel of the frame's samples sits at the channel's extreme value for 3 or more
-        consecutive samples (a clipped amplifier).
+        A channel of the frame's samples sits at its converter's rail for 3 or more
+        consecutive samples (a clipped amplifier; :func:`gaitangles.io.analog.clipped_samples`).
     """
 
     plate: ForcePlate
@@ -211,35 +211,15 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
     return np.asarray(out, dtype=np.float64)
 
 
-def _saturated(ch: Array, spf: int, n_frames: int) -> NDArray[np.bool_]:
-    """Frames holding 3+ consecutive samples at a channel's extreme (clipped amplifier).
-
-    Two passes over the samples (per-frame maxima and minima); only the frames that hold a
-    channel's extreme are then looked at sample by sample.
-    """
+def _saturated(ch: Array, limits: Array | None, spf: int,
+               n_frames: int) -> NDArray[np.bool_]:
+    """Frames holding a clipped sample: 3+ consecutive samples at a channel's converter
+    rail (:func:`gaitangles.io.analog.clipped_samples`)."""
     out = np.zeros(n_frames, dtype=bool)
-    n = ch.shape[0]
-    spf = max(int(spf), 1)
-    if n < 3 or n_frames == 0:
-        return out
-    starts = np.arange(0, min(n, n_frames * spf), spf)
-    bmax = np.maximum.reduceat(ch, starts, axis=0)
-    bmin = np.minimum.reduceat(ch, starts, axis=0)
-    gmax, gmin = bmax.max(axis=0), bmin.min(axis=0)
-    for j in range(ch.shape[1]):
-        if gmax[j] == gmin[j]:
-            continue  # a flat (or empty) channel
-        for extreme, blocks in ((gmax[j], bmax[:, j]), (gmin[j], bmin[:, j])):
-            if extreme == 0:
-                continue
-            for f in np.flatnonzero(blocks == extreme):
-                lo, hi = max(f * spf - 2, 0), min((f + 1) * spf + 2, n)
-                seg = np.asarray(ch[lo:hi, j]) == extreme
-                run3 = seg[2:] & seg[1:-1] & seg[:-2]
-                if run3.any():
-                    first = lo + int(np.flatnonzero(run3)[0])
-                    frames = np.arange(first, first + 3) // spf
-                    out[frames[frames < n_frames]] = True
+    clip = clipped_samples(ch, limits).any(axis=1)
+    if clip.any():
+        frames = np.flatnonzero(clip) // max(int(spf), 1)
+        out[frames[frames < n_frames]] = True
     return out
 
 
@@ -249,6 +229,7 @@ def ground_reaction(
     samples_per_frame: int,
     n_frames: int,
     threshold: float = DEFAULT_THRESHOLD,
+    limits: Array | None = None,
 ) -> PlateReaction:
     """One plate's ground reaction at the video frames, in lab coordinates.
 
@@ -265,13 +246,17 @@ def ground_reaction(
     n_frames : int
     threshold : float
         Contact threshold on |vertical force|, N.
+    limits : ndarray, shape (n_channels, 2), or None
+        Every analog channel's converter rails (``Trial.analog_limits``): a frame with a
+        sample clipped at a rail is ``saturated``. None: no rail known, none found.
 
     Returns
     -------
     PlateReaction
     """
     raw = _channels(plate, analogs)  # a view when the channels are consecutive
-    sat = _saturated(raw, samples_per_frame, n_frames)
+    lim = None if limits is None else np.asarray(limits)[np.asarray(plate.channels) - 1]
+    sat = _saturated(raw, lim, samples_per_frame, n_frames)
     z0, z1 = plate.zero
     zero_range = None
     if z0 >= 1 and z1 >= z0:
@@ -329,12 +314,14 @@ def plate_reactions(
     rate: float,
     n_frames: int,
     threshold: float = DEFAULT_THRESHOLD,
+    limits: Array | None = None,
 ) -> list[PlateReaction]:
-    """:func:`ground_reaction` of every plate (types 1-4)."""
+    """:func:`ground_reaction` of every plate (types 1-4); ``limits``: the channels'
+    converter rails (``Trial.analog_limits``)."""
     spf = int(round(analog_rate / rate)) if rate > 0 else 1
     out = []
     for p in plates:
         if p.type not in CHANNELS_PER_TYPE:
             continue
-        out.append(ground_reaction(p, analogs, spf, n_frames, threshold))
+        out.append(ground_reaction(p, analogs, spf, n_frames, threshold, limits))
     return out

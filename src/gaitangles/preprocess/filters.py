@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FilterSpecError
+from ..io.analog import clipped_samples
 from ..trial import Trial
 from .fill import find_gaps, physical_labels
 
@@ -161,33 +162,14 @@ def force_plate_channels(trial: Trial) -> list[int]:
     return sorted(c for c in chans if 0 <= c < n_ch)
 
 
-def _clipped(x: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Samples of runs of 3 or more at the column's extreme value (a clipped amplifier),
-    per column of ``x`` (n, k): what the kinetics' saturation check looks for."""
-    out = np.zeros(x.shape, dtype=bool)
-    for j in range(x.shape[1]):
-        col = x[:, j]
-        if not np.isfinite(col).any():
-            continue
-        hi, lo = np.nanmax(col), np.nanmin(col)
-        if hi == lo:
-            continue
-        for extreme in (hi, lo):
-            if extreme == 0:
-                continue
-            for a, b in find_gaps(col != extreme):
-                if b - a >= 3:
-                    out[a:b, j] = True
-    return out
-
-
 def filter_force_plates(trial: Trial, cutoff: float) -> Trial:
     """The trial with its force-plate analog channels low-pass filtered.
 
     A zero-lag 4th-order Butterworth (:func:`butterworth`) at the analog rate on every
     channel a force plate uses (``FORCE_PLATFORM:CHANNEL``); the other channels (EMG,
     ...) are kept as recorded. Each continuous run of finite samples is filtered on its
-    own. A clipped run (3 or more samples at a channel's extreme, a saturated amplifier)
+    own. A clipped run (3 or more samples at a channel's converter rail, a saturated
+    amplifier: :func:`gaitangles.io.analog.clipped_samples`, the kinetics' rule)
     is kept as recorded and the filtered channel is held within the recorded range, so
     the kinetics still find the saturation and leave those frames empty.
 
@@ -226,7 +208,8 @@ def filter_force_plates(trial: Trial, cutoff: float) -> Trial:
             for a, b in find_gaps(~finite[:, k]):
                 if b - a >= 2:
                     new[a:b, k] = butterworth(raw[a:b, k], cutoff, trial.analog_rate)
-    clip = _clipped(raw)
+    lim = trial.analog_limits
+    clip = clipped_samples(raw, None if lim is None else np.asarray(lim)[idx])
     if clip.any():
         cols = clip.any(axis=0)
         lo, hi = np.nanmin(raw[:, cols], axis=0), np.nanmax(raw[:, cols], axis=0)
