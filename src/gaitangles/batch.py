@@ -530,6 +530,7 @@ def _compute_chunk(
     kinetics: bool = False,
     registered: Any = None,
     piece: tuple[int, int] | None = None,
+    body_mass: float | None = None,
 ) -> tuple[list[TrialOutcome], list[tuple[str, str]]]:
     """Compute one chunk and stage its parts: (outcomes, [(temporary, final) name]).
 
@@ -617,7 +618,7 @@ def _compute_chunk(
                     from .gait_params import trial_parameters_table
 
                     param_tables.append({**trial_parameters_table(trial, name), "trial": name})
-                kin = _kinetics_table(trial, name) if kinetics else None
+                kin = _kinetics_table(trial, name, body_mass) if kinetics else None
             except Exception as exc:
                 outcomes[name] = _failed(name, path, exc)
                 continue
@@ -705,15 +706,17 @@ def kinetics_columns() -> list[str]:
     return ["trial", "frame", "time", *KINETICS.frame_columns()]
 
 
-def _kinetics_table(trial: Any, name: str) -> dict[str, Any] | None:
+def _kinetics_table(trial: Any, name: str,
+                    body_mass: float | None = None) -> dict[str, Any] | None:
     """One trial's rows of ``DATASET_DIR/kinetics``, or None (with a warning, which goes
     into its outcome) when it has no kinetics: no force plates, no valid contact, no
-    Bodymass or bones. Its angles are kept: that is no failure of the trial."""
+    Bodymass or bones. Its angles are kept: that is no failure of the trial.
+    ``body_mass`` (kg) replaces the file's Bodymass."""
     from .errors import GaitAnglesError
     from .kinetics import KineticsWarning, compute_kinetics
 
     try:
-        result = compute_kinetics(trial)
+        result = compute_kinetics(trial, body_mass=body_mass)
     except GaitAnglesError as exc:
         warnings.warn(KineticsWarning(f"no kinetics rows: {_one_line(exc)}"), stacklevel=2)
         return None
@@ -735,6 +738,7 @@ def process_chunk(
     filter_spec: str | None = None,
     session_of: dict[str, tuple[dict[str, float], str]] | None = None,
     kinetics: bool = False,
+    body_mass: float | None = None,
 ) -> list[TrialOutcome]:
     """Process one chunk of trials and write its Parquet part(s) (the unit of work).
 
@@ -747,6 +751,7 @@ def process_chunk(
     out_dir : str
         The dataset folder.
     definition, cycles, engine, gait_params, fill_gaps, filter_spec, session_of, kinetics
+    body_mass
         As :func:`run_batch`.
     driver_pid : int, optional
         When this process has died by the time the chunk is computed, nothing is
@@ -761,7 +766,7 @@ def process_chunk(
     outcomes, staged = _compute_chunk(chunk, out_dir, definition, cycles, engine,
                                       gait_params=gait_params, fill_gaps=fill_gaps,
                                       filter_spec=filter_spec, session_of=session_of,
-                                      kinetics=kinetics)
+                                      kinetics=kinetics, body_mass=body_mass)
     if staged and driver_pid is not None and not _alive(driver_pid):
         for tmp, _ in staged:
             _remove(Path(tmp))
@@ -1493,6 +1498,7 @@ def run_batch(
     session_of: dict[str, tuple[dict[str, float], str]] | None = None,
     kinetics: bool = False,
     piece_bytes: int | None = None,
+    body_mass: float | None = None,
 ) -> BatchResult:
     """Compute the angles of every trial and write them as a Parquet dataset.
 
@@ -1539,6 +1545,9 @@ def run_batch(
         of ``gaitangles kinetics``; the file's bones and Bodymass, plates assigned
         automatically; C3Ds read with ezc3d, the fast reader has no analogs). A trial
         without them has no rows there and a warning in its outcome.
+    body_mass : float, optional
+        With ``kinetics``: the body mass in kg of every trial, instead of each file's
+        PROCESSING:Bodymass.
     piece_bytes : int, optional
         Split C3D trials larger than this many bytes into frame ranges computed as
         separate tasks (default: a chunk's share of the work, at least
@@ -1630,6 +1639,8 @@ def run_batch(
         kwargs = {"out_dir": str(out), "definition": definition, "cycles": cycles,
                   "engine": engine, "hook": os.environ.get(TEST_HOOK_ENV) == "1",
                   "gait_params": gait_params, "kinetics": kinetics}
+        if body_mass is not None:
+            kwargs["body_mass"] = body_mass
         if fill_gaps is not None or filter_spec is not None:
             kwargs.update(fill_gaps=fill_gaps, filter_spec=filter_spec)
         if session_of is not None:

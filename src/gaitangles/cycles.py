@@ -459,10 +459,11 @@ _META = ("side", "cycle", "percent", "foot_off", "start_frame", "end_frame", "ga
 
 
 def add_kinetic_columns(table: dict[str, NDArray[np.generic]], trial: Trial,
-                        cycles: Sequence[Cycle], plates: Any = None) -> Any:
+                        cycles: Sequence[Cycle], plates: Any = None,
+                        body_mass: float | None = None) -> Any:
     """Insert the cycle-normalised kinetic columns before ``foot_off`` (issue 12 item 5).
 
-    ``plates`` is passed to :func:`gaitangles.kinetics.compute_kinetics`; the
+    ``plates`` and ``body_mass`` are passed to :func:`gaitangles.kinetics.compute_kinetics`; the
     :class:`~gaitangles.kinetics.KineticsResult` is returned (its contacts tell which side
     had a valid one).
 
@@ -471,7 +472,7 @@ def add_kinetic_columns(table: dict[str, NDArray[np.generic]], trial: Trial,
     """
     from .kinetics import compute_kinetics
 
-    result = compute_kinetics(trial, plates=plates)
+    result = compute_kinetics(trial, plates=plates, body_mass=body_mass)
     cols = result.columns()
     names = KINETICS.cycle_columns()
     rows = len(table["side"])

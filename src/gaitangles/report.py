@@ -75,6 +75,7 @@ def kinematics_data(
     found_events: Sequence[tuple[Sequence[Any], str] | None] | None = None,
     kinetics: bool = False,
     plates: Any = None,
+    body_mass: float | None = None,
 ) -> list[TrialCycles]:
     """Cycle tables of several trials.
 
@@ -112,6 +113,9 @@ def kinematics_data(
         a side without a valid contact, is left out of them with a warning.
     plates : str or mapping, optional
         The plate assignment of every trial (:func:`gaitangles.kinetics.compute_kinetics`).
+    body_mass : float, optional
+        With ``kinetics``: the body mass in kg of every trial, instead of each file's
+        PROCESSING:Bodymass.
 
     Returns
     -------
@@ -177,7 +181,7 @@ def kinematics_data(
             given = compute_angles(trial, definition)
         table = cycle_table(trial, given, cycles)
         if kinetics:
-            _add_kinetics(table, trial, cycles, plates)
+            _add_kinetics(table, trial, cycles, plates, body_mass)
         params = None
         if gait_params:
             from .errors import GaitAnglesError, GaitParameterWarning
@@ -212,7 +216,8 @@ def has_kinetics(table: Mapping[str, Any]) -> bool:
                for nm in KINETICS.cycle_columns())
 
 
-def _add_kinetics(table: dict[str, Any], trial: Trial, cycles: Any, plates: Any) -> None:
+def _add_kinetics(table: dict[str, Any], trial: Trial, cycles: Any, plates: Any,
+                  body_mass: float | None = None) -> None:
     """The kinetic columns of one trial's cycle table; a side without a valid contact, and
     a trial without plates, are left out (NaN) with a warning."""
     import warnings
@@ -222,7 +227,7 @@ def _add_kinetics(table: dict[str, Any], trial: Trial, cycles: Any, plates: Any)
     from .registry import KINETICS
 
     try:
-        result = add_kinetic_columns(table, trial, cycles, plates)
+        result = add_kinetic_columns(table, trial, cycles, plates, body_mass=body_mass)
     except (NoForcePlatesError, NoContactError) as exc:
         warnings.warn(KineticsWarning(
             f"left out of the kinetics page: {' '.join(str(exc).split())}"), stacklevel=3)

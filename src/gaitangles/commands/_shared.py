@@ -216,6 +216,31 @@ def check_files(
                 check_output_path(out)
 
 
+def body_mass_kg(text: str) -> float:
+    """An argparse type for ``--body-mass``: a finite number of kg > 0 (else exit 2)."""
+    try:
+        kg = float(text)
+    except ValueError:
+        kg = float("nan")
+    if not (kg > 0 and kg < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a body mass in kg > 0, got {text!r}")
+    return kg
+
+
+def add_body_mass(p: argparse.ArgumentParser, *, with_kinetics: bool = False) -> None:
+    """``--body-mass KG`` (the kinetics' ``body_mass``; ``with_kinetics``: only with
+    ``--kinetics``, checked by :func:`check_body_mass`)."""
+    p.add_argument("--body-mass", type=body_mass_kg, default=None, metavar="KG",
+                   help=("with --kinetics: " if with_kinetics else "")
+                   + "body mass in kg (default: the file's PROCESSING:Bodymass)")
+
+
+def check_body_mass(args: argparse.Namespace, command: str) -> None:
+    """Refuse ``--body-mass`` without ``--kinetics`` (a usage error, exit 2)."""
+    if getattr(args, "body_mass", None) is not None and not getattr(args, "kinetics", False):
+        raise UsageError(f"gaitangles {command}: --body-mass needs --kinetics")
+
+
 def positive_int(what: str) -> Callable[[str], int]:
     """An argparse type: a whole number >= 1, else a usage error naming ``what``."""
 
@@ -251,6 +276,8 @@ PARAMETER_FLAGS: dict[str, str] = {
     "cycles": "--cycles",
     "gait_params": "--gait-params",
     "kinetics": "--kinetics",
+    "body_mass": "--body-mass",
+    "plates": "--plates",
     "static_glob": "--static-glob",
     "vsk_glob": "--vsk-glob",
     "scheduler": "--scheduler",

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._shared import add_definition, flag_words, positive_int
+from ._shared import add_body_mass, add_definition, check_body_mass, flag_words, positive_int
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -39,6 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
                    help="also write the kinetics (DATASET_DIR/kinetics: trial, frame, time and "
                    "the columns of 'gaitangles kinetics'); a trial without force plates has "
                    "no rows there and a warning")
+    add_body_mass(p, with_kinetics=True)
     p.add_argument("--scheduler", default=None, metavar="ADDRESS|local",
                    help="run on a Dask cluster (tcp://host:8786) or a local Dask cluster "
                    "('local'); needs pip install 'gaitangles[dask]'")
@@ -81,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
     from ..batch import run_batch
     from ._shared import check_files
 
+    check_body_mass(args, "batch")
     # the dataset folder must not be one of the input files (a folder of inputs may hold it)
     check_files(args, [("-o", args.output)], folders=True)
 
@@ -110,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             gait_params=args.gait_params,
             kinetics=args.kinetics,
+            **({"body_mass": args.body_mass} if args.body_mass is not None else {}),
             **({"fill_gaps": args.fill_gaps,
                 "filter_spec": str(args.filter) if args.filter is not None else None}
                if args.fill_gaps is not None or args.filter is not None else {}),

@@ -14,8 +14,10 @@ from ..io import read_trial
 from ..io.writers import write_table
 from ._model import add_model_options, model_kwargs
 from ._shared import (
+    add_body_mass,
     add_definition,
     add_input,
+    check_body_mass,
     check_files,
     check_output_suffix,
     resolve_input,
@@ -68,11 +70,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
                    "prefix: GroundReactionForceX ... HipPower) normalised over each cycle")
     p.add_argument("--plates", default=None, metavar="SPEC",
                    help="with --kinetics: assign plates by hand, 1=L,2=R,3=- (see kinetics)")
+    add_body_mass(p, with_kinetics=True)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     path = resolve_input(args, "cycles")
+    check_body_mass(args, "cycles")
     allowed = (".csv", ".parquet")
     check_output_suffix(args.output, allowed)
     spath = summary_path(args.output, args.summary)
@@ -92,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
     trial = res.trial
     table = cycle_table(trial, res.angles, cycles)
     if getattr(args, "kinetics", False):
-        add_kinetic_columns(table, trial, cycles, args.plates)
+        add_kinetic_columns(table, trial, cycles, args.plates,
+                            body_mass=getattr(args, "body_mass", None))
     flags = zip(table["side"], table["cycle"], table["gaps"], strict=True)
     gappy = sorted({f"{s}{c}" for s, c, g in flags if g})
     if gappy:

@@ -12,7 +12,14 @@ from ..io import read_trial
 from ..io.writers import TABLE_SUFFIXES, write_table
 from ._model import add_model_options, prepare_trial
 from ._preprocess import add_fill_options, add_force_filter_option, force_filter, preprocess
-from ._shared import UsageError, add_input, check_files, check_output_suffix, resolve_input
+from ._shared import (
+    UsageError,
+    add_body_mass,
+    add_input,
+    check_files,
+    check_output_suffix,
+    resolve_input,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -34,8 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
         help="assign plates by hand: 1=L,2=R,3=- (- = invalid); plates not named are "
         "assigned automatically (the foot whose ankle is over the plate)",
     )
-    p.add_argument("--body-mass", type=float, default=None, metavar="KG",
-                   help="body mass in kg (default: the file's PROCESSING:Bodymass)")
+    add_body_mass(p)
     add_model_options(p)
     add_fill_options(p)
     add_force_filter_option(p)
@@ -89,7 +95,6 @@ MOT_METADATA = {
 
 
 def _flag_hints(message: str) -> str:
-    return (message.replace("body_mass=...", "--body-mass KG")
-            .replace("plates='1=L,2=R'", "--plates 1=L,2=R")
+    return (message.replace("plates='1=L,2=R'", "--plates 1=L,2=R")
             .replace("model='plugingait'", "--model plugingait")
             .replace("or a static trial", "or --static S"))

@@ -11,7 +11,9 @@ from ..report import REPORT_SUFFIXES, kinematics_data, kinetics_png_path, write_
 from ._model import add_model_options, model_kwargs
 from ._shared import (
     UsageError,
+    add_body_mass,
     add_definition,
+    check_body_mass,
     check_files,
     check_output_suffix,
 )
@@ -63,6 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
                    "<output>_kinetics.png); see docs/kinetics.md")
     p.add_argument("--plates", default=None, metavar="SPEC",
                    help="with --kinetics: assign plates by hand, 1=L,2=R,3=- (every trial)")
+    add_body_mass(p, with_kinetics=True)
     add_event_options(p)
     add_definition(p, default="nexus")
     add_model_options(p)
@@ -98,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
             "or use --example"
         )
     check_output_suffix(args.output, REPORT_SUFFIXES)
+    check_body_mass(args, "report")
     if args.plates is not None and not args.kinetics:
         raise UsageError("gaitangles report: --plates needs --kinetics")
     plates = None
@@ -130,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
         gait_params=True,
         kinetics=args.kinetics,
         plates=plates,
+        body_mass=args.body_mass,
     )
     for d in data:
         if d.gappy():

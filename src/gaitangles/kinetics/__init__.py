@@ -103,11 +103,17 @@ class KineticsResult:
 
 
 def _body_mass(trial: Trial, body_mass: float | None) -> float:
-    bm = body_mass if body_mass is not None else trial.subject.get("Bodymass")
+    where = trial.source or trial.name
+    if body_mass is not None:
+        if not (np.isfinite(body_mass) and body_mass > 0):
+            raise MissingParameterError(
+                f"{where}: body_mass={body_mass} is not a body mass; give it in kg, > 0")
+        return float(body_mass)
+    bm = trial.subject.get("Bodymass")
     if bm is None or not np.isfinite(bm) or bm <= 0:
         raise MissingParameterError(
-            f"{trial.source or trial.name}: no body mass (PROCESSING:Bodymass is "
-            f"{'absent' if bm is None else bm}); give it with body_mass=..."
+            f"{where}: no body mass (PROCESSING:Bodymass is "
+            f"{'absent' if bm is None else bm}); give it with body_mass=KG"
         )
     return float(bm)
 
