@@ -99,3 +99,104 @@ def test_library_names_body_mass() -> None:
     t = read_trial(shared_file(SMALL), analogs=True)
     with pytest.raises(MissingParameterError, match=r"body_mass=0\.0 is not a body mass"):
         compute_kinetics(t, body_mass=0.0)
+
+
+@pytest.mark.parametrize("command", ["kinetics", "cycles", "report"])
+def test_plates_naming_a_missing_plate_is_a_usage_error(tmp_path: Path, command: str) -> None:
+    """``--plates 9=L`` on a 4-plate file: the command line is wrong (exit 2), named by its
+    flag, not ``plates={9: 'L'}``."""
+    out = tmp_path / ("r.html" if command == "report" else "k.csv")
+    extra = [] if command == "kinetics" else ["--kinetics"]
+    p = _run(command, shared_file(SMALL), *extra, "--plates", "9=L", "-o", out)
+    assert p.returncode == 2, p.stderr
+    assert "--plates 9=L names plate 9" in p.stderr and "plates=" not in p.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["kinetics", "cycles", "report"])
+def test_empty_plates_is_refused(tmp_path: Path, command: str) -> None:
+    out = tmp_path / ("r.html" if command == "report" else "k.csv")
+    extra = [] if command == "kinetics" else ["--kinetics"]
+    p = _run(command, shared_file(SMALL), *extra, "--plates", "", "-o", out)
+    assert p.returncode == 2 and "--plates" in p.stderr and "empty" in p.stderr, p.stderr
+    assert p.stderr.count("\n") == 1 and not out.exists()
+
+
+def test_library_plates_errors_name_the_parameter() -> None:
+    from gaitangles.errors import PlateSpecError
+    from gaitangles.io import read_trial
+    from gaitangles.kinetics import compute_kinetics
+
+    t = read_trial(shared_file(SMALL), analogs=True)
+    with pytest.raises(PlateSpecError, match=r"plates='9=L' names plate 9"):
+        compute_kinetics(t, plates={9: "L"})
+    with pytest.raises(PlateSpecError, match=r"plates='': plate assignment '' is empty"):
+        compute_kinetics(t, plates="")
+
+
+def _gappy_trc(tmp_path: Path) -> Path:
+    from gaitangles.io import read_trial
+    from gaitangles.io.opensim import write_trc
+
+    t = read_trial(shared_file(SMALL))
+    m = {k: np.array(v) for k, v in t.markers.items()}
+    m["LANK"][150:190] = np.nan  # a 40-frame gap
+    src = tmp_path / "cut.trc"
+    write_trc(src, m, rate=t.rate, first_frame=t.first_frame)
+    return src
+
+
+@pytest.mark.parametrize("command", ["angles", "markers"])
+def test_fill_gaps_messages_say_fill_gaps(tmp_path: Path, command: str) -> None:
+    """A gap longer than ``--fill-gaps 10`` is said so with the flag the command has (it
+    has no --max-gap); the fill command, which has --max-gap, keeps saying --max-gap."""
+    src = _gappy_trc(tmp_path)
+    p = _run(command, src, "--fill-gaps", 10, "-o", tmp_path / "o.csv")
+    # (markers then stops: a TRC carries no subject for its model; the fill came first)
+    assert p.returncode == (0 if command == "angles" else 1), p.stderr
+    assert "longer than --fill-gaps 10" in p.stderr, p.stderr
+    assert "max-gap" not in p.stderr and "max_gap" not in p.stderr
+    p = _run("fill", src, "--max-gap", 10, "-o", tmp_path / "f.csv")
+    assert p.returncode == 0 and "longer than --max-gap 10" in p.stderr, p.stderr
+
+
+def test_analyse_names_its_own_fill_parameters() -> None:
+    import gaitangles as ga
+    from gaitangles.io import read_trial
+
+    t = read_trial(shared_file(SMALL))
+    with pytest.raises(ValueError, match=r"^fill_gaps must be"):
+        ga.analyse(t, fill_gaps=0)
+    with pytest.raises(ValueError, match=r"^fill_method must be one of .*'magic'"):
+        ga.analyse(t, fill_gaps=5, fill_method="magic")
+    m = {k: np.array(v) for k, v in t.markers.items()}
+    m["LANK"][150:190] = np.nan
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = ga.analyse(t.with_changes(markers=m), fill_gaps=10)
+    reasons = [r.reason for r in res.fill_report if not r.filled]
+    assert reasons and all("max_gap" not in r for r in reasons)
+    assert any("longer than fill_gaps=10" in r for r in reasons)
+
+
+def test_batch_errors_csv_speaks_flags(tmp_path: Path) -> None:
+    """errors.csv of ``gaitangles batch`` names --static-glob, as stderr does (the library's
+    run_sessions still names static_glob=)."""
+    import shutil
+
+    import pandas as pd
+
+    from gaitangles.cli import main
+
+    root = tmp_path / "arch" / "S1"
+    root.mkdir(parents=True)
+    shutil.copy(shared_file("BTKData/PiG/PiG_Motion3_noFF.c3d"), root)
+    out = tmp_path / "ds"
+    code = main(["batch", str(tmp_path / "arch"), "-o", str(out), "--static-glob", "HC0*.c3d",
+                 "--no-progress", "--workers", "1"])
+    assert code == 1
+    msg = pd.read_csv(out / "errors.csv")["message"].tolist()
+    assert msg and all("--static-glob HC0*.c3d" in m for m in msg), msg
+    assert not any("static_glob" in m for m in msg)

@@ -13,8 +13,10 @@ from gaitangles.cli import main
 
 def test_plates_that_the_file_does_not_have_are_refused(tmp_path: Path, capsys) -> None:
     src = shared_file("BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d")
-    assert main(["kinetics", str(src), "--plates", "9=L", "-o", str(tmp_path / "k.csv")]) == 1
-    assert "names plate 9, but the file has 2 force plate(s)" in capsys.readouterr().err
+    # the command line's error (exit 2), named by its flag
+    assert main(["kinetics", str(src), "--plates", "9=L", "-o", str(tmp_path / "k.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "--plates 9=L names plate 9, but the file has 2 force plate(s)" in err, err
     # a plate given twice: a usage error
     assert main(["kinetics", str(src), "--plates", "1=L,1=R", "-o", str(tmp_path / "k.csv")]) == 2
     assert "plate 1 is given twice" in capsys.readouterr().err

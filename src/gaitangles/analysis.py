@@ -334,6 +334,40 @@ def _read(path: Trial | PathLike) -> Trial:
     return read_trial(path)
 
 
+def fill_as_fill_gaps(trial: Trial, fill_gaps: int, fill_method: str = "auto",
+                      ) -> tuple[Trial, list[Any]]:
+    """:func:`gaitangles.preprocess.fill_trial` called for :func:`analyse`'s ``fill_gaps``
+    and ``fill_method``: its errors and warnings name those parameters (the caller passed
+    them), not ``max_gap`` and ``method``. Returns (trial, fill records)."""
+    from .preprocess.fill import METHODS, fill_trial
+
+    if fill_method not in METHODS:
+        raise ValueError(f"fill_method must be one of {', '.join(METHODS)}, got "
+                         f"{fill_method!r}")
+    if isinstance(fill_gaps, bool) or not isinstance(fill_gaps, int | np.integer) or (
+            fill_gaps < 1):
+        raise ValueError(f"fill_gaps must be a whole number of frames >= 1, got {fill_gaps!r}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        filled, records = fill_trial(trial, max_gap=int(fill_gaps), method=fill_method)
+    for w in caught:
+        msg = str(w.message).replace("max_gap=", "fill_gaps=")
+        category = w.category
+        warnings.warn(category(msg) if isinstance(w.message, Warning) else msg, category,
+                      stacklevel=3)
+    return filled, [_in_fill_gaps_words(r) for r in records]
+
+
+def _in_fill_gaps_words(record: Any) -> Any:
+    """A fill record whose reason names ``fill_gaps=`` instead of ``max_gap=``."""
+    import dataclasses
+
+    reason = getattr(record, "reason", "")
+    if isinstance(reason, str) and "max_gap=" in reason:
+        return dataclasses.replace(record, reason=reason.replace("max_gap=", "fill_gaps="))
+    return record
+
+
 def prepare(
     trial: Trial,
     *,
@@ -570,9 +604,7 @@ def _analyse(trial: Trial | PathLike, definition: str, *, model: Model,
         spec.check_rate(trial.rate, trial.source or trial.name)
     report: tuple[Any, ...] = ()
     if fill_gaps is not None:
-        from .preprocess.fill import fill_trial
-
-        trial, records = fill_trial(trial, max_gap=fill_gaps, method=fill_method)
+        trial, records = fill_as_fill_gaps(trial, fill_gaps, fill_method)
         report = tuple(records)
     if spec is not None:
         from .preprocess.filters import filter_trial

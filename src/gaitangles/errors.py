@@ -147,6 +147,11 @@ class FilterSpecError(GaitAnglesError, ValueError):
     """A filter specification that cannot be used (unknown kind, cut-off above Nyquist)."""
 
 
+class PlateSpecError(GaitAnglesError, ValueError):
+    """A plate assignment (``plates=``) that cannot be used: malformed, empty, or naming a
+    plate the file does not have (on the command line, ``--plates``: exit code 2)."""
+
+
 class UnsupportedParameterError(GaitAnglesError, TypeError):
     """A parameter the chosen angle definition does not take (``tibial_torsion`` with the
     seed definition); the message names the parameter, the definition and those it takes."""

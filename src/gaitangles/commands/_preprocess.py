@@ -186,7 +186,12 @@ def preprocess(
     if gaps is not None:
         from ..preprocess.fill import fill_trial, report_table
 
-        filled, report = fill_trial(trial, max_gap=gaps, method=how)
+        if max_gap is None:  # --fill-gaps: the messages say fill_gaps= (then --fill-gaps)
+            from ..analysis import fill_as_fill_gaps
+
+            filled, report = fill_as_fill_gaps(trial, gaps, how)
+        else:  # the fill command's --max-gap
+            filled, report = fill_trial(trial, max_gap=gaps, method=how)
         name = trial.source or trial.name
         for rec in report:
             print(f"gaitangles: fill: {name}: {flag_words(rec.line())}", file=sys.stderr)

@@ -68,9 +68,10 @@ class UsageError(GaitAnglesError, ValueError):
 def exit_code(exc: BaseException) -> int:
     """The exit code of an error: 2 for a wrong command line (a :class:`UsageError`, a
     malformed ``--subject``), else the exception's ``exit_code`` or 1 (bad data)."""
-    from ..errors import FilterSpecError, SubjectUsageError
+    from ..errors import FilterSpecError, PlateSpecError, SubjectUsageError
 
-    if isinstance(exc, SubjectUsageError | FilterSpecError):  # what the flag said is wrong
+    # what the flag said is wrong
+    if isinstance(exc, SubjectUsageError | FilterSpecError | PlateSpecError):
         return 2
     return int(getattr(exc, "exit_code", 1))
 
@@ -302,7 +303,7 @@ def flag_words(text: str) -> str:
                 return " ".join(f"--subject {k}={v.strip()}" for k, v in pairs)
             return "--subject" + (f" {value.strip(chr(39))}" if value else "")
         flag = PARAMETER_FLAGS[name]
-        if not value or value == "True":
+        if not value or value == "True" or not value.strip(chr(39)):
             return flag
         return f"{flag} {value.strip(chr(39))}"
 

@@ -120,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
+    _errors_in_flag_words(Path(result.out_dir) / "errors.csv")
     from ..cycles import CYCLES_LEFT_OUT
 
     for o in result.outcomes:  # cycles left out, trials without kinetics: said per trial
@@ -154,3 +155,34 @@ def run(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _errors_in_flag_words(path: Path) -> None:
+    """errors.csv in the command line's words (``static_glob='*.c3d'`` -> ``--static-glob
+    *.c3d``): the people who read it ran the CLI. Left as written when it cannot be read
+    or rewritten (a read-only dataset keeps the library's words)."""
+    import csv
+    import io
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return
+    rows = list(csv.reader(io.StringIO(text)))
+    if len(rows) < 2 or rows[0][-1:] != ["message"]:
+        return
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(rows[0])
+    for row in rows[1:]:
+        w.writerow([*row[:-1], flag_words(row[-1])] if row else row)
+    new = buf.getvalue()
+    if new == text:
+        return
+    from ..batch import _write_if_changed
+    from ..errors import GaitAnglesError
+
+    try:
+        _write_if_changed(path, new)
+    except (OSError, GaitAnglesError):
+        pass

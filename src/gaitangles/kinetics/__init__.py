@@ -20,6 +20,7 @@ from ..errors import (
     InvalidFileError,
     MissingMarkerError,
     MissingParameterError,
+    PlateSpecError,
 )
 from ..trial import Trial
 from .assign import Contact, assign_contacts, parse_plates
@@ -150,7 +151,9 @@ def compute_kinetics(
     NoForcePlatesError
         No force plates or no analog channels.
     MissingParameterError
-        No body mass.
+        No body mass, or ``body_mass`` not > 0.
+    PlateSpecError
+        ``plates`` malformed, empty, or naming a plate the file does not have.
     MissingMarkerError
         The bones of a leg are missing.
     NoContactError
@@ -180,12 +183,16 @@ def compute_kinetics(
         )
     bm = _body_mass(trial, body_mass)
     if isinstance(plates, str):
-        plates = parse_plates(plates)
+        try:
+            plates = parse_plates(plates)
+        except ValueError as exc:
+            raise PlateSpecError(f"plates={plates!r}: {exc}") from None
     if plates:
         unknown = sorted(k for k in plates if not 1 <= int(k) <= len(trial.force_plates))
         if unknown:
-            raise InvalidFileError(
-                f"{where}: plates={plates!r} names plate {unknown[0]}, but the file has "
+            spec = ",".join(f"{k}={v or '-'}" for k, v in plates.items())
+            raise PlateSpecError(
+                f"{where}: plates='{spec}' names plate {unknown[0]}, but the file has "
                 f"{len(trial.force_plates)} force plate(s), numbered 1-"
                 f"{len(trial.force_plates)}; name those"
             )

@@ -124,6 +124,11 @@ def parse_plates(spec: str) -> dict[int, str | None]:
         A malformed item (names the item and the expected form).
     """
     out: dict[int, str | None] = {}
+    if not spec.strip(" ,"):
+        raise ValueError(
+            f"plate assignment {spec!r} is empty: name plates as PLATE=L, PLATE=R or PLATE=- "
+            "(e.g. 1=L,2=R,3=-), or leave the assignment automatic"
+        )
     for item in (s.strip() for s in spec.split(",")):
         if not item:
             continue
