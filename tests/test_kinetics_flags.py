@@ -200,3 +200,37 @@ def test_batch_errors_csv_speaks_flags(tmp_path: Path) -> None:
     msg = pd.read_csv(out / "errors.csv")["message"].tolist()
     assert msg and all("--static-glob HC0*.c3d" in m for m in msg), msg
     assert not any("static_glob" in m for m in msg)
+
+
+# --- kinetics frames lost in silence (issue 12 item 6) --------------------------------------
+
+FLAT = "BTKData/PiG/PiG_Calibration-FlatFoot-{}.c3d"
+
+
+def test_bones_missing_on_loaded_frames_are_warned() -> None:
+    """FlatFoot-Hole: both plates loaded over frames 1-300, the bones missing on 292-300:
+    the frames are NaN and a warning names the leg, the plate, the bones and the frames."""
+    from gaitangles.io import read_trial
+    from gaitangles.kinetics import KineticsWarning, compute_kinetics
+
+    t = read_trial(shared_file(FLAT.format("Hole")), analogs=True)
+    with pytest.warns(KineticsWarning) as caught:
+        r = compute_kinetics(t, body_mass=70.0)
+    lines = [str(w.message) for w in caught if "no joint kinetics" in str(w.message)]
+    assert len(lines) == 2, lines
+    left = next(x for x in lines if "left foot" in x)
+    assert "plate(s) [2]" in left and "LFOO" in left and "LFEP" in left
+    assert "missing on frames 292-300" in left
+    idx = 292 - t.first_frame
+    assert np.isnan(r.outputs["LAnkleMoment"][idx:]).all()
+    assert np.isfinite(r.outputs["LAnkleMoment"][100]).all()
+
+
+def test_no_joint_kinetics_anywhere_is_an_error() -> None:
+    """FlatFoot-One: one frame, loaded; no joint kinetics can be computed: exit 1, one
+    line naming the file and the cause (it exited 0 with every joint output empty)."""
+    p = _run("kinetics", shared_file(FLAT.format("One")), "--body-mass", 70)
+    assert p.returncode == 1 and p.stderr.count("\n") == 1, p.stderr
+    assert "PiG_Calibration-FlatFoot-One.c3d" in p.stderr
+    assert "no joint kinetics on frame(s) 140" in p.stderr and "1 frame(s)" in p.stderr
+    assert p.stdout == ""

@@ -147,6 +147,11 @@ class FilterSpecError(GaitAnglesError, ValueError):
     """A filter specification that cannot be used (unknown kind, cut-off above Nyquist)."""
 
 
+class NoKineticsError(GaitAnglesError, ValueError):
+    """Force plates load a foot, but no joint kinetics can be computed on any frame (bones
+    missing on every loaded frame, or too few frames for the derivatives)."""
+
+
 class PlateSpecError(GaitAnglesError, ValueError):
     """A plate assignment (``plates=``) that cannot be used: malformed, empty, or naming a
     plate the file does not have (on the command line, ``--plates``: exit code 2)."""

@@ -20,6 +20,7 @@ from ..errors import (
     InvalidFileError,
     MissingMarkerError,
     MissingParameterError,
+    NoKineticsError,
     PlateSpecError,
 )
 from ..trial import Trial
@@ -227,6 +228,7 @@ def compute_kinetics(
             outputs[side + name] = nan3.copy()
     for side in sides:
         _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration)
+    _check_lost_frames(where, trial, sides, contacts, reactions, outputs)
     for side in "LR":
         if side in sides and not per_side[side]:
             warnings.warn(KineticsWarning(
@@ -245,6 +247,86 @@ def compute_kinetics(
             "rail for 3+ samples): those frames are left empty"), stacklevel=2)
     return KineticsResult(outputs=outputs, contacts=contacts, reactions=reactions,
                           frames=trial.frames, times=trial.times)
+
+
+def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
+    """``"292-300, 310"``: capture frame numbers of sorted 0-based indices, as runs."""
+    if frames.size == 0:
+        return ""
+    breaks = np.flatnonzero(np.diff(frames) != 1)
+    starts = np.concatenate([[frames[0]], frames[breaks + 1]]) + first_frame
+    ends = np.concatenate([frames[breaks], [frames[-1]]]) + first_frame
+    return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, ends, strict=True))
+
+
+def _check_lost_frames(where: object, trial: Trial, sides: list[str],
+                       contacts: list[Contact], reactions: list[PlateReaction],
+                       outputs: dict[str, NDArray[np.float64]]) -> None:
+    """Frames of a valid contact whose ground reaction is there but whose joint kinetics
+    are not: warn naming the bones missing on which frames (or the derivatives' need of
+    neighbouring frames); raise when no joint kinetics exist on any frame of any contact.
+
+    Raises
+    ------
+    NoKineticsError
+        Every frame of every valid contact is without joint kinetics.
+    """
+    first = trial.first_frame
+    by_plate = {r.plate.number: r for r in reactions}
+    any_loaded = False
+    any_kinetics = False
+    lost_lines: list[str] = []
+    for side in sides:
+        mine = [c for c in contacts if c.side == side]
+        if not mine:
+            continue
+        loaded = np.zeros(trial.n_frames, dtype=bool)
+        for c in mine:
+            r = by_plate.get(c.plate)
+            seg = slice(c.first, c.last + 1)
+            ok = np.ones(c.last + 1 - c.first, dtype=bool)
+            if r is not None:  # saturated or unrecorded samples: warned about already
+                ok = ~r.saturated[seg] & np.isfinite(r.force[seg]).all(axis=1)
+            loaded[seg] |= ok
+        if not loaded.any():
+            continue
+        any_loaded = True
+        have = np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1)
+        any_kinetics |= bool((have & loaded).any())
+        lost = np.flatnonzero(loaded & ~have)
+        if lost.size == 0:
+            continue
+        gone = []
+        for b in _BONES:
+            arr = trial.markers.get(side + b)
+            if arr is None:
+                continue
+            bad = np.flatnonzero(np.isnan(np.asarray(arr)[lost]).any(axis=1))
+            if bad.size:
+                gone.append((side + b, lost[bad]))
+        leg = "left" if side == "L" else "right"
+        plates = sorted({c.plate for c in mine})
+        head = (f"the {leg} foot's contact on plate(s) {plates} has no joint "
+                f"kinetics on frame(s) {_frame_ranges(lost, first)}")
+        if gone:
+            frames = np.unique(np.concatenate([f for _, f in gone]))
+            names = ", ".join(n for n, _ in gone)
+            cause = (f": bones {names} missing on frames {_frame_ranges(frames, first)}"
+                     + (" (the others: the derivatives of the segments' motion need "
+                        "neighbouring frames, which gaps and the trial's ends lack)"
+                        if frames.size < lost.size else ""))
+        else:
+            cause = (": the derivatives of the segments' motion need neighbouring frames "
+                     f"with every bone, which the trial's ends lack (it has {trial.n_frames} "
+                     "frame(s))")
+        lost_lines.append(head + cause)
+    if any_loaded and not any_kinetics:
+        raise NoKineticsError(
+            f"{where}: " + "; ".join(lost_lines) + "; nothing to compute: give a trial "
+            "whose bones cover the contacts and the frames around them")
+    for line in lost_lines:
+        warnings.warn(KineticsWarning(f"{where}: {line}; those frames are left empty"),
+                      stacklevel=3)
 
 
 def _check_missing_samples(where: object, reactions: list[PlateReaction],
