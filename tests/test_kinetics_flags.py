@@ -234,3 +234,43 @@ def test_no_joint_kinetics_anywhere_is_an_error() -> None:
     assert "PiG_Calibration-FlatFoot-One.c3d" in p.stderr
     assert "no joint kinetics on frame(s) 140" in p.stderr and "1 frame(s)" in p.stderr
     assert p.stdout == ""
+
+
+# --- messages (issue 11 item 4, the reviewer's item 5) ---------------------------------------
+
+def test_missing_option_file_is_an_error_even_when_ignored(tmp_path: Path) -> None:
+    """``angles test_small.c3d --static /nope.c3d``: the trial holds Nexus's bones, so the
+    static would be ignored, but a missing file is the user's mistake: exit 1 naming it."""
+    from gaitangles import example_path
+
+    out = tmp_path / "a.csv"
+    p = _run("angles", example_path(), "--static", tmp_path / "nope.c3d", "-o", out)
+    assert p.returncode == 1 and p.stderr.count("\n") == 1, p.stderr
+    assert "nope.c3d: no such file (given to --static)" in p.stderr
+    assert not out.exists()
+
+
+def test_gait_params_hint_is_said_once() -> None:
+    p = _run("gait-params", shared_file("biomechZoo/HC002D/Straight/HC002D06.c3d"))
+    assert p.returncode == 1 and p.stderr.count("\n") == 1, p.stderr
+    assert p.stderr.count("--detect-events") == 1
+    assert "from the markers or from a file" not in p.stderr
+
+
+@pytest.mark.parametrize("command", ["kinetics", "cycles"])
+def test_help_has_no_doubled_percent(command: str) -> None:
+    p = _run(command, "--help")
+    assert p.returncode == 0 and "%%" not in p.stdout and "%" in p.stdout
+
+
+def test_info_json_analog_rate_is_null_without_analogs() -> None:
+    """Issue 11 item 2's shape: ``analog_rate`` is a number for a file with analog
+    channels and null (not 0.0) for one without."""
+    import json
+
+    p = _run("info", shared_file("pyCGM/ROM/Sample_Static.csv"), "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["analog_rate"] is None and d["analog_channels"] == []
+    p = _run("info", shared_file(SMALL), "--json")
+    assert json.loads(p.stdout)["analog_rate"] == 1000.0

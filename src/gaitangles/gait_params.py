@@ -566,7 +566,7 @@ def gait_parameters(
     if not evs:
         raise EventError(
             f"{where}: no foot strike / foot off events (the parameters are computed "
-            "between events); give events (detected from the markers or from a file)"
+            "between events); give the trial's events"
         ).with_hint("events")
     unit = support_unit or stored_support_unit(trial) or "s"
     out: dict[str, list[CycleParameters]] = {}
@@ -593,7 +593,7 @@ def gait_parameters(
     if not out:
         raise EventError(
             f"{where}: no side has a complete gait cycle ({len(evs)} foot events; {need}); "
-            "give other events (detected from the markers or from a file)"
+            "give other events"
         ).with_hint("events")
     for side in missing:
         warnings.warn(GaitParameterWarning(

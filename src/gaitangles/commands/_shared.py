@@ -182,12 +182,19 @@ def check_files(
     OutputError
         An output is a folder, write-protected, or in a folder that cannot be written
         (:func:`gaitangles.io.writers.check_output_path`).
+    FileNotFoundError
+        A file an option names to be read (``--static``, ``--events``, ``--vsk``...) does
+        not exist: an error even where the option would then be ignored.
     """
     from ..io.writers import check_output_path
 
     name = getattr(args, "command", None) or "gaitangles"
     prog = f"gaitangles {name}" if name != "gaitangles" else name
     ins = command_inputs(args) + list(inputs or [])
+    for flag, p in ins:
+        if flag not in ("INPUT", "--example") and not p.exists():
+            raise FileNotFoundError(
+                2, f"no such file (given to {flag}); check the path", str(p))
     if folders:  # a dataset folder may sit among input folders; not on an input file
         ins = [(flag, p) for flag, p in ins if p.is_file()]
     seen_in = [(flag, p, file_identity(p)) for flag, p in ins]

@@ -50,7 +50,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
         "cycles",
         help="time-normalised gait cycles (long table) and their mean/SD",
         description="Split a trial into gait cycles (foot strike to the next foot strike of "
-        "the same side), time-normalise each angle to 0..100 %% (101 points, linear "
+        "the same side), time-normalise each angle to 0..100 % (101 points, linear "
         "interpolation on frame times) and write a long table: side, cycle, percent, the "
         "nine angles of that side (plus pelvis and foot progression with --definition "
         "nexus, the default), foot_off, start_frame, end_frame, gaps, trial. A cycle whose "

@@ -47,7 +47,8 @@ def info_dict(t: Trial, path: Path) -> dict[str, Any]:
         "events": [{"label": e.label, "context": e.context, "time": e.time, "frame": e.frame}
                    for e in t.events],
         "subject_parameters": dict(t.subject),
-        "analog_rate": t.analog_rate,
+        # null, not 0.0, for a file without analog channels (there is no analog rate)
+        "analog_rate": t.analog_rate if (t.analog_labels or t.analogs is not None) else None,
         "analog_channels": list(t.analog_labels),
         "analog_units": list(t.analog_units),
         "analog_samples": 0 if t.analogs is None else int(t.analogs.shape[0]),

@@ -28,7 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
         help="Plug-in Gait kinetics: ground reaction, joint forces, moments and powers",
         description="Ground reaction forces from the force plates and Plug-in Gait's joint "
         "forces, moments and powers (inverse dynamics foot -> shank -> thigh), in Nexus's "
-        "units: N/kg, %% body weight, N.mm/kg, W/kg. Frames without a valid contact are "
+        "units: N/kg, % body weight, N.mm/kg, W/kg. Frames without a valid contact are "
         "empty cells, as Nexus leaves them. The plate chosen for each contact is printed on "
         "stderr.",
     )
