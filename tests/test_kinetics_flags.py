@@ -246,7 +246,7 @@ def test_missing_option_file_is_an_error_even_when_ignored(tmp_path: Path) -> No
     out = tmp_path / "a.csv"
     p = _run("angles", example_path(), "--static", tmp_path / "nope.c3d", "-o", out)
     assert p.returncode == 1 and p.stderr.count("\n") == 1, p.stderr
-    assert "nope.c3d: no such file (given to --static)" in p.stderr
+    assert "nope.c3d: file not found (given to --static)" in p.stderr
     assert not out.exists()
 
 

@@ -194,7 +194,7 @@ def check_files(
     for flag, p in ins:
         if flag not in ("INPUT", "--example") and not p.exists():
             raise FileNotFoundError(
-                2, f"no such file (given to {flag}); check the path", str(p))
+                2, f"file not found (given to {flag}); check the path", str(p))
     if folders:  # a dataset folder may sit among input folders; not on an input file
         ins = [(flag, p) for flag, p in ins if p.is_file()]
     seen_in = [(flag, p, file_identity(p)) for flag, p in ins]

@@ -255,7 +255,9 @@ def ground_reaction(
     PlateReaction
     """
     raw = _channels(plate, analogs)  # a view when the channels are consecutive
-    lim = None if limits is None else np.asarray(limits)[np.asarray(plate.channels) - 1]
+    lim = None
+    if limits is not None and np.shape(limits)[0] >= max(plate.channels):
+        lim = np.asarray(limits)[np.asarray(plate.channels) - 1]
     sat = _saturated(raw, lim, samples_per_frame, n_frames)
     z0, z1 = plate.zero
     zero_range = None

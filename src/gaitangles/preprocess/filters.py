@@ -209,7 +209,8 @@ def filter_force_plates(trial: Trial, cutoff: float) -> Trial:
                 if b - a >= 2:
                     new[a:b, k] = butterworth(raw[a:b, k], cutoff, trial.analog_rate)
     lim = trial.analog_limits
-    clip = clipped_samples(raw, None if lim is None else np.asarray(lim)[idx])
+    known = lim is not None and np.shape(lim)[0] == values.shape[1]
+    clip = clipped_samples(raw, np.asarray(lim)[idx] if known else None)
     if clip.any():
         cols = clip.any(axis=0)
         lo, hi = np.nanmin(raw[:, cols], axis=0), np.nanmax(raw[:, cols], axis=0)
