@@ -74,9 +74,10 @@ class UsageError(GaitAnglesError, ValueError):
 def exit_code(exc: BaseException) -> int:
     """The exit code of an error: 2 for a wrong command line (a :class:`UsageError`, a
     malformed ``--subject``), else the exception's ``exit_code`` or 1 (bad data)."""
-    from ..errors import FilterSpecError, SubjectUsageError
+    from ..errors import FilterSpecError, PlateSpecError, SubjectUsageError
 
-    if isinstance(exc, SubjectUsageError | FilterSpecError):  # what the flag said is wrong
+    # what the flag said is wrong
+    if isinstance(exc, SubjectUsageError | FilterSpecError | PlateSpecError):
         return 2
     return int(getattr(exc, "exit_code", 1))
 
@@ -187,12 +188,19 @@ def check_files(
     OutputError
         An output is a folder, write-protected, or in a folder that cannot be written
         (:func:`gaitangles.io.writers.check_output_path`).
+    FileNotFoundError
+        A file an option names to be read (``--static``, ``--events``, ``--vsk``...) does
+        not exist: an error even where the option would then be ignored.
     """
     from ..io.writers import check_output_path
 
     name = getattr(args, "command", None) or "gaitangles"
     prog = f"gaitangles {name}" if name != "gaitangles" else name
     ins = command_inputs(args) + list(inputs or [])
+    for flag, p in ins:
+        if flag not in ("INPUT", "--example") and not p.exists():
+            raise FileNotFoundError(
+                2, f"file not found (given to {flag}); check the path", str(p))
     if folders:  # a dataset folder may sit among input folders; not on an input file
         ins = [(flag, p) for flag, p in ins if p.is_file()]
     seen_in = [(flag, p, file_identity(p)) for flag, p in ins]
@@ -220,6 +228,31 @@ def check_files(
         for _flag, out in outputs:
             if out is not None:
                 check_output_path(out)
+
+
+def body_mass_kg(text: str) -> float:
+    """An argparse type for ``--body-mass``: a finite number of kg > 0 (else exit 2)."""
+    try:
+        kg = float(text)
+    except ValueError:
+        kg = float("nan")
+    if not (kg > 0 and kg < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a body mass in kg > 0, got {text!r}")
+    return kg
+
+
+def add_body_mass(p: argparse.ArgumentParser, *, with_kinetics: bool = False) -> None:
+    """``--body-mass KG`` (the kinetics' ``body_mass``; ``with_kinetics``: only with
+    ``--kinetics``, checked by :func:`check_body_mass`)."""
+    p.add_argument("--body-mass", type=body_mass_kg, default=None, metavar="KG",
+                   help=("with --kinetics: " if with_kinetics else "")
+                   + "body mass in kg (default: the file's PROCESSING:Bodymass)")
+
+
+def check_body_mass(args: argparse.Namespace, command: str) -> None:
+    """Refuse ``--body-mass`` without ``--kinetics`` (a usage error, exit 2)."""
+    if getattr(args, "body_mass", None) is not None and not getattr(args, "kinetics", False):
+        raise UsageError(f"gaitangles {command}: --body-mass needs --kinetics")
 
 
 def positive_int(what: str) -> Callable[[str], int]:
@@ -257,6 +290,8 @@ PARAMETER_FLAGS: dict[str, str] = {
     "cycles": "--cycles",
     "gait_params": "--gait-params",
     "kinetics": "--kinetics",
+    "body_mass": "--body-mass",
+    "plates": "--plates",
     "static_glob": "--static-glob",
     "vsk_glob": "--vsk-glob",
     "scheduler": "--scheduler",
@@ -281,7 +316,7 @@ def flag_words(text: str) -> str:
                 return " ".join(f"--subject {k}={v.strip()}" for k, v in pairs)
             return "--subject" + (f" {value.strip(chr(39))}" if value else "")
         flag = PARAMETER_FLAGS[name]
-        if not value or value == "True":
+        if not value or value == "True" or not value.strip(chr(39)):
             return flag
         return f"{flag} {value.strip(chr(39))}"
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._shared import add_definition, flag_words, positive_int
+from ._shared import add_body_mass, add_definition, check_body_mass, flag_words, positive_int
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -39,6 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
                    help="also write the kinetics (DATASET_DIR/kinetics: trial, frame, time and "
                    "the columns of 'gaitangles kinetics'); a trial without force plates has "
                    "no rows there and a warning")
+    add_body_mass(p, with_kinetics=True)
     p.add_argument("--scheduler", default=None, metavar="ADDRESS|local",
                    help="run on a Dask cluster (tcp://host:8786) or a local Dask cluster "
                    "('local'); needs pip install 'gaitangles[dask]'")
@@ -81,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
     from ..batch import run_batch
     from ._shared import check_files
 
+    check_body_mass(args, "batch")
     # the dataset folder must not be one of the input files (a folder of inputs may hold it)
     check_files(args, [("-o", args.output)], folders=True)
 
@@ -110,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             gait_params=args.gait_params,
             kinetics=args.kinetics,
+            **({"body_mass": args.body_mass} if args.body_mass is not None else {}),
             **({"fill_gaps": args.fill_gaps,
                 "filter_spec": str(args.filter) if args.filter is not None else None}
                if args.fill_gaps is not None or args.filter is not None else {}),
@@ -117,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
+    _errors_in_flag_words(Path(result.out_dir) / "errors.csv")
     from ..cycles import CYCLES_LEFT_OUT
 
     for o in result.outcomes:  # cycles left out, trials without kinetics: said per trial
@@ -151,3 +155,34 @@ def run(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _errors_in_flag_words(path: Path) -> None:
+    """errors.csv in the command line's words (``static_glob='*.c3d'`` -> ``--static-glob
+    *.c3d``): the people who read it ran the CLI. Left as written when it cannot be read
+    or rewritten (a read-only dataset keeps the library's words)."""
+    import csv
+    import io
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return
+    rows = list(csv.reader(io.StringIO(text)))
+    if len(rows) < 2 or rows[0][-1:] != ["message"]:
+        return
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(rows[0])
+    for row in rows[1:]:
+        w.writerow([*row[:-1], flag_words(row[-1])] if row else row)
+    new = buf.getvalue()
+    if new == text:
+        return
+    from ..batch import _write_if_changed
+    from ..errors import GaitAnglesError
+
+    try:
+        _write_if_changed(path, new)
+    except (OSError, GaitAnglesError):
+        pass

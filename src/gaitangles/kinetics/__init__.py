@@ -20,6 +20,8 @@ from ..errors import (
     InvalidFileError,
     MissingMarkerError,
     MissingParameterError,
+    NoKineticsError,
+    PlateSpecError,
 )
 from ..trial import Trial
 from .assign import Contact, assign_contacts, parse_plates
@@ -103,11 +105,17 @@ class KineticsResult:
 
 
 def _body_mass(trial: Trial, body_mass: float | None) -> float:
-    bm = body_mass if body_mass is not None else trial.subject.get("Bodymass")
+    where = trial.source or trial.name
+    if body_mass is not None:
+        if not (np.isfinite(body_mass) and body_mass > 0):
+            raise MissingParameterError(
+                f"{where}: body_mass={body_mass} is not a body mass; give it in kg, > 0")
+        return float(body_mass)
+    bm = trial.subject.get("Bodymass")
     if bm is None or not np.isfinite(bm) or bm <= 0:
         raise MissingParameterError(
-            f"{trial.source or trial.name}: no body mass (PROCESSING:Bodymass is "
-            f"{'absent' if bm is None else bm}); give it with body_mass=..."
+            f"{where}: no body mass (PROCESSING:Bodymass is "
+            f"{'absent' if bm is None else bm}); give it with body_mass=KG"
         )
     return float(bm)
 
@@ -146,7 +154,9 @@ def compute_kinetics(
     NoForcePlatesError
         No force plates or no analog channels.
     MissingParameterError
-        No body mass.
+        No body mass, or ``body_mass`` not > 0.
+    PlateSpecError
+        ``plates`` malformed, empty, or naming a plate the file does not have.
     MissingMarkerError
         The bones of a leg are missing.
     NoContactError
@@ -176,12 +186,16 @@ def compute_kinetics(
         )
     bm = _body_mass(trial, body_mass)
     if isinstance(plates, str):
-        plates = parse_plates(plates)
+        try:
+            plates = parse_plates(plates)
+        except ValueError as exc:
+            raise PlateSpecError(f"plates={plates!r}: {exc}") from None
     if plates:
         unknown = sorted(k for k in plates if not 1 <= int(k) <= len(trial.force_plates))
         if unknown:
-            raise InvalidFileError(
-                f"{where}: plates={plates!r} names plate {unknown[0]}, but the file has "
+            spec = ",".join(f"{k}={v or '-'}" for k, v in plates.items())
+            raise PlateSpecError(
+                f"{where}: plates='{spec}' names plate {unknown[0]}, but the file has "
                 f"{len(trial.force_plates)} force plate(s), numbered 1-"
                 f"{len(trial.force_plates)}; name those"
             )
@@ -193,7 +207,8 @@ def compute_kinetics(
         )
     try:
         reactions = plate_reactions(trial.force_plates, trial.analogs, trial.analog_rate,
-                                    trial.rate, trial.n_frames)
+                                    trial.rate, trial.n_frames,
+                                    limits=trial.analog_limits)
     except InvalidFileError as exc:
         raise InvalidFileError(f"{where}: {exc}") from None
     _check_missing_samples(where, reactions, trial.first_frame)
@@ -217,6 +232,7 @@ def compute_kinetics(
                        w_pelvis, forward)
     names = [side + name for side in "LR" for name in KINETIC_OUTPUTS + KINETIC_POWERS]
     outputs = {k: outputs[k] if k in outputs else np.full((n, 3), np.nan) for k in names}
+    _check_lost_frames(where, trial, sides, contacts, reactions, outputs)
     for side in "LR":
         if side in sides and not per_side[side]:
             warnings.warn(KineticsWarning(
@@ -231,10 +247,90 @@ def compute_kinetics(
     saturated = [r.plate.number for r in reactions if r.saturated.any()]
     if saturated:
         warnings.warn(KineticsWarning(
-            f"{where}: force plate(s) {saturated} saturate (a channel stays at its extreme "
-            "for 3+ samples): those frames are left empty"), stacklevel=2)
+            f"{where}: force plate(s) {saturated} saturate (a channel stays at its converter's "
+            "rail for 3+ samples): those frames are left empty"), stacklevel=2)
     return KineticsResult(outputs=outputs, contacts=contacts, reactions=reactions,
                           frames=trial.frames, times=trial.times)
+
+
+def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
+    """``"292-300, 310"``: capture frame numbers of sorted 0-based indices, as runs."""
+    if frames.size == 0:
+        return ""
+    breaks = np.flatnonzero(np.diff(frames) != 1)
+    starts = np.concatenate([[frames[0]], frames[breaks + 1]]) + first_frame
+    ends = np.concatenate([frames[breaks], [frames[-1]]]) + first_frame
+    return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, ends, strict=True))
+
+
+def _check_lost_frames(where: object, trial: Trial, sides: list[str],
+                       contacts: list[Contact], reactions: list[PlateReaction],
+                       outputs: dict[str, NDArray[np.float64]]) -> None:
+    """Frames of a valid contact whose ground reaction is there but whose joint kinetics
+    are not: warn naming the bones missing on which frames (or the derivatives' need of
+    neighbouring frames); raise when no joint kinetics exist on any frame of any contact.
+
+    Raises
+    ------
+    NoKineticsError
+        Every frame of every valid contact is without joint kinetics.
+    """
+    first = trial.first_frame
+    by_plate = {r.plate.number: r for r in reactions}
+    any_loaded = False
+    any_kinetics = False
+    lost_lines: list[str] = []
+    for side in sides:
+        mine = [c for c in contacts if c.side == side]
+        if not mine:
+            continue
+        loaded = np.zeros(trial.n_frames, dtype=bool)
+        for c in mine:
+            r = by_plate.get(c.plate)
+            seg = slice(c.first, c.last + 1)
+            ok = np.ones(c.last + 1 - c.first, dtype=bool)
+            if r is not None:  # saturated or unrecorded samples: warned about already
+                ok = ~r.saturated[seg] & np.isfinite(r.force[seg]).all(axis=1)
+            loaded[seg] |= ok
+        if not loaded.any():
+            continue
+        any_loaded = True
+        have = np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1)
+        any_kinetics |= bool((have & loaded).any())
+        lost = np.flatnonzero(loaded & ~have)
+        if lost.size == 0:
+            continue
+        gone = []
+        for b in _BONES:
+            arr = trial.markers.get(side + b)
+            if arr is None:
+                continue
+            bad = np.flatnonzero(np.isnan(np.asarray(arr)[lost]).any(axis=1))
+            if bad.size:
+                gone.append((side + b, lost[bad]))
+        leg = "left" if side == "L" else "right"
+        plates = sorted({c.plate for c in mine})
+        head = (f"the {leg} foot's contact on plate(s) {plates} has no joint "
+                f"kinetics on frame(s) {_frame_ranges(lost, first)}")
+        if gone:
+            frames = np.unique(np.concatenate([f for _, f in gone]))
+            names = ", ".join(n for n, _ in gone)
+            cause = (f": bones {names} missing on frames {_frame_ranges(frames, first)}"
+                     + (" (the others: the derivatives of the segments' motion need "
+                        "neighbouring frames, which gaps and the trial's ends lack)"
+                        if frames.size < lost.size else ""))
+        else:
+            cause = (": the derivatives of the segments' motion need neighbouring frames "
+                     f"with every bone, which the trial's ends lack (it has {trial.n_frames} "
+                     "frame(s))")
+        lost_lines.append(head + cause)
+    if any_loaded and not any_kinetics:
+        raise NoKineticsError(
+            f"{where}: " + "; ".join(lost_lines) + "; nothing to compute: give a trial "
+            "whose bones cover the contacts and the frames around them")
+    for line in lost_lines:
+        warnings.warn(KineticsWarning(f"{where}: {line}; those frames are left empty"),
+                      stacklevel=3)
 
 
 def _check_missing_samples(where: object, reactions: list[PlateReaction],

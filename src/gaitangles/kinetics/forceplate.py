@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InvalidFileError
-from ..io.analog import CHANNELS_PER_TYPE, ForcePlate
+from ..io.analog import CHANNELS_PER_TYPE, ForcePlate, clipped_samples
 
 __all__ = [
     "PlateReaction",
@@ -58,8 +58,8 @@ class PlateReaction:
     loaded : ndarray of bool, shape (n_frames,)
         |vertical force| above the contact threshold.
     saturated : ndarray of bool, shape (n_frames,)
-        A channel of the frame's samples sits at the channel's extreme value for 3 or more
-        consecutive samples (a clipped amplifier).
+        A channel of the frame's samples sits at its converter's rail for 3 or more
+        consecutive samples (a clipped amplifier; :func:`gaitangles.io.analog.clipped_samples`).
     """
 
     plate: ForcePlate
@@ -213,42 +213,15 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
     return np.asarray(out, dtype=np.float64)
 
 
-def _saturated(ch: Array, spf: int, n_frames: int) -> NDArray[np.bool_]:
-    """Frames holding 3+ consecutive samples at a channel's extreme (clipped amplifier).
-
-    For each channel and each of its two extremes (skipped when the channel is flat or the
-    extreme is 0): every frame block (``spf`` samples from the frame's first; the last
-    block runs to the end of the samples) holding the extreme is searched, from 2 samples
-    before it to 2 after, for the first run of 3 samples at the extreme, and the frames
-    of that run's samples are marked. Vectorised over the blocks: one comparison pass per
-    channel and extreme (a column-major ``ch`` makes the passes contiguous).
-    """
+def _saturated(ch: Array, limits: Array | None, spf: int,
+               n_frames: int) -> NDArray[np.bool_]:
+    """Frames holding a clipped sample: 3+ consecutive samples at a channel's converter
+    rail (:func:`gaitangles.io.analog.clipped_samples`)."""
     out = np.zeros(n_frames, dtype=bool)
-    n = ch.shape[0]
-    spf = max(int(spf), 1)
-    if n < 3 or n_frames == 0:
-        return out
-    n_blocks = -(-min(n, n_frames * spf) // spf)
-    gmax, gmin = ch.max(axis=0), ch.min(axis=0)
-    for j in range(ch.shape[1]):
-        if gmax[j] == gmin[j]:
-            continue  # a flat (or empty) channel
-        col = ch[:, j]
-        for extreme in (gmax[j], gmin[j]):
-            if extreme == 0:
-                continue
-            at = col == extreme
-            run3 = np.flatnonzero(at[2:] & at[1:-1] & at[:-2])  # a run's first sample
-            if not run3.size:
-                continue
-            blocks = np.unique(np.minimum(np.flatnonzero(at) // spf, n_blocks - 1))
-            lo = np.maximum(blocks * spf - 2, 0)
-            hi = np.minimum((blocks + 1) * spf + 2, n)
-            k = np.searchsorted(run3, lo)
-            first = run3[np.minimum(k, run3.size - 1)]
-            first = first[(k < run3.size) & (first + 2 < hi)]
-            frames = (first[:, None] + np.arange(3)).ravel() // spf
-            out[frames[frames < n_frames]] = True
+    clip = clipped_samples(ch, limits).any(axis=1)
+    if clip.any():
+        frames = np.flatnonzero(clip) // max(int(spf), 1)
+        out[frames[frames < n_frames]] = True
     return out
 
 
@@ -272,6 +245,7 @@ def ground_reaction(
     samples_per_frame: int,
     n_frames: int,
     threshold: float = DEFAULT_THRESHOLD,
+    limits: Array | None = None,
 ) -> PlateReaction:
     """One plate's ground reaction at the video frames, in lab coordinates.
 
@@ -288,6 +262,9 @@ def ground_reaction(
     n_frames : int
     threshold : float
         Contact threshold on |vertical force|, N.
+    limits : ndarray, shape (n_channels, 2), or None
+        Every analog channel's converter rails (``Trial.analog_limits``): a frame with a
+        sample clipped at a rail is ``saturated``. None: no rail known, none found.
 
     Returns
     -------
@@ -299,7 +276,10 @@ def ground_reaction(
     # reductions are the same, sample for sample, so the figures do not change)
     rows = raw
     raw = np.asfortranarray(rows)
-    sat = _saturated(raw, samples_per_frame, n_frames)
+    lim = None
+    if limits is not None and np.shape(limits)[0] >= max(plate.channels):
+        lim = np.asarray(limits)[np.asarray(plate.channels) - 1]
+    sat = _saturated(raw, lim, samples_per_frame, n_frames)
     z0, z1 = plate.zero
     zero_range = None
     if z0 >= 1 and z1 >= z0:
@@ -357,12 +337,14 @@ def plate_reactions(
     rate: float,
     n_frames: int,
     threshold: float = DEFAULT_THRESHOLD,
+    limits: Array | None = None,
 ) -> list[PlateReaction]:
-    """:func:`ground_reaction` of every plate (types 1-4)."""
+    """:func:`ground_reaction` of every plate (types 1-4); ``limits``: the channels'
+    converter rails (``Trial.analog_limits``)."""
     spf = int(round(analog_rate / rate)) if rate > 0 else 1
     out = []
     for p in plates:
         if p.type not in CHANNELS_PER_TYPE:
             continue
-        out.append(ground_reaction(p, analogs, spf, n_frames, threshold))
+        out.append(ground_reaction(p, analogs, spf, n_frames, threshold, limits))
     return out
