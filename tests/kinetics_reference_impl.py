@@ -243,8 +243,13 @@ def old_ground_reaction(
     samples_per_frame: int,
     n_frames: int,
     threshold: float = DEFAULT_THRESHOLD,
+    limits: Array | None = None,
 ) -> PlateReaction:
     """One plate's ground reaction at the video frames, in lab coordinates.
+
+    (The saturation rule is not frozen here: it changed on purpose, from a run at the
+    channel's own extreme to a run at the converter's rail, and is the current
+    ``_saturated``; its own tests are in test_kinetics.py / test_kinetics_flags.py.)
 
     The channels are zeroed on FORCE_PLATFORM:ZERO when it names frames (a first frame of
     0, or last < first, means no baseline; Nexus writes ``[1, 0]``), averaged to frames
@@ -265,7 +270,12 @@ def old_ground_reaction(
     PlateReaction
     """
     raw = _channels(plate, analogs)  # a view when the channels are consecutive
-    sat = old_saturated(raw, samples_per_frame, n_frames)
+    from gaitangles.kinetics.forceplate import _saturated
+
+    lim = None
+    if limits is not None and np.shape(limits)[0] >= max(plate.channels):
+        lim = np.asarray(limits)[np.asarray(plate.channels) - 1]
+    sat = _saturated(raw, lim, samples_per_frame, n_frames)
     z0, z1 = plate.zero
     zero_range = None
     if z0 >= 1 and z1 >= z0:
@@ -317,9 +327,9 @@ def old_ground_reaction(
 
 
 def old_plate_reactions(plates, analogs, analog_rate, rate, n_frames,  # type: ignore[no-untyped-def]
-                        threshold=DEFAULT_THRESHOLD):
+                        threshold=DEFAULT_THRESHOLD, limits=None):
     from gaitangles.io.analog import CHANNELS_PER_TYPE
 
     spf = int(round(analog_rate / rate)) if rate > 0 else 1
-    return [old_ground_reaction(p, analogs, spf, n_frames, threshold)
+    return [old_ground_reaction(p, analogs, spf, n_frames, threshold, limits)
             for p in plates if p.type in CHANNELS_PER_TYPE]

@@ -9,50 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import shared_file
-from kinetics_reference_impl import old_plate_reactions, old_saturated
+from kinetics_reference_impl import old_plate_reactions
 
 from gaitangles import read_trial
-from gaitangles.kinetics.forceplate import _saturated, plate_reactions
+from gaitangles.kinetics.forceplate import plate_reactions
 
 REAL = ["pyCGM/Test_Files/Movement_trial.c3d", "biomechZoo/HC039A/Straight/HC039A17.c3d",
         "gaitalytics/test_small.c3d"]
-
-
-def _clipped(seed: int, n: int, k: int) -> np.ndarray:
-    """Quantised noise with runs held at each channel's extremes (some shorter than 3)."""
-    rng = np.random.default_rng(seed)
-    x = np.round(rng.normal(size=(n, k)) * 50.0)
-    for j in range(k):
-        hi, lo = x[:, j].max() + 7.0, x[:, j].min() - 7.0
-        for value in (hi, lo):
-            for _ in range(int(rng.integers(0, 12))):
-                a = int(rng.integers(0, n))
-                x[a : a + int(rng.integers(1, 30)), j] = value
-    if k > 2:
-        x[:, 1] = 3.0  # flat
-        x[rng.integers(0, n, 5), 2] = 0.0
-    return x
-
-
-@pytest.mark.parametrize("seed", range(40))
-def test_saturation_as_before(seed: int) -> None:
-    rng = np.random.default_rng(1000 + seed)
-    spf = int(rng.choice([1, 2, 3, 10, 20]))
-    n_frames = int(rng.integers(1, 300))
-    n = int(rng.choice([n_frames * spf, n_frames * spf + int(rng.integers(1, 2 * spf + 3)),
-                        max(n_frames * spf - int(rng.integers(1, 3 * spf + 1)), 3)]))
-    x = _clipped(seed, n, 6)
-    if seed % 5 == 0:
-        x[: n // 3, 4] = np.nan  # a channel with missing samples
-    old = old_saturated(x, spf, n_frames)
-    for layout in (x, np.asfortranarray(x)):
-        assert np.array_equal(_saturated(layout, spf, n_frames), old)
-
-
-def test_saturation_oracle_marks_frames() -> None:
-    """The synthetic channels do clip (the comparison above is not between two empties)."""
-    marked = sum(int(old_saturated(_clipped(s, 3000, 6), 10, 300).sum()) for s in range(10))
-    assert marked > 50
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -77,11 +40,13 @@ def test_plate_reactions_as_before_clipped_and_long() -> None:
     t = read_trial(shared_file(REAL[2]), analogs=True)
     assert t.analogs is not None
     a = np.tile(t.analogs, (15, 1))
-    a[1000:1008, 2] = a[:, 2].max() + 100.0  # plate 1 Fz clipped
-    a[20000:20004, 7] = a[:, 7].min() - 100.0
+    # rails just outside the recorded range; two channels held at one for a few samples
+    limits = np.stack([a.min(axis=0) - 100.0, a.max(axis=0) + 100.0], axis=1)
+    a[1000:1008, 2] = limits[2, 1]  # plate 1 Fz clipped
+    a[20000:20004, 7] = limits[7, 0]
     n = t.n_frames * 15
-    new = plate_reactions(t.force_plates, a, t.analog_rate, t.rate, n)
-    old = old_plate_reactions(t.force_plates, a, t.analog_rate, t.rate, n)
+    new = plate_reactions(t.force_plates, a, t.analog_rate, t.rate, n, limits=limits)
+    old = old_plate_reactions(t.force_plates, a, t.analog_rate, t.rate, n, limits=limits)
     assert old[0].saturated.any() and old[1].saturated.any()
     for x, y in zip(new, old, strict=True):
         for field in ("force", "cop", "free_moment", "loaded", "saturated"):
