@@ -190,31 +190,47 @@ def gcv_log10p(y: Array) -> float:
     ----------
     y : ndarray, shape (n, k), n >= 6
     """
+    from scipy.linalg import solveh_banded
     from scipy.optimize import minimize_scalar
 
     from ..preprocess.woltring import influence_trace, smoothing_matrices
 
     y = np.asarray(y, dtype=np.float64)
     n, k = y.shape
-    b = smoothing_matrices(n)[0]
+    b, c, g = smoothing_matrices(n)
+    bty = np.asarray(b.T @ y)  # type: ignore[attr-defined]
+    traces: dict[float, float] = {}
+
+    def trace(logp: float) -> float:
+        if logp not in traces:
+            traces[logp] = influence_trace(n, logp)
+        return traces[logp]
 
     def gcv(logp: float) -> float:
-        s = np.asarray(b @ _woltring_coefficients(y, 10.0**logp))  # type: ignore[operator]
-        dof = 1.0 - influence_trace(n, logp) / n
+        coef = solveh_banded(c + 10.0**logp * g, bty, check_finite=False)
+        s = np.asarray(b @ coef)  # type: ignore[operator]
+        dof = 1.0 - trace(logp) / n
         return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
 
-    values = np.array([gcv(float(lp)) for lp in GCV_GRID])
-    half = np.array([influence_trace(n, float(lp)) / n for lp in GCV_GRID])
+    # the walk only needs GCV at the grid points it visits and their neighbours
+    grid_values: dict[int, float] = {}
+
+    def value(i: int) -> float:
+        if i not in grid_values:
+            grid_values[i] = gcv(float(GCV_GRID[i]))
+        return grid_values[i]
+
+    half = np.array([trace(float(lp)) / n for lp in GCV_GRID])
     j = int(np.argmin(np.abs(half - 0.5)))
     last = len(GCV_GRID) - 1
-    step = -1 if j > 0 and values[j - 1] < values[j] else 1
-    while 0 <= j + step <= last and values[j + step] < values[j]:
+    step = -1 if j > 0 and value(j - 1) < value(j) else 1
+    while 0 <= j + step <= last and value(j + step) < value(j):
         j += step
-    best, value = float(GCV_GRID[j]), float(values[j])
+    best, val = float(GCV_GRID[j]), value(j)
     lo, hi = GCV_GRID[max(j - 1, 0)], GCV_GRID[min(j + 1, last)]
     res = minimize_scalar(gcv, bounds=(float(lo), float(hi)), method="bounded",
                           options={"xatol": 0.01})
-    if res.fun <= value:
+    if res.fun <= val:
         best = float(res.x)
     return best
 

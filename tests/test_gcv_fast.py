@@ -1,0 +1,79 @@
+"""The fast GCV search of the gcv-spline against a slow, readable reference.
+
+The reference evaluates GCV on the whole grid and walks it, as the search is specified
+(docs/kinetics.md); the fast one evaluates only the grid points the walk visits. They must
+choose the same ``log10 p`` (the fast search performs the same floating-point operations at
+the points it evaluates, so the tolerance is 1e-10 relative, not a statistical one).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import shared_file
+
+
+def reference_gcv_log10p(y: np.ndarray) -> float:
+    """GCV on every point of GCV_GRID, dense influence traces for short runs, then the walk."""
+    from scipy.linalg import solveh_banded
+    from scipy.optimize import minimize_scalar
+
+    from gaitangles.kinetics.dynamics import GCV_GRID
+    from gaitangles.preprocess.woltring import influence_trace, smoothing_matrices
+
+    y = np.asarray(y, dtype=np.float64)
+    n, k = y.shape
+    b, c, g = smoothing_matrices(n)
+
+    def gcv(logp: float) -> float:
+        coef = solveh_banded(c + 10.0**logp * g, b.T @ y)
+        s = b @ coef
+        dof = 1.0 - influence_trace(n, logp) / n
+        return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
+
+    values = np.array([gcv(float(lp)) for lp in GCV_GRID])
+    half = np.array([influence_trace(n, float(lp)) / n for lp in GCV_GRID])
+    j = int(np.argmin(np.abs(half - 0.5)))
+    last = len(GCV_GRID) - 1
+    step = -1 if j > 0 and values[j - 1] < values[j] else 1
+    while 0 <= j + step <= last and values[j + step] < values[j]:
+        j += step
+    best, value = float(GCV_GRID[j]), float(values[j])
+    lo, hi = GCV_GRID[max(j - 1, 0)], GCV_GRID[min(j + 1, last)]
+    res = minimize_scalar(gcv, bounds=(float(lo), float(hi)), method="bounded",
+                          options={"xatol": 0.01})
+    if res.fun <= value:
+        best = float(res.x)
+    return best
+
+
+def _close(a: float, b: float) -> bool:
+    return abs(a - b) <= 1e-10 * max(abs(a), abs(b), 1.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("n", [7, 40, 337, 1200])
+def test_fast_gcv_equals_reference_random(seed: int, n: int) -> None:
+    from gaitangles.kinetics.dynamics import gcv_log10p
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / 100.0
+    freq = rng.uniform(0.5, 3.0, 3)
+    noise = 10.0 ** rng.uniform(-3, 0)
+    y = 100.0 * np.sin(np.outer(t, freq)) + rng.normal(0.0, noise, (n, 3))
+    if seed % 2:  # a walk of steps and a pure-noise signal take other paths of the walk
+        y = rng.normal(0.0, 1.0, (n, 3)) if seed == 5 else np.cumsum(y, axis=0)
+    assert _close(gcv_log10p(y), reference_gcv_log10p(y))
+
+
+@pytest.mark.parametrize("marker", ["LANK", "RHEE", "LKNE", "RASI"])
+def test_fast_gcv_equals_reference_real(marker: str) -> None:
+    import gaitangles as ga
+    from gaitangles.kinetics.dynamics import gcv_log10p
+
+    trial = ga.read_trial(shared_file("biomechZoo/HC002D/Straight/HC002D06.c3d"))
+    y = np.asarray(trial.markers[marker], dtype=np.float64)
+    ok = np.isfinite(y).all(axis=1)
+    y = y[np.argmax(ok):][: int(np.argmin(ok[np.argmax(ok):])) or None]
+    assert len(y) > 100 and np.isfinite(y).all()
+    assert _close(gcv_log10p(y), reference_gcv_log10p(y))
