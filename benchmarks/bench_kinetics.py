@@ -26,7 +26,7 @@ from gaitangles.pipeline import compute_angles
 
 
 def tiled_trial(n: int) -> ga.Trial:
-    t = ga.read_trial(ga.example_path())
+    t = ga.read_trial(ga.example_path(), analogs=True)
     reps = -(-n // t.n_frames)
     markers = {k: np.ascontiguousarray(np.tile(v, (reps, 1))[:n]) for k, v in t.markers.items()}
     spf = int(round(t.analog_rate / t.rate))
