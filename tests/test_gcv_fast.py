@@ -77,3 +77,21 @@ def test_fast_gcv_equals_reference_real(marker: str) -> None:
     y = y[np.argmax(ok):][: int(np.argmin(ok[np.argmax(ok):])) or None]
     assert len(y) > 100 and np.isfinite(y).all()
     assert _close(gcv_log10p(y), reference_gcv_log10p(y))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_gcv_spline_second_derivative_equals_reference(seed: int) -> None:
+    """The derivative from the search's own solve equals a fresh solve at the chosen p."""
+    from scipy.interpolate import BSpline
+
+    from gaitangles.kinetics.dynamics import _woltring_coefficients, gcv_spline_second_derivative
+
+    rng = np.random.default_rng(seed)
+    n, rate = 500, 100.0
+    t = np.arange(n) / rate
+    y = 100.0 * np.sin(np.outer(t, rng.uniform(0.5, 3.0, 3))) + rng.normal(0.0, 0.1, (n, 3))
+    coef = _woltring_coefficients(y, 10.0 ** reference_gcv_log10p(y))
+    knots = np.concatenate((np.zeros(6), np.arange(1.0, n - 1.0), np.full(6, n - 1.0)))
+    expected = BSpline(knots, coef, 5)(np.arange(n, dtype=np.float64), 2) * rate * rate
+    got = gcv_spline_second_derivative(y, rate)
+    np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())

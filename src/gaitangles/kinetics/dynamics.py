@@ -190,6 +190,16 @@ def gcv_log10p(y: Array) -> float:
     ----------
     y : ndarray, shape (n, k), n >= 6
     """
+    return _gcv_search(y)[0]
+
+
+def _gcv_search(y: Array) -> tuple[float, Array]:
+    """:func:`gcv_log10p` and the spline's B-spline coefficients at that ``p``, (n + 4, k).
+
+    Only the grid points the walk visits (and their neighbours) are evaluated, ``B^T y``
+    once, and the coefficients of the chosen ``p`` are those of its GCV evaluation (the
+    same solve as :func:`_woltring_coefficients`).
+    """
     from scipy.linalg import solveh_banded
     from scipy.optimize import minimize_scalar
 
@@ -200,6 +210,7 @@ def gcv_log10p(y: Array) -> float:
     b, c, g = smoothing_matrices(n)
     bty = np.asarray(b.T @ y)  # type: ignore[attr-defined]
     traces: dict[float, float] = {}
+    solved: dict[float, tuple[float, Array]] = {}  # the lowest GCV seen: its coefficients
 
     def trace(logp: float) -> float:
         if logp not in traces:
@@ -210,7 +221,11 @@ def gcv_log10p(y: Array) -> float:
         coef = solveh_banded(c + 10.0**logp * g, bty, check_finite=False)
         s = np.asarray(b @ coef)  # type: ignore[operator]
         dof = 1.0 - trace(logp) / n
-        return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
+        out = float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
+        if not solved or out <= next(iter(solved.values()))[0]:
+            solved.clear()
+            solved[logp] = (out, coef)
+        return out
 
     # the walk only needs GCV at the grid points it visits and their neighbours
     grid_values: dict[int, float] = {}
@@ -232,7 +247,9 @@ def gcv_log10p(y: Array) -> float:
                           options={"xatol": 0.01})
     if res.fun <= val:
         best = float(res.x)
-    return best
+    if best in solved:
+        return best, solved[best][1]
+    return best, _woltring_coefficients(y, 10.0**best)
 
 
 def gcv_spline_second_derivative(x: Array, rate: float) -> Array:
@@ -264,7 +281,7 @@ def gcv_spline_second_derivative(x: Array, rate: float) -> Array:
         n = int(b - a)
         if n < 6:
             continue
-        coef = _woltring_coefficients(y[a:b], 10.0 ** gcv_log10p(y[a:b]))
+        coef = _gcv_search(y[a:b])[1]
         knots = np.concatenate((np.zeros(6), np.arange(1.0, n - 1.0), np.full(6, n - 1.0)))
         out[a:b] = BSpline(knots, coef, 5)(np.arange(n, dtype=np.float64), 2) * rate * rate
     return out
