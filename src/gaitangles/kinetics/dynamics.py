@@ -218,7 +218,7 @@ def _gcv_search(y: Array) -> tuple[float, Array]:
         return traces[logp]
 
     def gcv(logp: float) -> float:
-        coef = solveh_banded(c + 10.0**logp * g, bty, check_finite=False)
+        coef = solveh_banded(c + 10.0**logp * g, bty, overwrite_ab=True, check_finite=False)
         s = np.asarray(b @ coef)  # type: ignore[operator]
         dof = 1.0 - trace(logp) / n
         out = float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
@@ -235,9 +235,18 @@ def _gcv_search(y: Array) -> tuple[float, Array]:
             grid_values[i] = gcv(float(GCV_GRID[i]))
         return grid_values[i]
 
-    half = np.array([trace(float(lp)) / n for lp in GCV_GRID])
-    j = int(np.argmin(np.abs(half - 0.5)))
+    # tr A / n falls monotonically with p: the grid point nearest n / 2 degrees of freedom
+    # by bisection (the first point below 1/2 or the one before it, the lower on a tie)
     last = len(GCV_GRID) - 1
+    lo_i, hi_i = 0, last + 1
+    while lo_i < hi_i:
+        mid = (lo_i + hi_i) // 2
+        if trace(float(GCV_GRID[mid])) / n < 0.5:
+            hi_i = mid
+        else:
+            lo_i = mid + 1
+    near = [i for i in (lo_i - 1, lo_i) if 0 <= i <= last]
+    j = min(near, key=lambda i: (abs(trace(float(GCV_GRID[i])) / n - 0.5), i))
     step = -1 if j > 0 and value(j - 1) < value(j) else 1
     while 0 <= j + step <= last and value(j + step) < value(j):
         j += step
