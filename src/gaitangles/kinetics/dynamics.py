@@ -190,33 +190,75 @@ def gcv_log10p(y: Array) -> float:
     ----------
     y : ndarray, shape (n, k), n >= 6
     """
+    return _gcv_search(y)[0]
+
+
+def _gcv_search(y: Array) -> tuple[float, Array]:
+    """:func:`gcv_log10p` and the spline's B-spline coefficients at that ``p``, (n + 4, k).
+
+    Only the grid points the walk visits (and their neighbours) are evaluated, ``B^T y``
+    once, and the coefficients of the chosen ``p`` are those of its GCV evaluation (the
+    same solve as :func:`_woltring_coefficients`).
+    """
+    from scipy.linalg import solveh_banded
     from scipy.optimize import minimize_scalar
 
     from ..preprocess.woltring import influence_trace, smoothing_matrices
 
     y = np.asarray(y, dtype=np.float64)
     n, k = y.shape
-    b = smoothing_matrices(n)[0]
+    b, c, g = smoothing_matrices(n)
+    bty = np.asarray(b.T @ y)  # type: ignore[attr-defined]
+    traces: dict[float, float] = {}
+    solved: dict[float, tuple[float, Array]] = {}  # the lowest GCV seen: its coefficients
+
+    def trace(logp: float) -> float:
+        if logp not in traces:
+            traces[logp] = influence_trace(n, logp)
+        return traces[logp]
 
     def gcv(logp: float) -> float:
-        s = np.asarray(b @ _woltring_coefficients(y, 10.0**logp))  # type: ignore[operator]
-        dof = 1.0 - influence_trace(n, logp) / n
-        return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
+        coef = solveh_banded(c + 10.0**logp * g, bty, overwrite_ab=True, check_finite=False)
+        s = np.asarray(b @ coef)  # type: ignore[operator]
+        dof = 1.0 - trace(logp) / n
+        out = float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
+        if not solved or out <= next(iter(solved.values()))[0]:
+            solved.clear()
+            solved[logp] = (out, coef)
+        return out
 
-    values = np.array([gcv(float(lp)) for lp in GCV_GRID])
-    half = np.array([influence_trace(n, float(lp)) / n for lp in GCV_GRID])
-    j = int(np.argmin(np.abs(half - 0.5)))
+    # the walk only needs GCV at the grid points it visits and their neighbours
+    grid_values: dict[int, float] = {}
+
+    def value(i: int) -> float:
+        if i not in grid_values:
+            grid_values[i] = gcv(float(GCV_GRID[i]))
+        return grid_values[i]
+
+    # tr A / n falls monotonically with p: the grid point nearest n / 2 degrees of freedom
+    # by bisection (the first point below 1/2 or the one before it, the lower on a tie)
     last = len(GCV_GRID) - 1
-    step = -1 if j > 0 and values[j - 1] < values[j] else 1
-    while 0 <= j + step <= last and values[j + step] < values[j]:
+    lo_i, hi_i = 0, last + 1
+    while lo_i < hi_i:
+        mid = (lo_i + hi_i) // 2
+        if trace(float(GCV_GRID[mid])) / n < 0.5:
+            hi_i = mid
+        else:
+            lo_i = mid + 1
+    near = [i for i in (lo_i - 1, lo_i) if 0 <= i <= last]
+    j = min(near, key=lambda i: (abs(trace(float(GCV_GRID[i])) / n - 0.5), i))
+    step = -1 if j > 0 and value(j - 1) < value(j) else 1
+    while 0 <= j + step <= last and value(j + step) < value(j):
         j += step
-    best, value = float(GCV_GRID[j]), float(values[j])
+    best, val = float(GCV_GRID[j]), value(j)
     lo, hi = GCV_GRID[max(j - 1, 0)], GCV_GRID[min(j + 1, last)]
     res = minimize_scalar(gcv, bounds=(float(lo), float(hi)), method="bounded",
                           options={"xatol": 0.01})
-    if res.fun <= value:
+    if res.fun <= val:
         best = float(res.x)
-    return best
+    if best in solved:
+        return best, solved[best][1]
+    return best, _woltring_coefficients(y, 10.0**best)
 
 
 def gcv_spline_second_derivative(x: Array, rate: float) -> Array:
@@ -248,7 +290,7 @@ def gcv_spline_second_derivative(x: Array, rate: float) -> Array:
         n = int(b - a)
         if n < 6:
             continue
-        coef = _woltring_coefficients(y[a:b], 10.0 ** gcv_log10p(y[a:b]))
+        coef = _gcv_search(y[a:b])[1]
         knots = np.concatenate((np.zeros(6), np.arange(1.0, n - 1.0), np.full(6, n - 1.0)))
         out[a:b] = BSpline(knots, coef, 5)(np.arange(n, dtype=np.float64), 2) * rate * rate
     return out
