@@ -180,8 +180,9 @@ def test_kinetics_mot_read_back_by_an_independent_parser(tmp_path: Path) -> None
         np.testing.assert_allclose(got, ref[col], atol=1e-6, err_msg=col)  # %.6f cells
 
 
-@pytest.mark.reference
 def test_kinetics_mot_with_opensim_when_installed(tmp_path: Path, monkeypatch) -> None:
+    # optional (opensim is not in the test extra): not a reference test, so its skip is
+    # not turned into a failure when the reference data are required
     monkeypatch.chdir(tmp_path)  # OpenSim writes opensim.log into the current folder
     osim = pytest.importorskip("opensim")
     out = tmp_path / "k.mot"
