@@ -123,6 +123,13 @@ def second_derivative(x: Array, rate: float) -> Array:
 ACCELERATIONS = ("five-point", "quintic-spline", "gcv-spline")
 
 
+def _finite_runs(y: Array) -> list[tuple[int, int]]:
+    """``[a, b)`` of each run of rows of ``y`` (n, k) that are finite in every column."""
+    ok = np.isfinite(y).all(axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
 def spline_second_derivative(x: Array, rate: float) -> Array:
     """Second derivative along axis 0 of the natural quintic spline through the samples.
 
@@ -145,11 +152,9 @@ def spline_second_derivative(x: Array, rate: float) -> Array:
 
     y = np.asarray(x, dtype=np.float64)
     out = np.full_like(y, np.nan)
-    ok = np.isfinite(y).all(axis=1)
-    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
     zero = np.zeros(y.shape[1])
     natural = ([(3, zero), (4, zero)], [(3, zero), (4, zero)])
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
+    for a, b in _finite_runs(y):
         if b - a < 6:
             continue
         t = np.arange(a, b, dtype=np.float64) / rate
@@ -284,9 +289,7 @@ def gcv_spline_second_derivative(x: Array, rate: float) -> Array:
 
     y = np.asarray(x, dtype=np.float64)
     out = np.full_like(y, np.nan)
-    ok = np.isfinite(y).all(axis=1)
-    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
+    for a, b in _finite_runs(y):
         n = int(b - a)
         if n < 6:
             continue
