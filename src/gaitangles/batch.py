@@ -286,10 +286,11 @@ def _preprocess(trial: Any, fill_gaps: int | None, filter_spec: str | None,
         spec = parse_filter(filter_spec)
         trial = filter_trial(trial, spec, labels=labels)
         if kinetics and trial.force_plates:
-            if spec.kind == "butterworth":
-                from .preprocess.filters import filter_force_plates
+            from .preprocess.filters import filter_force_plates, force_filter_of
 
-                trial = filter_force_plates(trial, spec.value)
+            forces = force_filter_of(spec)
+            if forces is not None:
+                trial = filter_force_plates(trial, forces.value)
             else:
                 from .kinetics import KineticsWarning
 

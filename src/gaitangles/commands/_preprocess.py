@@ -96,9 +96,10 @@ def force_filter(trial: Trial, args: argparse.Namespace) -> Trial:
     Nyquist frequency is a usage error."""
     spec = getattr(args, "filter_forces", False)
     if spec is False:  # not given: follow --filter when it is a Butterworth
+        from ..preprocess.filters import force_filter_of
+
         marker_spec = getattr(args, "filter", None)
-        spec = marker_spec if marker_spec is not None and marker_spec.kind == "butterworth" \
-            else None
+        spec = force_filter_of(marker_spec)
         if marker_spec is not None and spec is None and trial.force_plates:
             print(f"gaitangles: {trial.source or trial.name}: --filter {marker_spec} smooths "
                   "the markers only; the force plates are not filtered (add "

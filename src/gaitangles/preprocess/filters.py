@@ -24,7 +24,8 @@ from ..trial import Trial
 from .fill import find_gaps, physical_labels
 
 __all__ = ["FilterSpec", "FilterSpecError", "parse_filter", "filter_markers", "filter_trial",
-           "butterworth", "filter_force_plates", "force_plate_channels", "FILTER_KINDS"]
+           "butterworth", "filter_force_plates", "force_plate_channels", "FILTER_KINDS",
+           "force_filter_of"]
 
 FILTER_KINDS = ("woltring", "butterworth")
 
@@ -153,6 +154,13 @@ def filter_trial(trial: Trial, spec: FilterSpec, labels: Sequence[str] | None = 
     return trial.with_changes(
         markers=filter_markers(trial.markers, spec, rate=trial.rate, labels=labels)
     )
+
+
+def force_filter_of(spec: FilterSpec | None) -> FilterSpec | None:
+    """The force plates' filter that a marker filter implies: a Butterworth filters the
+    forces at the same cut-off; Woltring's MSE is a marker noise (mm**2), meaningless for
+    a force, so it leaves them (None). The rule of ``kinetics --filter`` and ``batch``."""
+    return spec if spec is not None and spec.kind == "butterworth" else None
 
 
 def force_plate_channels(trial: Trial) -> list[int]:
