@@ -360,21 +360,22 @@ def test_saturated_channel_is_left_out() -> None:
     fz = 8  # Force.Fz2 (plate 2, the left foot), 0-based
     assert t.analog_limits is not None
     a[1200:1210, fz] = t.analog_limits[fz, 0]  # the converter's lower rail
-    with pytest.warns(KineticsWarning, match=r"force plate\(s\) \[2\] saturate"):
+    with pytest.warns(KineticsWarning, match=r"force plate 2 saturates on frames"):
         r = compute_kinetics(t.with_changes(analogs=a))
     grf = r.outputs["LGroundReactionForce"]
     assert np.isnan(grf[120]).all() and np.isfinite(grf[110]).all()
 
 
 def test_plateau_at_the_trials_extreme_is_not_saturation() -> None:
-    """Clipping is a run at the converter's rail, not at the channel's own extreme over the
-    trial: a 10-sample plateau at the recorded minimum (an ordinary quantisation plateau)
-    leaves the frames computed, no warning."""
+    """Clipping is a run at the converter's rail, or a plateau at the channel's extreme
+    of at least 10 samples and 5 ms (``io.analog.plateau_samples``): an 8-sample plateau
+    at the recorded minimum (a quantisation plateau; integer files hold 4-6) leaves the
+    frames computed, no warning."""
     t = read_trial(shared_file(SMALL), analogs=True)
     assert t.analogs is not None
     a = np.array(t.analogs)
     fz = 8
-    a[1200:1210, fz] = a[:, fz].min()
+    a[1200:1208, fz] = a[:, fz].min()
     with warnings.catch_warnings():
         warnings.simplefilter("error", KineticsWarning)
         r = compute_kinetics(t.with_changes(analogs=a))

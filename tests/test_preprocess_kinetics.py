@@ -138,7 +138,7 @@ def test_filter_force_plates_keeps_other_channels_and_saturation() -> None:
     assert t.analog_limits is not None
     a[1200:1210, fz] = t.analog_limits[fz, 0]  # the converter's lower rail
     clipped = filter_force_plates(t.with_changes(analogs=a), 10.0)
-    with pytest.warns(KineticsWarning, match=r"force plate\(s\) \[2\] saturate"):
+    with pytest.warns(KineticsWarning, match=r"force plate 2 saturates on frames"):
         r = compute_kinetics(clipped)
     assert np.isnan(r.outputs["LGroundReactionForce"][120]).all()
     with pytest.raises(FilterSpecError, match="analog channels"):

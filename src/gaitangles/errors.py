@@ -221,5 +221,10 @@ class CalibrationWarning(GaitAnglesWarning):
 class GaitParameterWarning(GaitAnglesWarning):
     """A spatiotemporal parameter or gait score could not be computed as asked (side left
     out, marker missing at an event, normative data incomplete)."""
+class KineticsWarning(GaitAnglesWarning):
+    """Some frames or one side have no kinetics (saturated plate, no contact, gaps), or a
+    force plate's channels are not what their units say."""
+
+
 class BadPartWarning(GaitAnglesWarning):
     """A damaged or duplicate part of a batch dataset was set aside; its trials are redone."""

@@ -46,6 +46,9 @@ __all__ = [
     "CHANNELS_PER_TYPE",
     "converter_limits",
     "clipped_samples",
+    "plateau_samples",
+    "saturated_samples",
+    "unread_plates",
 ]
 
 #: Analog channels each plate type uses (C3D standard).
@@ -182,8 +185,13 @@ def force_plates_from_parameters(
     """The plates of a FORCE_PLATFORM group (``{group: {name: value}}``, values as ezc3d
     returns them: CORNERS (3, 4, n), ORIGIN (3, n), CHANNEL (6 or 8, n)).
 
-    A plate whose TYPE is not 1-4 or whose arrays are too short is skipped.
+    CORNERS and ORIGIN are in ``POINT:UNITS`` (the C3D standard): they are converted to
+    mm with the markers' factor, so a file in metres gives its plates in mm too. A plate
+    whose TYPE is not 1-4 or whose arrays are too short is skipped (:func:`unread_plates`
+    says which and why).
     """
+    from ._common import UNIT_TO_MM
+
     fp = params.get("FORCE_PLATFORM", {})
     used = int(_first(fp.get("USED"), 0.0))
     if used <= 0:
@@ -201,6 +209,9 @@ def force_plates_from_parameters(
         origin = origin[:, None]
     if channel.ndim == 1:
         channel = channel[:, None]
+    units = params.get("POINT", {}).get("UNITS")
+    unit = (str(np.ravel(units)[0]) if units is not None and np.size(units) else "mm")
+    to_mm = float(UNIT_TO_MM.get(unit.strip().lower() or "mm", 1.0))
     plates = []
     for j in range(used):
         if j >= types.size or int(types[j]) not in CHANNELS_PER_TYPE:
@@ -222,14 +233,38 @@ def force_plates_from_parameters(
             ForcePlate(
                 number=j + 1,
                 type=kind,
-                corners=np.array(corners[:, :, j].T, dtype=float),
-                origin=np.array(orig[:3], dtype=float),
+                corners=np.array(corners[:, :, j].T, dtype=float) * to_mm,
+                origin=np.array(orig[:3], dtype=float) * to_mm,
                 channels=tuple(int(c) for c in channel[:n_ch, j]),
                 cal_matrix=matrix,
                 zero=zero,
             )
         )
     return tuple(plates)
+
+
+def unread_plates(params: Mapping[str, Mapping[str, Any]]) -> tuple[tuple[int, str], ...]:
+    """The plates FORCE_PLATFORM:USED declares that :func:`force_plates_from_parameters`
+    cannot read: ``(number, why)`` each (a TYPE other than 1-4, or arrays too short)."""
+    fp = params.get("FORCE_PLATFORM", {})
+    used = int(_first(fp.get("USED"), 0.0))
+    if used <= 0:
+        return ()
+    read = {p.number for p in force_plates_from_parameters(params)}
+    types = np.asarray(fp.get("TYPE", []), dtype=float).ravel().astype(int)
+    out = []
+    for j in range(used):
+        if j + 1 in read:
+            continue
+        if j >= types.size:
+            why = "FORCE_PLATFORM:TYPE has no entry for it"
+        elif int(types[j]) not in CHANNELS_PER_TYPE:
+            why = (f"TYPE {int(types[j])}, which gaitangles does not read (types 1-4 of "
+                   "the C3D standard)")
+        else:
+            why = "its FORCE_PLATFORM CORNERS or CHANNEL entries are missing"
+        out.append((j + 1, why))
+    return tuple(out)
 
 
 def analog_block(
@@ -359,6 +394,67 @@ def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
         for k in range(min_run):
             out[k : k + full.shape[0]] |= full
     return out
+
+
+#: A plateau shorter than this many samples is not saturation (:func:`plateau_samples`):
+#: quantised peaks of integer files hold 4-6 samples at 800 Hz (c3d.org's gait-pig), no
+#: float file of ../shared/data holds more than 1 at a channel's extreme.
+PLATEAU_MIN_SAMPLES = 10
+#: ... nor shorter than this many seconds.
+PLATEAU_MIN_S = 0.005
+
+
+def plateau_samples(values: NDArray[Any], rate: float) -> NDArray[np.bool_]:
+    """Samples of a clipped amplifier whose rail the file does not state: runs of
+    identical samples at the channel's own maximum or minimum, at least
+    :data:`PLATEAU_MIN_SAMPLES` samples and :data:`PLATEAU_MIN_S` long, where that extreme
+    lies more than a tenth of the channel's span from its median (a loaded plate, not the
+    flat level of an unloaded one).
+
+    Float files (every Nexus 2 file) store calibrated values, not converter counts, so
+    :func:`clipped_samples` finds no rail there; an amplifier that saturates still holds
+    one value, bit for bit, for as long as it is clipped.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n_samples, n_channels)
+    rate : float
+        Samples per second.
+
+    Returns
+    -------
+    ndarray of bool, shape (n_samples, n_channels)
+    """
+    x = np.asarray(values, dtype=np.float64)
+    out = np.zeros(x.shape, dtype=bool)
+    min_run = max(PLATEAU_MIN_SAMPLES, int(np.ceil(PLATEAU_MIN_S * max(rate, 0.0))))
+    if x.shape[0] < min_run:
+        return out
+    with np.errstate(invalid="ignore"):
+        hi = np.nanmax(x, axis=0, initial=-np.inf)
+        lo = np.nanmin(x, axis=0, initial=np.inf)
+    for j in range(x.shape[1]):
+        span = hi[j] - lo[j]
+        if not np.isfinite(span) or span <= 0:
+            continue
+        med = float(np.nanmedian(x[:, j]))
+        for ext in (hi[j], lo[j]):
+            if abs(ext - med) <= 0.1 * span:
+                continue
+            at = x[:, j] == ext
+            edges = np.flatnonzero(np.diff(np.r_[0, at.astype(np.int8), 0]))
+            for a, b in zip(edges[::2], edges[1::2], strict=True):
+                if b - a >= min_run:
+                    out[a:b, j] = True
+    return out
+
+
+def saturated_samples(values: NDArray[Any], limits: NDArray[Any] | None,
+                      rate: float) -> NDArray[np.bool_]:
+    """The one saturation rule: a run at a stated converter rail
+    (:func:`clipped_samples`) or a long run of one value at the channel's extreme
+    (:func:`plateau_samples`)."""
+    return clipped_samples(values, limits) | plateau_samples(values, rate)
 
 
 def analogs_from_ezc3d(ez: Any, params: Mapping[str, Mapping[str, Any]], n_frames: int,

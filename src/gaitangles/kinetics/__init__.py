@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import (
-    GaitAnglesWarning,
     InvalidFileError,
+    KineticsWarning,
     MissingMarkerError,
     MissingParameterError,
     NoKineticsError,
@@ -59,10 +59,6 @@ class NoForcePlatesError(MissingParameterError):
 
 class NoContactError(MissingParameterError):
     """No plate holds a valid foot contact."""
-
-
-class KineticsWarning(GaitAnglesWarning):
-    """Some frames or one side have no kinetics (saturated plate, no contact, gaps)."""
 
 
 def kinetic_columns() -> list[str]:
@@ -173,6 +169,18 @@ def compute_kinetics(
             f"{where}: the trial was read without its analog channels; read it with "
             "read_trial(path, analogs=True) to compute kinetics"
         )
+    from ..io.analog import unread_plates
+
+    unread = unread_plates(trial.parameters) if trial.fmt == "c3d" else ()
+    if unread and trial.analogs is not None and not trial.force_plates:
+        raise NoForcePlatesError(
+            f"{where}: no force plate gaitangles can read: "
+            + "; ".join(f"plate {k}: {why}" for k, why in unread)
+        )
+    for k, why in unread:
+        warnings.warn(KineticsWarning(
+            f"{where}: force plate {k} is left out ({why}): its contacts get no kinetics"),
+            stacklevel=2)
     if not trial.force_plates or trial.analogs is None or trial.analog_rate <= 0:
         if trial.fmt != "c3d":
             raise NoForcePlatesError(
@@ -191,13 +199,18 @@ def compute_kinetics(
         except ValueError as exc:
             raise PlateSpecError(f"plates={plates!r}: {exc}") from None
     if plates:
-        unknown = sorted(k for k in plates if not 1 <= int(k) <= len(trial.force_plates))
+        numbers = [p.number for p in trial.force_plates]
+        unknown = sorted(k for k in plates if int(k) not in numbers)
         if unknown:
             spec = ",".join(f"{k}={v or '-'}" for k, v in plates.items())
+            left = dict(unread)
+            why = (f" (plate {unknown[0]}: {left[int(unknown[0])]})"
+                   if int(unknown[0]) in left else "")
+            shown = (f"numbered 1-{len(numbers)}" if numbers == list(range(1, len(numbers) + 1))
+                     else "numbered " + ", ".join(map(str, numbers)))
             raise PlateSpecError(
                 f"{where}: plates='{spec}' names plate {unknown[0]}, but the file has "
-                f"{len(trial.force_plates)} force plate(s), numbered 1-"
-                f"{len(trial.force_plates)}; name those"
+                f"{len(numbers)} force plate(s) gaitangles reads, {shown}{why}; name those"
             )
     missing = [s + b for s in "LR" for b in _BONES if s + b not in trial.markers]
     if len(missing) == 2 * len(_BONES):
@@ -208,7 +221,8 @@ def compute_kinetics(
     try:
         reactions = plate_reactions(trial.force_plates, trial.analogs, trial.analog_rate,
                                     trial.rate, trial.n_frames,
-                                    limits=trial.analog_limits)
+                                    limits=trial.analog_limits,
+                                    units=trial.analog_units, where=str(where))
     except InvalidFileError as exc:
         raise InvalidFileError(f"{where}: {exc}") from None
     _check_missing_samples(where, reactions, trial.first_frame)
@@ -244,11 +258,14 @@ def compute_kinetics(
             warnings.warn(KineticsWarning(
                 f"{where}: the {'left' if side == 'L' else 'right'} leg's bones are "
                 "missing: its kinetics are empty"), stacklevel=2)
-    saturated = [r.plate.number for r in reactions if r.saturated.any()]
-    if saturated:
-        warnings.warn(KineticsWarning(
-            f"{where}: force plate(s) {saturated} saturate (a channel stays at its converter's "
-            "rail for 3+ samples): those frames are left empty"), stacklevel=2)
+    for r in reactions:
+        if r.saturated.any():
+            warnings.warn(KineticsWarning(
+                f"{where}: force plate {r.plate.number} saturates on frames "
+                f"{_frame_ranges(np.flatnonzero(r.saturated), trial.first_frame)} (a "
+                "channel holds its converter's rail, or one value at its extreme, for "
+                "consecutive samples: a clipped amplifier): those frames are left empty; "
+                "lower the plate's amplifier gain for the next capture"), stacklevel=2)
     return KineticsResult(outputs=outputs, contacts=contacts, reactions=reactions,
                           frames=trial.frames, times=trial.times)
 

@@ -18,13 +18,14 @@ Everything here is measured against the ground reaction forces Nexus stores
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InvalidFileError
-from ..io.analog import CHANNELS_PER_TYPE, ForcePlate, clipped_samples
+from ..errors import InvalidFileError, KineticsWarning
+from ..io.analog import CHANNELS_PER_TYPE, ForcePlate, saturated_samples
 
 __all__ = [
     "PlateReaction",
@@ -33,6 +34,8 @@ __all__ = [
     "frame_means",
     "ground_reaction",
     "plate_reactions",
+    "moment_scale",
+    "check_horizontal",
     "DEFAULT_THRESHOLD",
 ]
 
@@ -58,8 +61,9 @@ class PlateReaction:
     loaded : ndarray of bool, shape (n_frames,)
         |vertical force| above the contact threshold.
     saturated : ndarray of bool, shape (n_frames,)
-        A channel of the frame's samples sits at its converter's rail for 3 or more
-        consecutive samples (a clipped amplifier; :func:`gaitangles.io.analog.clipped_samples`).
+        A channel of the frame's samples is clipped: 3 or more consecutive samples at its
+        converter's rail, or a long run of one value at the channel's extreme
+        (:func:`gaitangles.io.analog.saturated_samples`).
     """
 
     plate: ForcePlate
@@ -214,14 +218,22 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
 
 
 def _saturated(ch: Array, limits: Array | None, spf: int,
-               n_frames: int) -> NDArray[np.bool_]:
-    """Frames holding a clipped sample: 3+ consecutive samples at a channel's converter
-    rail (:func:`gaitangles.io.analog.clipped_samples`)."""
+               n_frames: int, analog_rate: float = 0.0) -> NDArray[np.bool_]:
+    """Frames holding a clipped sample (:func:`gaitangles.io.analog.saturated_samples`)."""
     out = np.zeros(n_frames, dtype=bool)
-    clip = clipped_samples(ch, limits).any(axis=1)
+    clip = saturated_samples(ch, limits, analog_rate).any(axis=1)
     if clip.any():
-        frames = np.flatnonzero(clip) // max(int(spf), 1)
-        out[frames[frames < n_frames]] = True
+        # every frame whose averaging window (:func:`frame_means`: the samples within
+        # spf // 2 of its first sample) holds a clipped sample
+        step = max(int(spf), 1)
+        half = step // 2
+        s = np.flatnonzero(clip)
+        first = -(-(s - half) // step)
+        last = (s + half) // step
+        for k in range(int((last - first).max()) + 1):
+            f = first + k
+            f = f[(f <= last) & (f >= 0) & (f < n_frames)]
+            out[f] = True
     return out
 
 
@@ -246,6 +258,8 @@ def ground_reaction(
     n_frames: int,
     threshold: float = DEFAULT_THRESHOLD,
     limits: Array | None = None,
+    analog_rate: float = 0.0,
+    moment_scale: float = 1.0,
 ) -> PlateReaction:
     """One plate's ground reaction at the video frames, in lab coordinates.
 
@@ -265,6 +279,11 @@ def ground_reaction(
     limits : ndarray, shape (n_channels, 2), or None
         Every analog channel's converter rails (``Trial.analog_limits``): a frame with a
         sample clipped at a rail is ``saturated``. None: no rail known, none found.
+    analog_rate : float
+        Samples per second (the minimum duration of a plateau, :func:`saturated_samples`).
+    moment_scale : float
+        Factor that takes the moment channels (types 2 and 4) to N.mm
+        (:func:`moment_scale`: 1000 for channels in N.m).
 
     Returns
     -------
@@ -279,7 +298,7 @@ def ground_reaction(
     lim = None
     if limits is not None and np.shape(limits)[0] >= max(plate.channels):
         lim = np.asarray(limits)[np.asarray(plate.channels) - 1]
-    sat = _saturated(raw, lim, samples_per_frame, n_frames)
+    sat = _saturated(raw, lim, samples_per_frame, n_frames, analog_rate)
     z0, z1 = plate.zero
     zero_range = None
     if z0 >= 1 and z1 >= z0:
@@ -298,7 +317,7 @@ def ground_reaction(
         if zero_range is not None:
             ch = ch - np.asarray(rows[zero_range[0] : zero_range[1]]).mean(axis=0)
         force, moment, h = plate_wrench(plate, analogs, ch)
-        fm = np.hstack([force, moment])
+        fm = np.hstack([force, moment * moment_scale if moment_scale != 1.0 else moment])
     f, m = fm[:, :3], fm[:, 3:]
     R, centre = plate_axes(plate.corners)
     o = np.asarray(plate.origin, dtype=np.float64)
@@ -338,13 +357,109 @@ def plate_reactions(
     n_frames: int,
     threshold: float = DEFAULT_THRESHOLD,
     limits: Array | None = None,
+    units: Sequence[str] = (),
+    where: str = "",
 ) -> list[PlateReaction]:
     """:func:`ground_reaction` of every plate (types 1-4); ``limits``: the channels'
-    converter rails (``Trial.analog_limits``)."""
+    converter rails (``Trial.analog_limits``); ``units``: ANALOG:UNITS per channel
+    (``Trial.analog_units``), weighed against the data by :func:`moment_scale`.
+
+    Raises
+    ------
+    InvalidFileError
+        A plate that does not lie in the lab's horizontal (X-Y) plane
+        (:func:`check_horizontal`).
+    """
     spf = int(round(analog_rate / rate)) if rate > 0 else 1
     out = []
     for p in plates:
         if p.type not in CHANNELS_PER_TYPE:
             continue
-        out.append(ground_reaction(p, analogs, spf, n_frames, threshold, limits))
+        check_horizontal(p)
+        scale = (moment_scale(p, analogs, units, threshold, where) if p.type in (2, 4)
+                 else 1.0)
+        out.append(ground_reaction(p, analogs, spf, n_frames, threshold, limits,
+                                   analog_rate=analog_rate, moment_scale=scale))
     return out
+
+
+#: Largest angle between a plate's normal and the lab's Z axis, degrees.
+MAX_TILT_DEG: float = 20.0
+
+
+def check_horizontal(plate: ForcePlate) -> None:
+    """Refuse a plate whose surface is not in the lab's X-Y plane.
+
+    The kinetics take the lab's Z axis as vertical (gravity along -Z, the vertical force
+    its Z component, a foot over a plate in X-Y), as Nexus's labs are set up. A lab with
+    another vertical (a Y-up capture: the plates' normal along Y) would give wrong
+    moments, so it is refused, naming the axis.
+
+    Raises
+    ------
+    InvalidFileError
+    """
+    R, _ = plate_axes(plate.corners)
+    normal = R[:, 2]
+    axis = int(np.argmax(np.abs(normal)))
+    tilt = float(np.degrees(np.arccos(min(abs(float(normal[2])), 1.0))))
+    if tilt > MAX_TILT_DEG:
+        raise InvalidFileError(
+            f"force plate {plate.number} is not level in the lab: its surface's normal "
+            f"is {tilt:.0f} deg from the Z axis (along {'XYZ'[axis]}); gaitangles' "
+            "kinetics need the lab's Z axis vertical (gravity along -Z): re-export the "
+            "trial with Z up, or check FORCE_PLATFORM:CORNERS"
+        )
+
+
+#: Moment-channel unit words that mean N.m (ANALOG:UNITS).
+_NM_WORDS = frozenset({"nm", "n.m", "n-m", "n*m", "n m"})
+#: A centre of pressure this close to the transducer's axis on every loaded frame is a
+#: moment in N.m read as N.mm (mm): no foot walks or stands that still on a plate.
+_MIN_LEVER_MM: float = 1.0
+
+
+def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
+                 threshold: float = DEFAULT_THRESHOLD, where: str = "") -> float:
+    """The factor that takes a type 2 or 4 plate's moment channels to N.mm: 1 or 1000.
+
+    The unit words of real files cannot be trusted: Vicon Workstation's files
+    (c3d.org's gait-pig, Vicon_analysis) label moment channels ``Nm`` that hold N.mm
+    (Vicon's stored moments match them as N.mm, correlation 1.00), BTK's FunctionalWalk
+    labels every channel ``V``. The data decide: with the moments taken as N.mm, the
+    lever arm ``|M_horizontal| / |Fz|`` at the transducer is the distance of the centre
+    of pressure from it, tens to hundreds of mm while a foot is on the plate; a median
+    below :data:`_MIN_LEVER_MM` over the loaded frames is N.m (1000 times smaller). A
+    plate that is never loaded keeps what its units say.
+
+    Warns
+    -----
+    KineticsWarning
+        The data contradict the channels' unit words (``Nmm`` holding N.m).
+    """
+    n_ch = analogs.shape[1]
+    words = {units[c - 1].strip().lower() for c in plate.channels[3:6]
+             if 0 < c <= len(units)} if units else set()
+    labelled_nm = bool(words) and words <= _NM_WORDS
+    ch = _channels(plate, analogs) if max(plate.channels) <= n_ch else None
+    if ch is None:
+        return 1.0
+    if plate.type == 4 and plate.cal_matrix is not None:
+        ch = ch @ np.asarray(plate.cal_matrix, dtype=np.float64).T
+    f, m = ch[:, :3], ch[:, 3:6]
+    fz = np.abs(f[:, 2])
+    with np.errstate(invalid="ignore"):
+        loaded = fz > 10.0 * threshold
+    loaded &= ~saturated_samples(ch, None, 0.0).any(axis=1)
+    if np.count_nonzero(loaded) < 5:
+        return 1000.0 if labelled_nm else 1.0
+    lever = np.hypot(m[loaded, 0], m[loaded, 1]) / fz[loaded]
+    in_nm = float(np.nanmedian(lever)) < _MIN_LEVER_MM
+    if in_nm and not labelled_nm:
+        warnings.warn(KineticsWarning(
+            f"{where + ': ' if where else ''}force plate {plate.number}: the moment "
+            "channels say "
+            f"'{'/'.join(sorted(words)) or 'no unit'}' but hold N.m (as N.mm the centre of "
+            f"pressure would stay within {float(np.nanmedian(lever)):.2f} mm of the "
+            "transducer on every loaded frame): they are read as N.m"), stacklevel=3)
+    return 1000.0 if in_nm else 1.0

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FilterSpecError
-from ..io.analog import clipped_samples
+from ..io.analog import saturated_samples
 from ..trial import Trial
 from .fill import find_gaps, physical_labels
 
@@ -177,7 +177,7 @@ def filter_force_plates(trial: Trial, cutoff: float) -> Trial:
     channel a force plate uses (``FORCE_PLATFORM:CHANNEL``); the other channels (EMG,
     ...) are kept as recorded. Each continuous run of finite samples is filtered on its
     own. A clipped run (3 or more samples at a channel's converter rail, a saturated
-    amplifier: :func:`gaitangles.io.analog.clipped_samples`, the kinetics' rule)
+    amplifier: :func:`gaitangles.io.analog.saturated_samples`, the kinetics' rule)
     is kept as recorded and the filtered channel is held within the recorded range, so
     the kinetics still find the saturation and leave those frames empty.
 
@@ -218,7 +218,8 @@ def filter_force_plates(trial: Trial, cutoff: float) -> Trial:
                     new[a:b, k] = butterworth(raw[a:b, k], cutoff, trial.analog_rate)
     lim = trial.analog_limits
     known = lim is not None and np.shape(lim)[0] == values.shape[1]
-    clip = clipped_samples(raw, np.asarray(lim)[idx] if known else None)
+    clip = saturated_samples(raw, np.asarray(lim)[idx] if known else None,
+                             trial.analog_rate)
     if clip.any():
         cols = clip.any(axis=0)
         lo, hi = np.nanmin(raw[:, cols], axis=0), np.nanmax(raw[:, cols], axis=0)
