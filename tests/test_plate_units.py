@@ -232,6 +232,14 @@ def test_a_plate_of_an_unread_type_is_named_and_keeps_its_number(tmp_path):
     assert [p.number for p in t.force_plates] == [2, 3, 4]
     assert unread_plates(t.parameters) == ((1, "TYPE 5, which gaitangles does not read "
                                                 "(types 1-4 of the C3D standard)"),)
+    import json
+    import subprocess
+    import sys
+
+    info = subprocess.run([sys.executable, "-m", "gaitangles", "info", "--json", str(path)],
+                          capture_output=True, text=True, check=True)
+    assert json.loads(info.stdout)["unread_force_plates"] == [
+        {"number": 1, "why": unread_plates(t.parameters)[0][1]}]
     with pytest.warns(KineticsWarning, match="force plate 1 is left out .TYPE 5"):
         compute_kinetics(t, plates="4=R")  # plate 4 is still plate 4
     with pytest.raises(PlateSpecError, match=r"numbered 2, 3, 4 \(plate 1: TYPE 5"):

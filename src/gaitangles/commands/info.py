@@ -53,7 +53,14 @@ def info_dict(t: Trial, path: Path) -> dict[str, Any]:
         "analog_units": list(t.analog_units),
         "analog_samples": 0 if t.analogs is None else int(t.analogs.shape[0]),
         "force_plates": [p.as_dict() for p in t.force_plates],
+        "unread_force_plates": [{"number": k, "why": why} for k, why in _unread(t)],
     }
+
+
+def _unread(t: Trial) -> tuple[tuple[int, str], ...]:
+    from ..io.analog import unread_plates
+
+    return unread_plates(t.parameters) if t.fmt == "c3d" else ()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -108,11 +115,14 @@ def run(args: argparse.Namespace) -> int:
             )
     else:
         lines.append("events:        none")
-    if t.force_plates:
+    unread = _unread(t)
+    if t.force_plates or unread:
         lines.append(f"analogs:       {len(t.analog_labels)} channels at {t.analog_rate:g} Hz")
         for fp in t.force_plates:
             lines.append(f"  force plate {fp.number}: type {fp.type}, channels "
                          f"{', '.join(map(str, fp.channels))}")
+        for k, why in unread:
+            lines.append(f"  force plate {k}: not read ({why})")
     if t.subject:
         lines.append(f"subject parameters ({len(t.subject)}):")
         lines += [f"  {k} = {v:g}" for k, v in t.subject.items()]
