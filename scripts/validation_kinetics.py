@@ -405,22 +405,10 @@ def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
 
 #: Measured causes of the files whose differences are not at the goal (see docs/kinetics.md).
 NOTES: dict[str, str] = {
-    "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d":
-        "the right foot: its centre of mass's GCV has two minima, a local one at log10 p "
-        "-0.15 and a lower one towards interpolation; the search from n/2 degrees of "
-        "freedom takes the local one, Nexus took interpolation (the right ankle force "
-        "7.3e-5 with the interpolating spline, trial ends included). The left foot is "
-        "the opposite case: Nexus took the local minimum (log10 p -1.6) the search finds "
-        "(3.3e-5; the lowest minimum gives 3.4e-2 on the trial's end frames), and so it did "
-        "on PiG_Motion-FlatFoot-One's right foot (local -0.3). A start between log10 p "
-        "-1.8 and -1.5 (where these three GCV curves have their local maxima) would "
-        "take all three as Nexus does: measured on three feet, not adopted (it would be "
-        "fitted, GCVSPL's own start is not known here). GRF exact on every frame, the "
-        "ankle moment about the foot's axis to 1e-6, so not the plates",
     "BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d":
         "the hip force (1.1e-3) adds the thigh's acceleration to the knee force (2.8e-4); "
         "the feet reach 9.5e-5 / "
-        "2.2e-4 (five-point 2.7e-2 / 0.14, the interpolating spline 9.5e-5 / 0.62: GCV "
+        "6.8e-5 (five-point 2.7e-2 / 0.14, the interpolating spline 9.5e-5 / 0.62: GCV "
         "smooths the right foot, whose stored trajectory is rough, and not the left)",
 }
 

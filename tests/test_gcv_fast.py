@@ -1,9 +1,10 @@
 """The fast GCV search of the gcv-spline against a slow, readable reference.
 
-The reference evaluates GCV on the whole grid and walks it, as the search is specified
-(docs/kinetics.md); the fast one evaluates only the grid points the walk visits. They must
-choose the same ``log10 p`` (the fast search performs the same floating-point operations at
-the points it evaluates, so the tolerance is 1e-10 relative, not a statistical one).
+The reference runs the same search (GCVSPL's, ``dynamics.gcvspl_search``) over a plain
+evaluator that recomputes ``B^T y`` and solves afresh at every ``p``; the fast one reuses
+``B^T y``, the traces and the winning solve. They must choose the same ``log10 p`` (the
+fast evaluator performs the same floating-point operations at the points it evaluates, so
+the tolerance is 1e-10 relative, not a statistical one).
 """
 
 from __future__ import annotations
@@ -14,11 +15,10 @@ from conftest import shared_file
 
 
 def reference_gcv_log10p(y: np.ndarray) -> float:
-    """GCV on every point of GCV_GRID, dense influence traces for short runs, then the walk."""
+    """GCVSPL's search over a plain GCV evaluator (a fresh ``B^T y`` and solve at every p)."""
     from scipy.linalg import solveh_banded
-    from scipy.optimize import minimize_scalar
 
-    from gaitangles.kinetics.dynamics import GCV_GRID
+    from gaitangles.kinetics.dynamics import gcvspl_search
     from gaitangles.preprocess.woltring import influence_trace, smoothing_matrices
 
     y = np.asarray(y, dtype=np.float64)
@@ -31,20 +31,7 @@ def reference_gcv_log10p(y: np.ndarray) -> float:
         dof = 1.0 - influence_trace(n, logp) / n
         return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
 
-    values = np.array([gcv(float(lp)) for lp in GCV_GRID])
-    half = np.array([influence_trace(n, float(lp)) / n for lp in GCV_GRID])
-    j = int(np.argmin(np.abs(half - 0.5)))
-    last = len(GCV_GRID) - 1
-    step = -1 if j > 0 and values[j - 1] < values[j] else 1
-    while 0 <= j + step <= last and values[j + step] < values[j]:
-        j += step
-    best, value = float(GCV_GRID[j]), float(values[j])
-    lo, hi = GCV_GRID[max(j - 1, 0)], GCV_GRID[min(j + 1, last)]
-    res = minimize_scalar(gcv, bounds=(float(lo), float(hi)), method="bounded",
-                          options={"xatol": 0.01})
-    if res.fun <= value:
-        best = float(res.x)
-    return best
+    return gcvspl_search(gcv, n)
 
 
 def _close(a: float, b: float) -> bool:

@@ -83,12 +83,14 @@ def test_ground_reaction_at_the_float32_floor_everywhere() -> None:
 
 def test_differentiation_findings() -> None:
     """The docs' claims about the three differentiations, on the stored figures: the
-    default (gcv-spline) keeps the five files at the goal with the five-point differences
-    there and takes PiG_Motion4, HC040A40, FunctionalWalk, PiGKad_Motion and
-    PiG_Motion-FlatFoot-One (five-point: above the acceptance) to it; no file but
-    PiG_Motion-FlatFoot-Full is above the acceptance; the interpolating spline takes
-    HC002D06 and HC030A05 above the goal; on the right foot of FlatFoot-Full the
-    interpolating spline is the one at 1e-4 (the GCV's local minimum is not Nexus's)."""
+    default (gcv-spline, GCVSPL's search) keeps the five files at the goal with the
+    five-point differences there and takes PiG_Motion4, HC040A40, FunctionalWalk,
+    PiGKad_Motion, PiG_Motion-FlatFoot-One and -Full (five-point: above the acceptance) to
+    it; no file is above the acceptance; the interpolating spline takes HC002D06 and
+    HC030A05 above the goal. On FlatFoot-Full, whose feet have two GCV minima each,
+    GCVSPL's walk takes the right foot to interpolation (the interpolating spline's
+    figure, below 1e-4) and the left to its local minimum (below 1e-4, where the
+    interpolating spline misses by 3.4e-2), as Nexus did."""
     rows = {r["file"]: r for r in
             json.loads((REPO / "docs" / "validation-kinetics.json").read_text())["files"]}
 
@@ -101,18 +103,46 @@ def test_differentiation_findings() -> None:
     for rel in ("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d",
                 "biomechZoo/HC040A/Turn/HC040A40.c3d", "BTKData/others/FunctionalWalk.c3d",
                 "openma-data/plugingait/PiGKad_Motion.c3d",
-                "BTKData/PiG/PiG_Motion-FlatFoot-One.c3d"):
+                "BTKData/PiG/PiG_Motion-FlatFoot-One.c3d",
+                "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"):
         assert worst(rows[rel], "worst_five") > 1e-2, rel
         assert worst(rows[rel], "worst") <= 1e-3, rel
-    above = [f for f, r in rows.items() if worst(r, "worst") > 1e-2]
-    assert above == ["BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"]
+    assert not [f for f, r in rows.items() if worst(r, "worst") > 1e-2]
     for rel in ("biomechZoo/HC002D/Straight/HC002D06.c3d",
                 "biomechZoo/HC030A/Straight/HC030A05.c3d"):
         assert worst(rows[rel], "worst") <= 1e-3 < worst(rows[rel], "worst_spline"), rel
-    gcv, five, spline = rows["BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"]["ankle_force"]["R"]
-    assert spline < 1e-4 and gcv > 0.1 and five > 0.1
-    gcv, five, spline = rows["BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"]["ankle_force"]["L"]
+    full = rows["BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"]
+    gcv, five, spline = full["ankle_force"]["R"]
+    assert gcv < 1e-4 and spline < 1e-4 and five > 0.1
+    gcv, five, spline = full["ankle_force"]["L"]
     assert gcv < 1e-4 < spline
+
+
+def test_chosen_smoothing_is_nexus_where_gcv_smooths() -> None:
+    """Every foot where GCVSPL's search smooths (log10 p above -6, its walk's end): the
+    ``p`` chosen equals the one fitted to Nexus's ankle force to 0.02 in log10 p (7 of
+    the 10, FlatFoot-Full's left among them; test_small's left and HC030A22's are the
+    smooth-bones cause of the table); where it interpolates, Nexus's fitted p is
+    the interpolating end too on the rough-data files (FlatFoot-Full right, -Hole left,
+    FunctionalWalk right: fitted below -5)."""
+    rows = {r["file"]: r for r in
+            json.loads((REPO / "docs" / "validation-kinetics.json").read_text())["files"]}
+    smoothed = 0
+    for r in rows.values():
+        for side in "LR":
+            lp = r["foot_log10p"][side]
+            if lp is None or lp[0] <= -6.0:
+                continue
+            smoothed += 1
+            if r["file"] in ("gaitalytics/test_small.c3d", "biomechZoo/HC030A/Turn/HC030A22.c3d"):
+                continue  # smooth Nexus 2.x bones: GCV's p is not Nexus's (SMOOTHING_CAUSE)
+            assert lp[0] == pytest.approx(lp[1], abs=0.02), (r["file"], side)
+    assert smoothed == 10
+    for rel, side in (("BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d", "R"),
+                      ("BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d", "L"),
+                      ("BTKData/others/FunctionalWalk.c3d", "R")):
+        gcv, fitted = rows[rel]["foot_log10p"][side]
+        assert gcv <= -6.0 and fitted < -5.0, (rel, side)
 
 
 def test_every_file_above_the_goal_names_a_cause() -> None:

@@ -30,7 +30,7 @@ reproduce Nexus (docs/kinetics.md):
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
@@ -162,9 +162,109 @@ def spline_second_derivative(x: Array, rate: float) -> Array:
     return out
 
 
-#: ``log10 p`` grid of :func:`gcv_log10p` (samples one unit apart). At its lower end the
-#: spline interpolates.
+#: ``log10 p`` grid of the search used before GCVSPL's own (kept for comparison in
+#: tests/test_gcv_fast.py). At its lower end the spline interpolates.
 GCV_GRID = np.arange(-6.0, 6.0001, 0.25)
+
+#: GCVSPL's search (Woltring 1986, GCVSPL.FOR, |MD| = 2): the ratio of its bracketing
+#: steps in ``p``, the golden ratio of its section search and that search's relative
+#: tolerance on ``p``.
+GCVSPL_RATIO = 2.0
+GCVSPL_TAU = 1.618033983
+GCVSPL_TOL = 1e-6
+#: The ends of the walk (``p`` with the samples one unit apart). GCVSPL walks towards
+#: interpolation until ``p EL < 1e-15`` (its rounding floor) and towards the least-squares
+#: polynomial until ``p EL > 1e15``; our banded normal equations hold GCV's digits to
+#: 1e-8 (relative) at ``p = 1e-6`` but only to 1e-3 at ``3e-9`` (measured against
+#: GCVSPL.FOR's own values on the stored centres of mass), so the walk stops at these
+#: ends instead, below 1e-6 the spline being the interpolating one to the float32 floor
+#: of every output, and above 1e8 the band system losing digits.
+GCV_P_MIN = 1e-6
+GCV_P_MAX = 1e8
+
+
+def gcvspl_start(n: int) -> float:
+    """GCVSPL's first ``p`` for ``n`` samples one unit apart, unit weights, quintic.
+
+    GCVSPL starts at ``p = 1 / EL``, ``EL`` the ratio of the L1 norms (mean absolute row
+    sums) of its two banded matrices, ``W^-1 E`` (the weighted divided differences,
+    subroutine PREP) and ``B`` (the natural B-splines at the knots, BASIS), which its
+    comment calls "DOF ~ 0.5". For equidistant knots both norms are linear in ``n``:
+    ``sum |B| = n + 92.5`` (each interior row one, the partition of unity, plus the
+    natural end B-splines) and ``sum |W^-1 E| = 64 n + 160`` (each interior column the
+    sixth difference's binomials, 2**6 = 64), measured with GCVSPL.FOR compiled for
+    ``n`` = 6 to 5000 (tests/test_gcvspl_search.py). With the knots in seconds instead
+    of frames the end rows scale otherwise and the start is 0.1 decade lower; on the 132
+    centres of mass of docs/validation-kinetics.md both choose the same ``p``.
+    """
+    return (n + 92.5) / (64.0 * n + 160.0)
+
+
+def gcvspl_search(gcv: Callable[[float], float], n: int) -> float:
+    """``log10 p`` by GCVSPL's own search (its mode 2) over a GCV evaluator.
+
+    ``gcv(log10 p)`` is the GCV function of the ``n`` samples. As GCVSPL.FOR does: from
+    ``r1 =`` :func:`gcvspl_start`, GCV at ``2 r1`` and at ``r1``; while ``r1`` is no worse
+    it halves ``r1`` (towards interpolation; at :data:`GCV_P_MIN` it stops and
+    interpolates); then it doubles the upper point while that is no worse (towards the
+    polynomial, up to :data:`GCV_P_MAX`), so ``[r1, r3]`` brackets the first local
+    minimum reached downhill; a golden-section search on ``p`` (linear, not ``log p``)
+    narrows the bracket to a relative width of :data:`GCVSPL_TOL` and its midpoint is
+    the result. Where GCV has several minima this is the one the walk from the start
+    reaches, not the lowest: Nexus's choice on the three feet of the data with two
+    (PiG_Motion-FlatFoot-Full left and right, -One right; docs/kinetics.md).
+    """
+    import math
+
+    def f(r: float) -> float:
+        return gcv(math.log10(r))
+
+    ratio, tau, tol = GCVSPL_RATIO, GCVSPL_TAU, GCVSPL_TOL
+    r1 = gcvspl_start(n)
+    r2 = r1 * ratio
+    gf2 = f(r2)
+    while True:  # towards interpolation while no worse
+        gf1 = f(r1)
+        if gf1 > gf2:
+            break
+        if r1 <= GCV_P_MIN:
+            return math.log10(r1)
+        r2, gf2 = r1, gf1
+        r1 /= ratio
+    r3 = r2 * ratio
+    while True:  # towards the polynomial while no worse
+        gf3 = f(r3)
+        if gf3 > gf2:
+            break
+        if r3 >= GCV_P_MAX:
+            return math.log10(r3)
+        r2, gf2 = r3, gf3
+        r3 *= ratio
+    r2 = r3  # the bracket [r1, r2] holds a minimum
+    alpha = (r2 - r1) / tau
+    r4 = r1 + alpha
+    r3 = r2 - alpha
+    gf3, gf4 = f(r3), f(r4)
+    while True:
+        if gf3 <= gf4:
+            r2 = r4
+            err = (r2 - r1) / (r1 + r2)
+            if err * err + 1.0 == 1.0 or err <= tol:
+                break
+            r4, gf4 = r3, gf3
+            alpha /= tau
+            r3 = r2 - alpha
+            gf3 = f(r3)
+        else:
+            r1 = r3
+            err = (r2 - r1) / (r1 + r2)
+            if err * err + 1.0 == 1.0 or err <= tol:
+                break
+            r3, gf3 = r4, gf4
+            alpha /= tau
+            r4 = r1 + alpha
+            gf4 = f(r4)
+    return math.log10(0.5 * (r1 + r2))
 
 
 def _woltring_coefficients(y: Array, p: float) -> Array:
@@ -184,12 +284,13 @@ def gcv_log10p(y: Array) -> float:
     ``GCV(p) = RSS(p) / (n k) / (1 - tr A(p) / n)**2`` for the ``k`` columns of ``y``
     smoothed with one ``p`` (GCVSPL's mode 2, the three coordinates of a point as one
     signal; ``p`` weighs the integral of the squared third derivative, samples one unit
-    apart). The search starts where the spline has ``n / 2`` degrees of freedom
-    (``tr A = n / 2``) and goes downhill to the first local minimum (on
-    :data:`GCV_GRID`, then a bounded Brent search between its grid neighbours), not to
-    the lowest one: a walk's GCV often also falls towards interpolation (p -> 0), and
-    Nexus's accelerations are those of the local minimum (PiG_Motion-FlatFoot-Full's
-    left foot, -One's right foot; docs/kinetics.md).
+    apart: GCVSPL's own ``p`` with the knots in frames, its GCV values to 1e-10). The
+    minimum is searched as GCVSPL.FOR searches it (:func:`gcvspl_search`: from its
+    start, halving or doubling ``p`` downhill to the first local minimum, then a
+    golden section), not for the lowest one: a walk's GCV often also falls towards
+    interpolation (p -> 0), and Nexus's accelerations are those of the minimum GCVSPL
+    reaches (PiG_Motion-FlatFoot-Full's left foot, -One's right foot: a local minimum;
+    -Full's right foot: interpolation; docs/kinetics.md).
 
     Parameters
     ----------
@@ -201,12 +302,12 @@ def gcv_log10p(y: Array) -> float:
 def _gcv_search(y: Array) -> tuple[float, Array]:
     """:func:`gcv_log10p` and the spline's B-spline coefficients at that ``p``, (n + 4, k).
 
-    Only the grid points the walk visits (and their neighbours) are evaluated, ``B^T y``
-    once, and the coefficients of the chosen ``p`` are those of its GCV evaluation (the
-    same solve as :func:`_woltring_coefficients`).
+    ``gcv(logp)`` evaluates GCV (``B^T y`` once, one banded solve per ``p``);
+    :func:`gcvspl_search` chooses ``p`` from its values; the coefficients of the chosen
+    ``p`` are those of its GCV evaluation when it was the lowest seen, else a fresh
+    solve at that ``p`` (the same solve as :func:`_woltring_coefficients`).
     """
     from scipy.linalg import solveh_banded
-    from scipy.optimize import minimize_scalar
 
     from ..preprocess.woltring import influence_trace, smoothing_matrices
 
@@ -232,35 +333,7 @@ def _gcv_search(y: Array) -> tuple[float, Array]:
             solved[logp] = (out, coef)
         return out
 
-    # the walk only needs GCV at the grid points it visits and their neighbours
-    grid_values: dict[int, float] = {}
-
-    def value(i: int) -> float:
-        if i not in grid_values:
-            grid_values[i] = gcv(float(GCV_GRID[i]))
-        return grid_values[i]
-
-    # tr A / n falls monotonically with p: the grid point nearest n / 2 degrees of freedom
-    # by bisection (the first point below 1/2 or the one before it, the lower on a tie)
-    last = len(GCV_GRID) - 1
-    lo_i, hi_i = 0, last + 1
-    while lo_i < hi_i:
-        mid = (lo_i + hi_i) // 2
-        if trace(float(GCV_GRID[mid])) / n < 0.5:
-            hi_i = mid
-        else:
-            lo_i = mid + 1
-    near = [i for i in (lo_i - 1, lo_i) if 0 <= i <= last]
-    j = min(near, key=lambda i: (abs(trace(float(GCV_GRID[i])) / n - 0.5), i))
-    step = -1 if j > 0 and value(j - 1) < value(j) else 1
-    while 0 <= j + step <= last and value(j + step) < value(j):
-        j += step
-    best, val = float(GCV_GRID[j]), value(j)
-    lo, hi = GCV_GRID[max(j - 1, 0)], GCV_GRID[min(j + 1, last)]
-    res = minimize_scalar(gcv, bounds=(float(lo), float(hi)), method="bounded",
-                          options={"xatol": 0.01})
-    if res.fun <= val:
-        best = float(res.x)
+    best = gcvspl_search(gcv, n)
     if best in solved:
         return best, solved[best][1]
     return best, _woltring_coefficients(y, 10.0**best)
