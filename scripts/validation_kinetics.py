@@ -177,6 +177,7 @@ def pair_rows(data: Path, bones: list[dict[str, Any]] | None = None) -> list[dic
     import pairs
 
     import gaitangles as ga
+    from gaitangles.errors import CalibrationWarning
     from gaitangles.kinetics import compute_kinetics
     from gaitangles.kinetics.reference import vicon_kinetics
     from gaitangles.plugin_gait import apply_model, calibrate_with_sources
@@ -193,8 +194,9 @@ def pair_rows(data: Path, bones: list[dict[str, Any]] | None = None) -> list[dic
         reference = vicon_kinetics(td)
         if not td.force_plates or not reference:
             continue
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+        told: list[str] = []
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             if static is not None:
                 ts_full = ga.read_trial(data / static)
                 kad = [f"{s}KNE" for s in "LR"
@@ -205,9 +207,18 @@ def pair_rows(data: Path, bones: list[dict[str, Any]] | None = None) -> list[dic
                 subj.update(settings)
             else:
                 subj = calibrate_with_sources(cli=settings, dynamic=td)
+            told = [str(w.message) for w in caught if issubclass(w.category, CalibrationWarning)
+                    and "is not what that static's markers measure" in str(w.message)]
             bare = td.without(list(pairs.VIRTUAL), outputs=True)
             model = apply_model(bare, subj)
             result = compute_kinetics(model, plates=plates)
+            motion = None
+            if told:  # the warning's advice: the motion file's stored calibration
+                m_model = apply_model(bare, calibrate_with_sources(cli=settings, dynamic=td))
+                m_worst = _figures(m_model, compute_kinetics(m_model, plates=plates),
+                                   reference)[0]
+                m_centre, m_axes = _bone_differences(td.markers, m_model.markers)
+                motion = {"worst": m_worst, "bones_mm": m_centre, "bones_deg": m_axes}
         worst, interior, where, vicon_only = _figures(model, result, reference)
         centre, axes = _bone_differences(td.markers, model.markers)
         row = {
@@ -220,6 +231,7 @@ def pair_rows(data: Path, bones: list[dict[str, Any]] | None = None) -> list[dic
             "vicon_only": vicon_only,
             "bones_mm": centre,
             "bones_deg": axes,
+            "motion_calibration": motion,
         }
         row["causes"] = pair_causes(row, by_file.get(rel))
         rows.append(row)
@@ -250,6 +262,16 @@ def pair_causes(row: dict[str, Any], bones: dict[str, Any] | None) -> list[str]:
             f"worse than from the bones ({vs}): our model's leg bones differ from Nexus's "
             f"by up to {row['bones_mm']:.1e} mm (joint centres) and {row['bones_deg']:.1e} deg "
             "(segment axes), differentiated twice" + (f"; {note}" if note else ""))
+    motion = row.get("motion_calibration")
+    if motion is not None:
+        best = _max(motion["worst"])
+        out.append(
+            "calibrate_with_sources warns (CalibrationWarning) that this motion file and its "
+            "static store a calibration the static's markers do not give; with the motion "
+            "file's stored calibration instead, as the warning advises (no static), the "
+            f"bones are Nexus's to {motion['bones_mm']:.1e} mm / {motion['bones_deg']:.1e} deg "
+            f"and every output to {fmt(best)} of the range"
+            + (" (the goal)" if best is not None and best <= GOAL else ""))
     return out
 
 
@@ -550,6 +572,14 @@ def pairs_markdown(pairs: list[dict[str, Any]]) -> list[str]:
     n_acc = sum(1 for r in pairs if status(r) == "accepted")
     lines += ["", f"{len(pairs)} files from the physical markers; {n_goal} at the goal, "
               f"{n_acc} within the acceptance only, {len(pairs) - n_goal - n_acc} above it."]
+    warned = [r for r in pairs if r.get("motion_calibration")]
+    if warned:
+        lines.append(
+            f"{len(warned)} of them ({', '.join(Path(r['file']).name for r in warned)}) with "
+            "the CalibrationWarning that their static is not the one Nexus calibrated on; "
+            "with the motion file's stored calibration, as it advises: "
+            + ", ".join(f"{Path(r['file']).name} {fmt(_max(r['motion_calibration']['worst']))}"
+                        for r in warned) + ".")
     return lines
 
 

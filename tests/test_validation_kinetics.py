@@ -63,6 +63,14 @@ def test_kinetics_table_reproduces() -> None:
         assert new["bones_mm"] == pytest.approx(old["bones_mm"], rel=1e-6, abs=1e-9)
         assert new["bones_deg"] == pytest.approx(old["bones_deg"], rel=1e-6, abs=1e-9)
         assert new["causes"] == old["causes"]
+        a, b = new["motion_calibration"], old["motion_calibration"]
+        assert (a is None) == (b is None), new["file"]
+        if a is not None:
+            for fam in mod.FAMILIES:
+                assert (a["worst"][fam] is None) == (b["worst"][fam] is None)
+                if a["worst"][fam] is not None:
+                    assert a["worst"][fam] == pytest.approx(b["worst"][fam], rel=1e-6,
+                                                            abs=1e-12), (new["file"], fam)
     md = (REPO / "docs" / "validation-kinetics.md").read_text()
     assert md == mod.markdown(rows, pairs)
 
@@ -143,6 +151,24 @@ def test_chosen_smoothing_is_nexus_where_gcv_smooths() -> None:
                       ("BTKData/others/FunctionalWalk.c3d", "R")):
         gcv, fitted = rows[rel]["foot_log10p"][side]
         assert gcv <= -6.0 and fitted < -5.0, (rel, side)
+
+
+def test_static_nexus_did_not_use_is_warned_and_measured() -> None:
+    """From the physical markers, the two rows above the goal are the two whose static the
+    CalibrationWarning names (HC040A04); with the motion file's stored calibration, as the
+    warning advises, both reach the goal (bones to 1e-3 mm / 2e-4 deg). No other row warns."""
+    pairs = json.loads((REPO / "docs" / "validation-kinetics.json").read_text())["pairs"]
+    warned = [p["file"] for p in pairs if p["motion_calibration"] is not None]
+    assert warned == ["biomechZoo/HC040A/Straight/HC040A14.c3d",
+                      "biomechZoo/HC040A/Turn/HC040A40.c3d"]
+    above = [p["file"] for p in pairs
+             if max(v for v in p["worst"].values() if v is not None) > 1e-2]
+    assert above == warned
+    for p in pairs:
+        m = p["motion_calibration"]
+        if m is not None:
+            assert max(v for v in m["worst"].values() if v is not None) <= 1e-3, p["file"]
+            assert m["bones_mm"] < 1e-3 and m["bones_deg"] < 2e-4, p["file"]
 
 
 def test_every_file_above_the_goal_names_a_cause() -> None:

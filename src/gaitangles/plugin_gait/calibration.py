@@ -362,6 +362,55 @@ def _check_foot_flat(
         f"(subject={{{', '.join(_quoted(fix))}}})"), stacklevel=3)
 
 
+#: The calibration results a motion file's PROCESSING stores, compared with the static's.
+MOTION_CALIBRATION: tuple[str, ...] = (
+    "StaticPlantFlex", "StaticRotOff", "ShankRotation", "ThighRotation", "AnkleAbAdd")
+
+
+def _check_motion_calibration(
+    static: Trial, dynamic: Trial, out: Mapping[str, float], static_stored: Mapping[str, float],
+    motion_stored: Mapping[str, float], cli_map: Mapping[str, float],
+) -> None:
+    """Warn when the motion and the static both store a calibration the static does not give.
+
+    Nexus writes the results of a calibration into the PROCESSING of the trials it then
+    processes. Where the motion file's stored offsets (:data:`MOTION_CALIBRATION`, both
+    sides, units resolved) differ from what this static measures by more than
+    :data:`FOOT_FLAT_MATCH_DEG` while the static's own PROCESSING holds the motion's
+    values, Nexus calibrated on another static (or other markers) and processed both
+    files with its values: biomechZoo HC040A (HC040A04 with HC040A14 / HC040A40, 0.3 to
+    3.9 deg), whose walks give Nexus's bones to 6e-4 mm and its kinetics at the goal
+    with their stored values (docs/validation-kinetics.md). A motion file whose stored
+    offsets differ from its static's stored ones as well is not flagged: on PiG_Motion3_FF,
+    -noFF and -FlatFoot-One they differ by up to 2.9 deg and the static's measurement is
+    the one that reproduces Nexus's bones. Values given explicitly are not compared; a
+    stored value equal to the measurement in degrees counts as equal (Workstation's
+    FunctionalWalk / FunctionalStatic store them so).
+    """
+    parts = []
+    for side in "LR":
+        for stem in MOTION_CALIBRATION:
+            key = side + stem
+            d, st, m = motion_stored.get(key), static_stored.get(key), out.get(key)
+            if d is None or st is None or m is None or key in cli_map or d == 0.0:
+                continue
+            tol = np.radians(FOOT_FLAT_MATCH_DEG)
+            # Workstation stores these in degrees (FunctionalWalk: 12.7087 = 0.2218 rad)
+            off = min(abs(float(d) - float(m)), abs(np.radians(float(d)) - float(m)))
+            if off > tol and abs(float(d) - float(st)) <= tol:
+                parts.append(f"{key} {float(d):.4f} stored, {float(m):.4f} measured "
+                             f"({np.degrees(abs(float(d) - float(m))):.2f} deg)")
+    if not parts:
+        return
+    warnings.warn(CalibrationWarning(
+        f"{dynamic.source or dynamic.name}: the calibration it and "
+        f"{static.source or static.name} store (PROCESSING) is not what that static's "
+        f"markers measure: {'; '.join(parts)} (rad). Nexus calibrated on another static and "
+        "processed both with its values: to reproduce Nexus's outputs leave the static out "
+        "(the motion file's stored calibration is then used) or give the static Nexus "
+        "calibrated on"), stacklevel=3)
+
+
 def _quoted(assignments: str) -> list[str]:
     """``"LFootFlat=1, RFootFlat=1"`` -> ``["'LFootFlat': 1", "'RFootFlat': 1"]``."""
     return [f"'{k}': {v}" for k, _, v in (a.partition("=") for a in assignments.split(", "))]
@@ -407,6 +456,8 @@ def calibrate_with_sources(
         warnings.simplefilter("ignore", DefaultParameterWarning)  # warned once above
         resolve_subject(cli=inputs, required=REQUIRED_PARAMETERS)  # names what is missing
     out = calibrate(static, inputs)
+    if dynamic is not None:
+        _check_motion_calibration(static, dynamic, out, inputs, later, cli_map)
     for k, v in later.items():
         if k not in out or (out[k] == 0.0 and v != 0.0 and k not in cli_map):
             out[k] = v
