@@ -141,9 +141,9 @@ def compute_kinetics(
     acceleration : {"gcv-spline", "five-point", "quintic-spline"}
         How the segments' centres of mass are differentiated twice
         (:func:`gaitangles.kinetics.dynamics.solve_segment`): the default, Woltring's
-        quintic smoothing spline with its smoothing chosen by GCV for each segment,
-        reproduces Nexus on 21 of the 22 files (docs/validation-kinetics.md compares
-        the three).
+        quintic smoothing spline with its smoothing chosen by GCV for each segment
+        (searched as GCVSPL searches it), reproduces Nexus within the acceptance on all
+        22 files, at the goal on 17 (docs/validation-kinetics.md compares the three).
 
     Returns
     -------

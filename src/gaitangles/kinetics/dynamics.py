@@ -13,8 +13,10 @@ reproduce Nexus (docs/kinetics.md):
 
 * centres of mass: foot ``AJC - 0.5 * S_foot * z_foot`` (``S_foot`` the foot bone's
   scale), shank ``KJC + 0.433 (AJC - KJC)``, thigh ``HJC + 0.433 (KJC - HJC)``;
-* derivatives: the centre of mass's acceleration is the five-point central difference
-  applied twice (the outputs start at the fifth frame, as Nexus's do); the angular
+* derivatives: the centre of mass's acceleration is the second derivative of Woltring's
+  quintic smoothing spline, ``p`` by GCV searched as GCVSPL searches it
+  (:func:`gcv_spline_second_derivative`, :func:`gcvspl_search`; the outputs start at the
+  fifth frame, as Nexus's do); the angular
   velocity is Plug-in Gait's own formula on frames two apart (:func:`angular_velocity_pig`)
   and the angular acceleration its central difference over frames two apart;
   ``g = 9.81 m/s^2`` along -z;
@@ -162,8 +164,9 @@ def spline_second_derivative(x: Array, rate: float) -> Array:
     return out
 
 
-#: ``log10 p`` grid of the search used before GCVSPL's own (kept for comparison in
-#: tests/test_gcv_fast.py). At its lower end the spline interpolates.
+#: ``log10 p`` grid of the search used before GCVSPL's own (:func:`gcvspl_search`), which
+#: does not use it; kept for code that compares with that rule. At its lower end the
+#: spline interpolates.
 GCV_GRID = np.arange(-6.0, 6.0001, 0.25)
 
 #: GCVSPL's search (Woltring 1986, GCVSPL.FOR, |MD| = 2): the ratio of its bracketing
