@@ -123,16 +123,19 @@ def split_cycles(events: Iterable[Event], side: str | None = None) -> tuple[Cycl
     out: list[Cycle] = []
     for s in ("L", "R") if side is None else (side,):
         strikes = [e for e in evs if e.side == s and e.label == EVENT_LABELS[0]]
-        offs = np.array([e.time for e in evs if e.side == s and e.label == EVENT_LABELS[1]])
+        offs = np.array([e.time for e in evs if e.side == s and e.label == EVENT_LABELS[1]],
+                        dtype=np.float64)
+        # the first foot off after each strike (time-sorted: a binary search per cycle)
+        nxt = np.searchsorted(offs, [e.time for e in strikes[:-1]], side="right")
+        first_off = [float(offs[i]) if i < offs.size else float("nan") for i in nxt.tolist()]
         k = 0
-        for a, b in zip(strikes[:-1], strikes[1:], strict=False):
+        for a, b, fo in zip(strikes[:-1], strikes[1:], first_off, strict=False):
             if not b.time > a.time:
                 continue
-            inside = offs[(offs > a.time) & (offs < b.time)]
             k += 1
             out.append(Cycle(side=s, index=k, start=a.time, end=b.time,
                              start_frame=a.frame, end_frame=b.frame,
-                             foot_off=float(inside[0]) if inside.size else float("nan")))
+                             foot_off=fo if fo < b.time else float("nan")))
     return tuple(out)
 
 

@@ -590,6 +590,32 @@ CYCLE_SECONDS_RANGE: tuple[float, float] = (0.4, 3.0)
 _SIDE_WORD = {"L": "left", "R": "right"}
 
 
+def _kind_times(evs: Sequence[Event]) -> dict[tuple[str, str], NDArray[np.float64]]:
+    """Sorted times (s) of each (side, label) among foot events: the arrays the per-event
+    checks search (``np.searchsorted``) instead of scanning every event per stride."""
+    lists: dict[tuple[str, str], list[float]] = {(s, lab): [] for s in "LR"
+                                                 for lab in EVENT_LABELS}
+    for e in evs:
+        key = (e.side, e.label)
+        if key in lists:
+            lists[key].append(e.time)  # type: ignore[index]
+    return {k: np.sort(np.array(v, dtype=np.float64)) for k, v in lists.items()}
+
+
+def _count_between(
+    times: NDArray[np.float64], start: NDArray[np.float64], end: NDArray[np.float64]
+) -> NDArray[np.int64]:
+    """How many of the sorted ``times`` lie strictly between each ``start`` and ``end``.
+
+    Shapes (n,), (k,), (k,) -> (k,); 0 where ``start < end`` does not hold (NaN included).
+    """
+    with np.errstate(invalid="ignore"):
+        ok = start < end
+    n = (np.searchsorted(times, end, side="left")
+         - np.searchsorted(times, start, side="right"))
+    return np.where(ok, n, 0).astype(np.int64)
+
+
 def stride_problems(
     strides: Sequence[tuple[str, float, float]], events: Iterable[Event]
 ) -> dict[int, str]:
@@ -623,14 +649,22 @@ def stride_problems(
         Position in ``strides`` of each failing stride -> the reason, in words.
     """
     evs = foot_events(events)
-    first = {s: min((e.time for e in evs if e.side == s), default=np.inf) for s in "LR"}
+    times = _kind_times(evs)
+    first = {s: min((float(t[0]) for lab in EVENT_LABELS if (t := times[(s, lab)]).size),
+                    default=np.inf) for s in "LR"}
+    starts = np.array([st for _, st, _ in strides], dtype=np.float64)
+    ends = np.array([en for _, _, en in strides], dtype=np.float64)
+    left = np.array([side == "L" for side, _, _ in strides], dtype=bool)
+    # the events of each kind strictly inside each stride, by binary search: O((n + k) log n)
+    count = {key: _count_between(t, starts, ends) for key, t in times.items()}
+    fs, fo = EVENT_LABELS
+    own_fos = np.where(left, count[("L", fo)], count[("R", fo)]).tolist()
+    opp_fss = np.where(left, count[("R", fs)], count[("L", fs)]).tolist()
+    opp_fos = np.where(left, count[("R", fo)], count[("L", fo)]).tolist()
     problems: dict[int, str] = {}
-    for k, (side, start, end) in enumerate(strides):
+    for k, (side, start_k, _) in enumerate(strides):
         other = "R" if side == "L" else "L"
-        inside = [e for e in evs if start < e.time < end]
-        own_fo = sum(1 for e in inside if e.side == side and e.label == EVENT_LABELS[1])
-        opp_fs = sum(1 for e in inside if e.side == other and e.label == EVENT_LABELS[0])
-        opp_fo = sum(1 for e in inside if e.side == other and e.label == EVENT_LABELS[1])
+        own_fo, opp_fs, opp_fo = own_fos[k], opp_fss[k], opp_fos[k]
         sw, ow = _SIDE_WORD[side], _SIDE_WORD[other]
         counts = f"{own_fo} {sw} foot offs, {opp_fs} {ow} foot strikes inside"
         if not np.isfinite(first[other]):  # the other side is not labelled at all
@@ -645,7 +679,7 @@ def stride_problems(
             problems[k] = f"no {ow} foot strike inside it"
         elif opp_fo >= 2:
             problems[k] = f"{opp_fo} {ow} foot offs inside it"
-        elif opp_fo == 0 and first[other] < start:
+        elif opp_fo == 0 and first[other] < start_k:
             problems[k] = f"no {ow} foot off inside it"
     ok = [end - start for k, (_, start, end) in enumerate(strides) if k not in problems]
     median = float(np.median(ok)) if ok else float("nan")

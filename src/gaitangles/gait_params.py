@@ -189,20 +189,30 @@ def complete_cycles(
         return [e for e in evs if e.side == s and e.label == label]
 
     strikes = of(side, EVENT_LABELS[0])
-    offs = of(side, EVENT_LABELS[1])
-    o_strikes = of(other, EVENT_LABELS[0])
-    o_offs = of(other, EVENT_LABELS[1])
+    a_t = np.array([e.time for e in strikes[:-1]], dtype=np.float64)
+    b_t = np.array([e.time for e in strikes[1:]], dtype=np.float64)
 
-    def first(items: list[Event], a: Event, b: Event) -> Event | None:
-        return next((e for e in items if a.time < e.time < b.time), None)
+    def firsts(items: list[Event]) -> list[Event | None]:
+        # per strike pair, the first of ``items`` (time-sorted) strictly inside it: a
+        # binary search per pair, not a scan of every event
+        t = np.array([e.time for e in items], dtype=np.float64)
+        i = np.searchsorted(t, a_t, side="right")
+        inside = i < t.size
+        with np.errstate(invalid="ignore"):
+            inside[inside] = t[i[inside]] < b_t[inside]
+        return [items[j] if ok else None for j, ok in zip(i.tolist(), inside.tolist(),
+                                                        strict=True)]
+
+    o_offs, o_strikes, offs = (firsts(of(s, lab)) for s, lab in (
+        (other, EVENT_LABELS[1]), (other, EVENT_LABELS[0]), (side, EVENT_LABELS[1])))
 
     out: list[GaitCycle] = []
     k = 0
-    for a, b in zip(strikes[:-1], strikes[1:], strict=False):
+    for p, (a, b) in enumerate(zip(strikes[:-1], strikes[1:], strict=False)):
         if not b.time > a.time:
             continue
         k += 1
-        ofo, ofs, fo = first(o_offs, a, b), first(o_strikes, a, b), first(offs, a, b)
+        ofo, ofs, fo = o_offs[p], o_strikes[p], offs[p]
         if ofo is None or ofs is None or fo is None or (side, a.time) in implausible:
             continue
         if not ofo.time < ofs.time < fo.time:
@@ -405,11 +415,82 @@ def heading_changes(headings: Mapping[tuple[str, int], float]) -> dict[tuple[str
     out: dict[tuple[str, int], tuple[float, str]] = {}
     if h.size < 2:
         return out
-    diff = np.abs((h[:, None] - h[None, :] + 180.0) % 360.0 - 180.0)
-    for i, k in enumerate(keys):
-        j = int(np.argmax(diff[i]))
-        out[k] = (float(diff[i, j]), f"{SIDES[keys[j][0]]} cycle {keys[j][1]}")
+    change, other = _farthest_headings(h)
+    for k, c, j in zip(keys, change.tolist(), other.tolist(), strict=True):
+        out[k] = (c, f"{SIDES[keys[j][0]]} cycle {keys[j][1]}")
     return out
+
+
+def _circular_diff(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``|a - b|`` around the circle, degrees in [0, 180] (the formula of the change)."""
+    return np.abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+#: Headings this close (deg) to a cycle's opposite direction are all evaluated exactly.
+_ANTIPODE_SLACK_DEG = 1e-6
+
+
+def _farthest_headings(h: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                        NDArray[np.int64]]:
+    """For each heading, the largest circular difference to any heading, and whose.
+
+    The same as the row maxima (and first argmax) of the full ``(n, n)`` matrix of
+    :func:`_circular_diff`, in O(n log n) time and O(n) memory: the heading farthest from
+    ``h[i]`` is the one nearest its opposite direction, so only the distinct headings next
+    to the opposite direction in sorted order (and any that tie with them) are evaluated.
+
+    Parameters
+    ----------
+    h : ndarray, shape (n,)
+        Finite headings, degrees.
+
+    Returns
+    -------
+    change : ndarray, shape (n,)
+        Degrees, 0..180.
+    other : ndarray of int, shape (n,)
+        The first index (in ``h``'s order) of a heading at that difference.
+    """
+    n = h.size
+    # distinct headings on the circle, sorted by their angle in [-180, 180)
+    w = (h + 180.0) % 360.0 - 180.0
+    order = np.lexsort((h, w))
+    ws, hs = w[order], h[order]
+    new = np.ones(n, dtype=bool)
+    new[1:] = hs[1:] != hs[:-1]
+    starts = np.flatnonzero(new)
+    u_h, u_w = hs[starts], ws[starts]  # one per distinct heading value
+    u_first = np.minimum.reduceat(order, starts)  # its first index in h
+    m = u_h.size
+    anti = np.where(w >= 0.0, w - 180.0, w + 180.0)
+    lo = np.searchsorted(u_w, anti - _ANTIPODE_SLACK_DEG, side="left") - 1
+    hi = np.searchsorted(u_w, anti + _ANTIPODE_SLACK_DEG, side="right")
+    change = np.full(n, -np.inf)
+    # the window lo..hi around each opposite direction (cyclic), evaluated exactly
+    width = int((hi - lo).max()) + 1
+    for step in range(min(width, m)):
+        j = (lo + step) % m
+        live = lo + step <= hi
+        change = np.where(live, np.maximum(change, _circular_diff(h, u_h[j])), change)
+    other = np.full(n, n, dtype=np.int64)
+    # every distinct heading at the maximum: the window's, then outward on either side
+    # while the difference stays at the maximum (it only falls away from the opposite)
+    for direction, edge in ((-1, lo), (1, hi)):
+        j = edge.copy()
+        steps = np.zeros(n, dtype=np.int64)
+        live = np.ones(n, dtype=bool)
+        while live.any():
+            jm = j % m
+            d = _circular_diff(h, u_h[jm])
+            live &= (d == change) & (steps < m)
+            other = np.where(live, np.minimum(other, u_first[jm]), other)
+            j += direction
+            steps += 1
+    for step in range(min(width, m)):
+        j = (lo + step) % m
+        tie = (lo + step <= hi) & (_circular_diff(h, u_h[j]) == change)
+        other = np.where(tie, np.minimum(other, u_first[j]), other)
+    return change, other
 
 
 def turning_message(
@@ -473,15 +554,17 @@ def cycle_parameters(
     if support_unit not in ("s", "%"):
         raise ValueError(f"support_unit must be 's' or '%', got {support_unit!r}")
     side, other = cycle.side, ("R" if cycle.side == "L" else "L")
-    p = _marker(trial, side, foot_marker) / 1000.0
-    q = _marker(trial, other, foot_marker) / 1000.0
+    p = _marker(trial, side, foot_marker)
+    q = _marker(trial, other, foot_marker)
     idx = [_sample(trial, e) for e in (cycle.start, cycle.end, cycle.opposite_foot_strike)]
     if min(idx) < 0 or max(idx) >= trial.n_frames:
         raise EventError(
             f"{trial.source or trial.name}: {SIDES[side]} cycle {cycle.index} has an event "
             "outside the exported frames; the parameters need the marker at each strike"
         )
-    p1, p2, qo = p[idx[0]], p[idx[1]], q[idx[2]]
+    # only the three samples are scaled to m (the whole trajectory per cycle made the
+    # parameters of every cycle cost O(n_frames): quadratic in a long trial)
+    p1, p2, qo = p[idx[0]] / 1000.0, p[idx[1]] / 1000.0, q[idx[2]] / 1000.0
     rate = float(trial.rate)
     fs1, fs2 = event_time(cycle.start, rate), event_time(cycle.end, rate)
     ofo, ofs, fo = (event_time(e, rate) for e in (cycle.opposite_foot_off,
