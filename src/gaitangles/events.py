@@ -715,10 +715,32 @@ def match_events(
             if ref.size == 0 or det.size == 0:
                 out[(s, lab)] = np.zeros(0, dtype=np.int64)
                 continue
-            d = det[None, :] - ref[:, None]
-            nearest = d[np.arange(ref.size), np.argmin(np.abs(d), axis=1)]
+            nearest = _nearest_differences(ref, det)
             out[(s, lab)] = nearest[np.abs(nearest) <= max_frames].astype(np.int64)
     return out
+
+
+def _nearest_differences(
+    ref: NDArray[np.int64], det: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """``det[j] - ref[i]`` for each ``i``, ``j`` the nearest (on a tie the first in ``det``).
+
+    By binary search in the sorted distinct values of ``det`` (O((n + m) log m), not the
+    (n, m) matrix of every difference). Shapes (n,), (m,) with m >= 1 -> (n,).
+    """
+    order = np.argsort(det, kind="stable")
+    ds = det[order]
+    new = np.ones(ds.size, dtype=bool)
+    new[1:] = ds[1:] != ds[:-1]
+    starts = np.flatnonzero(new)
+    values, first = ds[starts], np.minimum.reduceat(order, starts)
+    pos = np.searchsorted(values, ref)
+    lo = np.clip(pos - 1, 0, values.size - 1)
+    hi = np.clip(pos, 0, values.size - 1)
+    d_lo, d_hi = values[lo] - ref, values[hi] - ref
+    a_lo, a_hi = np.abs(d_lo), np.abs(d_hi)
+    pick_hi = (a_hi < a_lo) | ((a_hi == a_lo) & (first[hi] < first[lo]))
+    return np.where(pick_hi, d_hi, d_lo)
 
 
 def gait_events(
@@ -781,10 +803,12 @@ def detection_accuracy(
             n_ref[k] = n_ref.get(k, 0) + sum(1 for e in ref if (e.side, e.label) == k)
             rf = np.array([e.frame for e in ref if (e.side, e.label) == k])
             dfr = np.array([e.frame for e in det if (e.side, e.label) == k])
+            unmatched = dfr.size
             if rf.size:
                 dfr = dfr[(dfr > rf.min()) & (dfr < rf.max())]
-            unmatched = [f for f in dfr if rf.size == 0 or np.abs(rf - f).min() > lim]
-            extra[k] = extra.get(k, 0) + len(unmatched)
+                unmatched = int(np.count_nonzero(
+                    np.abs(_nearest_differences(dfr, rf)) > lim)) if dfr.size else 0
+            extra[k] = extra.get(k, 0) + unmatched
     out: dict[str, dict[str, float]] = {}
     for k, diff in diffs.items():
         a = np.abs(np.array(diff))
