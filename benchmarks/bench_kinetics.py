@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_kinetics.py [--frames 10000 100000] [--repeat 5]
+    python benchmarks/bench_kinetics.py [--frames 10000 100000] [--repeat 5] [--no-kinetics]
 
 The input is the shipped real trial (gaitangles.example_path(): 4 force plates, 1000 Hz
 analogs) with its markers and analog samples tiled to n frames. Kinetics get the trial
@@ -12,7 +12,12 @@ in the same process on the same trial, is the nexus angle computation
 (``compute_angles(trial, "nexus")``). The three are timed in turn, ``--repeat`` rounds,
 best of each; the ratio is the time over the angles' time (issue 12 asks for kinetics
 <= 3; issue 15 item 5 for kinetics, gait parameters and gap filling to keep the figures:
-gap filling's ratio is ``bench_fill.py``'s).
+gap filling's ratio is ``bench_fill.py``'s). The gait cycles of the tiled events
+(``gait_cycles``: the split and the stride checks that ``cycles`` and ``report`` run) are
+timed too. The last lines give each ratio's growth from the smallest to the largest
+``--frames``: a ratio that stays flat grows as the angles do, linearly (the per-event steps
+were O(n_events^2) until issue 15 item 5: 0.73 at 10^4 frames, 3.95 at 10^5).
+``--no-kinetics`` leaves the kinetics out (the slowest row).
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ import numpy as np
 from _common import machine
 
 import gaitangles as ga
+from gaitangles.cycles import gait_cycles
+from gaitangles.events import trial_events
 from gaitangles.gait_params import gait_parameters
 from gaitangles.kinetics import compute_kinetics
 from gaitangles.pipeline import compute_angles
@@ -68,24 +75,39 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, nargs="+", default=[10_000, 100_000])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--no-kinetics", action="store_true", help="leave the kinetics out")
     args = ap.parse_args()
     print(f"machine: {machine()}")
     print(f"{'frames':>9} {'computation':<28} {'ms':>9} {'frames/s':>11} {'ratio':>7}")
+    ratios: dict[int, dict[str, float]] = {}
     for n in args.frames:
         trial = tiled_trial(n)
         walked = tiled_trial(n, events=True)
+        fns: dict[str, Callable[[], Any]] = {
+            "angles (nexus, baseline)": lambda t=trial: compute_angles(t, "nexus"),
+            "kinetics": lambda t=trial: compute_kinetics(t),
+            "gait parameters (all cycles)": lambda t=walked: gait_parameters(
+                t, all_cycles=True),
+            "gait cycles (split, checks)": lambda t=walked: gait_cycles(
+                trial_events(t), warn=False),
+        }
+        if args.no_kinetics:
+            del fns["kinetics"]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            best = interleaved({
-                "angles (nexus, baseline)": lambda t=trial: compute_angles(t, "nexus"),
-                "kinetics": lambda t=trial: compute_kinetics(t),
-                "gait parameters (all cycles)": lambda t=walked: gait_parameters(
-                    t, all_cycles=True),
-            }, args.repeat)
+            best = interleaved(fns, args.repeat)
         base = best["angles (nexus, baseline)"]
+        ratios[n] = {name: sec / base for name, sec in best.items()}
         for name, sec in best.items():
             print(f"{n:>9} {name:<28} {sec * 1e3:>9.1f} {n / sec:>11,.0f} "
                   f"{sec / base:>7.2f}")
+    lo, hi = min(ratios), max(ratios)
+    if hi > lo:
+        print(f"growth of each ratio from {lo} to {hi} frames (1.00 = linear, as the angles):")
+        for name in ratios[lo]:
+            if name != "angles (nexus, baseline)":
+                print(f"  {name:<28} {ratios[lo][name]:.2f} -> {ratios[hi][name]:.2f}: "
+                      f"x{ratios[hi][name] / ratios[lo][name]:.2f}")
 
 
 if __name__ == "__main__":
