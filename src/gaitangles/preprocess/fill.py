@@ -248,18 +248,25 @@ def _valid(x: NDArray[np.float64]) -> NDArray[np.bool_]:
 def _context(valid: NDArray[np.bool_], start: int, stop: int, want: int) -> NDArray[np.intp]:
     """Up to ``want`` valid frame indices before ``start`` and after ``stop`` (sorted).
 
-    Searched in a window first (8 ``want`` frames each side), so that a long trial costs
-    O(gap) per gap, then over the whole trial when the window holds too few.
+    Searched in a window first (8 ``want`` frames each side), widened fourfold while it
+    holds too few (up to the whole trial), so that a gap costs O(gap + the distance to its
+    context samples), never O(n_frames) per gap.
     """
+    n = len(valid)
     reach = 8 * want
-    lo = max(start - reach, 0)
-    before = np.flatnonzero(valid[lo:start])[-want:] + lo
-    if len(before) < want and lo > 0:
-        before = np.flatnonzero(valid[:start])[-want:]
-    hi = min(stop + reach, len(valid))
-    after = np.flatnonzero(valid[stop:hi])[:want] + stop
-    if len(after) < want and hi < len(valid):
-        after = np.flatnonzero(valid[stop:])[:want] + stop
+    while True:
+        lo = max(start - reach, 0)
+        before = np.flatnonzero(valid[lo:start])[-want:] + lo
+        if len(before) >= want or lo == 0:
+            break
+        reach *= 4
+    reach = 8 * want
+    while True:
+        hi = min(stop + reach, n)
+        after = np.flatnonzero(valid[stop:hi])[:want] + stop
+        if len(after) >= want or hi == n:
+            break
+        reach *= 4
     return np.concatenate((before, after))
 
 
@@ -446,15 +453,16 @@ def rigid_fill(
     x = markers[target]
     n = len(x)
     want = (stop - start) // 2 + 5
-    # the frames valid for the target and every donor, in a window around the gap
+    # the frames valid for the target and every donor, in a window around the gap (an
+    # array of the window only: one of the whole trial per gap made a long trial's fill
+    # O(n_frames) per gap)
     lo, hi = max(start - 8 * want, 0), min(stop + 8 * want, n)
-    ok = np.zeros(n, dtype=bool)
-    ok[lo:hi] = np.all(np.isfinite(x[lo:hi]), axis=1)
+    ok = np.all(np.isfinite(x[lo:hi]), axis=1)
     for d in donors:
-        ok[lo:hi] &= np.all(np.isfinite(markers[d][lo:hi]), axis=1)
+        ok &= np.all(np.isfinite(markers[d][lo:hi]), axis=1)
     ref_i = start - 1 if start > 0 else stop
     span = np.arange(start, stop)
-    idx = _context(ok, start, stop, want)
+    idx = _context(ok, start - lo, stop - lo, want) + lo
     frames = np.concatenate((idx, span))
     cur = np.stack([markers[d][frames] for d in donors], axis=1)  # (f, k, 3)
     ref = np.stack([markers[d][ref_i] for d in donors])
