@@ -1,6 +1,6 @@
 """pyCGM 1.0 (pip install pycgm) vs gaitangles on the same trial, same process.
 
-    python benchmarks/bench_pycgm.py [--no-kinetics]
+    python benchmarks/bench_pycgm.py [--no-kinetics] [--repeat 5]
 
 pyCGM is a benchmark-only comparison: ``pip install pycgm`` into the environment you run
 this from; it is not a dependency of gaitangles (not in pyproject.toml) and nothing else
@@ -44,6 +44,7 @@ from typing import Any
 import _synth
 import numpy as np
 from _timing import best_of, row
+from bench_kinetics import interleaved
 
 from gaitangles.io import read_trial
 from gaitangles.io.c3d import read_c3d
@@ -95,7 +96,7 @@ def pycgm_kinetics(joint_centres: list[dict[str, Any]], body_mass: float,
                  "(PYCGM_SEGMENTS)")
 
 
-def kinetics(motion: Any, cal: dict[str, Any], motion_path: Path) -> None:
+def kinetics(motion: Any, cal: dict[str, Any], motion_path: Path, repeat: int) -> None:
     """The kinetics rows (see the module docstring)."""
     from pyCGM_Single import pycgmCalc
 
@@ -109,14 +110,14 @@ def kinetics(motion: Any, cal: dict[str, Any], motion_path: Path) -> None:
                                       formatData=False, returnjoints=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        base = best_of(lambda: compute_kinetics(trial), repeat=3)
         ours = compute_kinetics(trial)
-    print(f"\nkinetics ({n} frames, body mass {body_mass:g} kg; pyCGM's and Nexus's "
-          f"{trial.subject.get('Bodymass')} kg)")
-    print(row("gaitangles compute_kinetics (baseline)", base, n, base))
     with tempfile.TemporaryDirectory() as tmp:
         com, how = pycgm_kinetics(jcs, body_mass, Path(tmp))
-        t_com = best_of(lambda: pycgm_kinetics(jcs, body_mass, Path(tmp)), repeat=3)
+
+        def ours_kinetics() -> None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                compute_kinetics(trial)
 
         def both() -> None:
             with quiet():
@@ -124,9 +125,16 @@ def kinetics(motion: Any, cal: dict[str, Any], motion_path: Path) -> None:
                                             formatData=False, returnjoints=True)
             pycgm_kinetics(j, body_mass, Path(tmp))
 
-        t_all = best_of(both, repeat=3)
-    print(row("pyCGM 1.0 calcKinetics (centre of mass)", t_com, n, base))
-    print(row("pyCGM 1.0 calcAngles + calcKinetics", t_all, n, base))
+        # timed in turn, best of each over the rounds, so that the load slows all alike
+        best = interleaved({"ours": ours_kinetics,
+                            "com": lambda: pycgm_kinetics(jcs, body_mass, Path(tmp)),
+                            "all": both}, repeat)
+    base = best["ours"]
+    print(f"\nkinetics ({n} frames, body mass {body_mass:g} kg; pyCGM's and Nexus's "
+          f"{trial.subject.get('Bodymass')} kg; best of {repeat} interleaved rounds)")
+    print(row("gaitangles compute_kinetics (baseline)", base, n, base))
+    print(row("pyCGM 1.0 calcKinetics (centre of mass)", best["com"], n, base))
+    print(row("pyCGM 1.0 calcAngles + calcKinetics", best["all"], n, base))
     print(f"pyCGM's segments.csv: {how}")
     print(f"gaitangles computes {len(ours.outputs)} outputs "
           f"({', '.join(sorted(ours.outputs)[:4])}...): forces, moments, powers of "
@@ -149,6 +157,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--no-kinetics", action="store_true", help="the angles only")
+    ap.add_argument("--repeat", type=int, default=5, help="rounds of the kinetics timing")
     args = ap.parse_args()
     folder = _synth.REAL_DATA / "pyCGM" / "Test_Files"
     motion_path = folder / "Movement_trial.c3d"
@@ -189,7 +198,7 @@ def main() -> None:
     print(f"pyCGM 1.0: {n / base:.0f} frames/s; gaitangles fast read + angles is "
           f"{base / t:.0f}x faster, with ezc3d {base / t2:.0f}x")
     if not args.no_kinetics:
-        kinetics(motion, cal, motion_path)
+        kinetics(motion, cal, motion_path, args.repeat)
 
 
 if __name__ == "__main__":
