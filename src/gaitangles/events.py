@@ -590,6 +590,32 @@ CYCLE_SECONDS_RANGE: tuple[float, float] = (0.4, 3.0)
 _SIDE_WORD = {"L": "left", "R": "right"}
 
 
+def _kind_times(evs: Sequence[Event]) -> dict[tuple[str, str], NDArray[np.float64]]:
+    """Sorted times (s) of each (side, label) among foot events: the arrays the per-event
+    checks search (``np.searchsorted``) instead of scanning every event per stride."""
+    lists: dict[tuple[str, str], list[float]] = {(s, lab): [] for s in "LR"
+                                                 for lab in EVENT_LABELS}
+    for e in evs:
+        key = (e.side, e.label)
+        if key in lists:
+            lists[key].append(e.time)  # type: ignore[index]
+    return {k: np.sort(np.array(v, dtype=np.float64)) for k, v in lists.items()}
+
+
+def _count_between(
+    times: NDArray[np.float64], start: NDArray[np.float64], end: NDArray[np.float64]
+) -> NDArray[np.int64]:
+    """How many of the sorted ``times`` lie strictly between each ``start`` and ``end``.
+
+    Shapes (n,), (k,), (k,) -> (k,); 0 where ``start < end`` does not hold (NaN included).
+    """
+    with np.errstate(invalid="ignore"):
+        ok = start < end
+    n = (np.searchsorted(times, end, side="left")
+         - np.searchsorted(times, start, side="right"))
+    return np.where(ok, n, 0).astype(np.int64)
+
+
 def stride_problems(
     strides: Sequence[tuple[str, float, float]], events: Iterable[Event]
 ) -> dict[int, str]:
@@ -623,14 +649,22 @@ def stride_problems(
         Position in ``strides`` of each failing stride -> the reason, in words.
     """
     evs = foot_events(events)
-    first = {s: min((e.time for e in evs if e.side == s), default=np.inf) for s in "LR"}
+    times = _kind_times(evs)
+    first = {s: min((float(t[0]) for lab in EVENT_LABELS if (t := times[(s, lab)]).size),
+                    default=np.inf) for s in "LR"}
+    starts = np.array([st for _, st, _ in strides], dtype=np.float64)
+    ends = np.array([en for _, _, en in strides], dtype=np.float64)
+    left = np.array([side == "L" for side, _, _ in strides], dtype=bool)
+    # the events of each kind strictly inside each stride, by binary search: O((n + k) log n)
+    count = {key: _count_between(t, starts, ends) for key, t in times.items()}
+    fs, fo = EVENT_LABELS
+    own_fos = np.where(left, count[("L", fo)], count[("R", fo)]).tolist()
+    opp_fss = np.where(left, count[("R", fs)], count[("L", fs)]).tolist()
+    opp_fos = np.where(left, count[("R", fo)], count[("L", fo)]).tolist()
     problems: dict[int, str] = {}
-    for k, (side, start, end) in enumerate(strides):
+    for k, (side, start_k, _) in enumerate(strides):
         other = "R" if side == "L" else "L"
-        inside = [e for e in evs if start < e.time < end]
-        own_fo = sum(1 for e in inside if e.side == side and e.label == EVENT_LABELS[1])
-        opp_fs = sum(1 for e in inside if e.side == other and e.label == EVENT_LABELS[0])
-        opp_fo = sum(1 for e in inside if e.side == other and e.label == EVENT_LABELS[1])
+        own_fo, opp_fs, opp_fo = own_fos[k], opp_fss[k], opp_fos[k]
         sw, ow = _SIDE_WORD[side], _SIDE_WORD[other]
         counts = f"{own_fo} {sw} foot offs, {opp_fs} {ow} foot strikes inside"
         if not np.isfinite(first[other]):  # the other side is not labelled at all
@@ -645,7 +679,7 @@ def stride_problems(
             problems[k] = f"no {ow} foot strike inside it"
         elif opp_fo >= 2:
             problems[k] = f"{opp_fo} {ow} foot offs inside it"
-        elif opp_fo == 0 and first[other] < start:
+        elif opp_fo == 0 and first[other] < start_k:
             problems[k] = f"no {ow} foot off inside it"
     ok = [end - start for k, (_, start, end) in enumerate(strides) if k not in problems]
     median = float(np.median(ok)) if ok else float("nan")
@@ -681,10 +715,32 @@ def match_events(
             if ref.size == 0 or det.size == 0:
                 out[(s, lab)] = np.zeros(0, dtype=np.int64)
                 continue
-            d = det[None, :] - ref[:, None]
-            nearest = d[np.arange(ref.size), np.argmin(np.abs(d), axis=1)]
+            nearest = _nearest_differences(ref, det)
             out[(s, lab)] = nearest[np.abs(nearest) <= max_frames].astype(np.int64)
     return out
+
+
+def _nearest_differences(
+    ref: NDArray[np.int64], det: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """``det[j] - ref[i]`` for each ``i``, ``j`` the nearest (on a tie the first in ``det``).
+
+    By binary search in the sorted distinct values of ``det`` (O((n + m) log m), not the
+    (n, m) matrix of every difference). Shapes (n,), (m,) with m >= 1 -> (n,).
+    """
+    order = np.argsort(det, kind="stable")
+    ds = det[order]
+    new = np.ones(ds.size, dtype=bool)
+    new[1:] = ds[1:] != ds[:-1]
+    starts = np.flatnonzero(new)
+    values, first = ds[starts], np.minimum.reduceat(order, starts)
+    pos = np.searchsorted(values, ref)
+    lo = np.clip(pos - 1, 0, values.size - 1)
+    hi = np.clip(pos, 0, values.size - 1)
+    d_lo, d_hi = values[lo] - ref, values[hi] - ref
+    a_lo, a_hi = np.abs(d_lo), np.abs(d_hi)
+    pick_hi = (a_hi < a_lo) | ((a_hi == a_lo) & (first[hi] < first[lo]))
+    return np.where(pick_hi, d_hi, d_lo)
 
 
 def gait_events(
@@ -747,10 +803,12 @@ def detection_accuracy(
             n_ref[k] = n_ref.get(k, 0) + sum(1 for e in ref if (e.side, e.label) == k)
             rf = np.array([e.frame for e in ref if (e.side, e.label) == k])
             dfr = np.array([e.frame for e in det if (e.side, e.label) == k])
+            unmatched = dfr.size
             if rf.size:
                 dfr = dfr[(dfr > rf.min()) & (dfr < rf.max())]
-            unmatched = [f for f in dfr if rf.size == 0 or np.abs(rf - f).min() > lim]
-            extra[k] = extra.get(k, 0) + len(unmatched)
+                unmatched = int(np.count_nonzero(
+                    np.abs(_nearest_differences(dfr, rf)) > lim)) if dfr.size else 0
+            extra[k] = extra.get(k, 0) + unmatched
     out: dict[str, dict[str, float]] = {}
     for k, diff in diffs.items():
         a = np.abs(np.array(diff))
