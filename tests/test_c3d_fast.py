@@ -9,6 +9,7 @@ and SGI variants are built here byte by byte from them and ezc3d must read them 
 from __future__ import annotations
 
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -363,11 +364,14 @@ def test_synthetic_formats_match_ezc3d_and_the_written_values(synthetic, process
     path = folder / f"p{processor}_{'int' if iscale else 'float'}.c3d"
     path.write_bytes(transcode(intel.read_bytes(), processor, iscale))
     fast = read_c3d_fast(path, analogs=True)
-    # the column-by-column decoding of long trials gives the same trial
+    # the block-by-block decoding of long trials gives the same trial, blocks of one
+    # frame and blocks that do not divide the frames
     import gaitangles.io.c3d_fast as c3d_fast
 
     monkeypatch.setattr(c3d_fast, "_SMALL", 0)
-    assert_same_trial(fast, read_c3d_fast(path, analogs=True), analogs=True)
+    for block in (1, 7 * N_POINTS):
+        monkeypatch.setattr(c3d_fast, "_BLOCK", block)
+        assert_same_trial(fast, read_c3d_fast(path, analogs=True), analogs=True)
     monkeypatch.undo()
     if processor == 86:
         # ezc3d 1.7 refuses MIPS files ("not supported yet"): the reference is the same
@@ -695,6 +699,129 @@ def test_segment_medians_equal_numpy_median(rng: np.random.Generator) -> None:
         assert list(got) == list(expected)
         for k, v in expected.items():
             assert got[k] == pytest.approx(v, rel=1e-12), (n, k)
+
+
+def _unit_decision(problem: str | None) -> str | None:
+    """What the unit check decided: None (the unit fits) or the unit it suggests."""
+    if problem is None:
+        return None
+    import re
+
+    found = re.search(r"fit '(\w+)'", problem)
+    return found.group(1) if found else "none fits"
+
+
+#: (factor applied to markers in mm, declared unit): the unit right, and off by 10, 100,
+#: 1000 either way (what a file declaring the wrong POINT:UNITS gives the reader)
+MIS_SCALED = ((1.0, "mm"), (1000.0, "m"), (10.0, "cm"), (0.001, "mm"), (0.1, "mm"),
+              (100.0, "dm"))
+
+
+@pytest.mark.reference
+def test_unit_check_on_a_sample_decides_as_on_every_frame(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The readers' unit check measures a long trial on evenly spaced frames: on every
+    real file, samples of 16, 64 and 200 frames (the sample itself, not the every-frame
+    fallback) decide what every frame decides, the right unit and every mis-scaling, and
+    give segment medians within 3 % of every frame's."""
+    import gaitangles.io._common as common
+
+    if not REAL_C3D:
+        pytest.skip("../shared/data is absent on this machine")
+    monkeypatch.setattr(common, "UNIT_CHECK_MIN_VALID", 1)  # never fall back
+    sampled = 0
+    for path in REAL_C3D:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            markers = dict(read_c3d_fast(path).markers)
+        full = common._median_lengths(markers)
+        n = next(iter(markers.values())).shape[0]
+        for sample in (16, 64, 200):
+            if n <= sample:
+                continue
+            sampled += 1
+            part = common._median_lengths(markers, sample)
+            assert list(part) == list(full), (path, sample)
+            for k, v in full.items():
+                assert part[k] == pytest.approx(v, rel=0.03), (path, sample, k)
+            for factor, unit in MIS_SCALED:
+                scaled = {k: v * factor for k, v in markers.items()}
+                assert _unit_decision(common.segment_length_problem(scaled, unit, sample)) \
+                    == _unit_decision(common.segment_length_problem(scaled, unit, None)), (
+                        path, sample, factor, unit)
+    assert sampled >= 90  # most files are sampled at all three sizes
+
+
+def test_unit_check_sample_on_long_synthetic_trials(rng: np.random.Generator) -> None:
+    """A 200 000-frame trial (segment lengths varying +-20 % over the trial, gaps): the
+    4096-frame sample decides as every frame for the right unit and each mis-scaling; a
+    marker present in 0.5 % of the frames makes the check measure every frame (the
+    sample would hold too few of its lengths), so the answers are identical."""
+    from gaitangles.io._common import (
+        _UNIT_SEGMENTS,
+        UNIT_CHECK_FRAMES,
+        _median_lengths,
+        segment_length_problem,
+    )
+
+    n = 200_000
+    t = np.arange(n) / 100.0
+    markers: dict[str, np.ndarray] = {}
+    for i, (_, a, b) in enumerate(_UNIT_SEGMENTS):
+        length = (250.0 + 60 * i) * (1.0 + 0.2 * np.sin(2 * np.pi * t / (7.0 + i)))
+        base = rng.normal(0.0, 500.0, (n, 3))
+        direction = rng.normal(0.0, 1.0, (n, 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        markers[a], markers[b] = base, base + length[:, None] * direction
+    markers["LANK"][rng.random(n) < 0.3] = np.nan
+    for factor, unit in MIS_SCALED:
+        scaled = {k: v * factor for k, v in markers.items()}
+        assert _unit_decision(segment_length_problem(scaled, unit)) == _unit_decision(
+            segment_length_problem(scaled, unit, None)), (factor, unit)
+    full, part = _median_lengths(markers), _median_lengths(markers, UNIT_CHECK_FRAMES)
+    assert part != full  # the sample was measured, not every frame
+    for k, v in full.items():
+        assert part[k] == pytest.approx(v, rel=0.03), k
+    rare = dict(markers)
+    rare["RTIO"] = np.where((rng.random(n) < 0.005)[:, None], markers["RTIO"], np.nan)
+    assert _median_lengths(rare, UNIT_CHECK_FRAMES) == _median_lengths(rare)
+
+
+def test_a_long_mis_scaled_c3d_warns(tmp_path: Path) -> None:
+    """A 30 000-frame C3D (a real trial's segment markers tiled) declaring metres for
+    millimetre numbers: both readers warn and suggest 'mm' (the check measures a sample
+    of the frames); the same file declaring mm does not warn."""
+    from gaitangles.errors import UnitsWarning
+    from gaitangles.io._common import _UNIT_SEGMENTS
+
+    src = read_c3d_fast(shared_file("gaitalytics/test_small.c3d"))
+    labels = sorted({m for _, a, b in _UNIT_SEGMENTS for m in (a, b)})
+    n = 30_000
+    reps = -(-n // src.n_frames)
+    data = np.zeros((4, len(labels), n))
+    for j, lab in enumerate(labels):
+        data[:3, j] = np.tile(src.markers[lab].T, (1, reps))[:, :n]
+    gap = np.isnan(data[0])
+    data[:3][:, gap] = 0.0
+    data[3] = np.where(gap, -1.0, 0.0)
+    for unit, warns in (("m", True), ("mm", False)):
+        c = ezc3d.c3d()
+        c["parameters"]["POINT"]["RATE"]["value"] = [100.0]
+        c["parameters"]["POINT"]["LABELS"]["value"] = labels
+        c["parameters"]["POINT"]["UNITS"]["value"] = [unit]
+        c["data"]["points"] = data
+        path = tmp_path / f"long_{unit}.c3d"
+        c.write(str(path))
+        for engine in ("fast", "ezc3d"):
+            with warnings.catch_warnings(record=True) as got:
+                warnings.simplefilter("always")
+                t = read_trial(path, engine=engine)
+            assert t.n_frames == n
+            units = [str(w.message) for w in got if issubclass(w.category, UnitsWarning)]
+            if warns:
+                assert len(units) == 1 and "POINT:UNITS 'm' does not fit" in units[0], units
+                assert _unit_decision(units[0]) == "mm"
+            else:
+                assert units == []
 
 
 @pytest.mark.reference

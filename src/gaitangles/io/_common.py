@@ -176,27 +176,42 @@ _UNIT_SEGMENTS: tuple[tuple[str, str, str], ...] = (
 SEGMENT_RANGE_MM: tuple[float, float] = (80.0, 1500.0)
 
 
+#: Frames the unit check measures at most (:func:`segment_length_problem`).
+UNIT_CHECK_FRAMES = 4096
+
+#: Valid lengths a segment needs in the unit check's sample; fewer: every frame is used.
+UNIT_CHECK_MIN_VALID = 64
+
+
 def segment_length_problem(
-    markers: dict[str, NDArray[np.float64]], units: str
+    markers: dict[str, NDArray[np.float64]], units: str,
+    sample: int | None = UNIT_CHECK_FRAMES,
 ) -> str | None:
     """Why the marker unit looks wrong, or None.
 
     The median length over frames of each segment of :data:`_UNIT_SEGMENTS` present is
     taken (markers in mm, as the readers return them); when the median of those lengths is
     outside :data:`SEGMENT_RANGE_MM`, the declared ``POINT:UNITS`` does not fit the data.
+    A trial longer than ``sample`` frames is measured on ``sample`` evenly spaced frames
+    or a few fewer (:func:`_median_lengths`): a unit off by a factor 10 moves every
+    length 10x, and the lengths of rigid segments barely change over a trial, so a few
+    thousand frames decide what all of them decide (``tests/test_c3d_fast.py`` checks it
+    on every real file and on mis-scaled synthetic trials).
 
     Parameters
     ----------
     markers : dict of str to ndarray, shape (n_frames, 3), mm
     units : str
         The unit the file declares (``POINT:UNITS``).
+    sample : int or None
+        At most this many frames measured (None: every frame).
 
     Returns
     -------
     str or None
         The segments measured and the unit that would make them plausible.
     """
-    lengths = _median_lengths(markers)
+    lengths = _median_lengths(markers, sample)
     if not lengths:
         return None
     ordered = sorted(lengths.values())
@@ -216,23 +231,45 @@ def segment_length_problem(
             "progression axis, the Plug-in Gait model) would be wrong")
 
 
-def _median_lengths(markers: dict[str, NDArray[np.float64]]) -> dict[str, float]:
+def _median_lengths(
+    markers: dict[str, NDArray[np.float64]], sample: int | None = None
+) -> dict[str, float]:
     """Median over frames of each :data:`_UNIT_SEGMENTS` length present (frames where it
-    is missing or 0 left out): every segment in one sort (a reader calls this per file)."""
+    is missing or 0 left out): every segment in one sort (a reader calls this per file).
+
+    With ``sample``, a trial of more frames is measured on every ``ceil(n / sample)``-th
+    frame (``sample`` frames or a few fewer, evenly spaced from the first); when that
+    leaves a present segment fewer than :data:`UNIT_CHECK_MIN_VALID` valid lengths (a
+    marker missing in most frames) every frame is measured instead.
+    """
     present = [(name, a, b) for name, a, b in _UNIT_SEGMENTS if a in markers and b in markers]
     if not present:
         return {}
-    diff = np.stack([markers[a] for _, a, _ in present]) - np.stack(
-        [markers[b] for _, _, b in present])
+    n = min(markers[m].shape[0] for _, a, b in present for m in (a, b))
+    step = 1 if sample is None or n <= sample else -(-n // max(sample, 1))
+    out = _segment_medians(markers, present, step)
+    if step > 1 and (len(out) < len(present) or min(out.values(), key=lambda v: v[1])[1]
+                     < UNIT_CHECK_MIN_VALID):
+        out = _segment_medians(markers, present, 1)
+    return {name: value for name, (value, _) in out.items()}
+
+
+def _segment_medians(
+    markers: dict[str, NDArray[np.float64]], present: list[tuple[str, str, str]], step: int
+) -> dict[str, tuple[float, int]]:
+    """(median, valid count) of each present segment's length over every ``step``-th
+    frame; segments without a valid length left out."""
+    diff = np.stack([markers[a][::step] for _, a, _ in present]) - np.stack(
+        [markers[b][::step] for _, _, b in present])
     d = np.sqrt(np.einsum("snk,snk->sn", diff, diff))
     d[~(d > 0)] = np.inf  # NaN (a gap) and 0 sort last, then are not counted
     d.sort(axis=1)
     valid = np.count_nonzero(np.isfinite(d), axis=1)
-    out: dict[str, float] = {}
+    out: dict[str, tuple[float, int]] = {}
     for row, (name, _, _) in enumerate(present):
         m = int(valid[row])
         if m:
-            out[name] = float((d[row, (m - 1) // 2] + d[row, m // 2]) / 2)
+            out[name] = (float((d[row, (m - 1) // 2] + d[row, m // 2]) / 2), m)
     return out
 
 

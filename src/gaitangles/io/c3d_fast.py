@@ -439,65 +439,74 @@ def _read_points(
     """Decode some points out of the memory-mapped data section.
 
     Each point of a frame is one 16-byte (float) or 8-byte (integer) unit; viewing the
-    map as such units and copying one point column at a time moves whole units (a fancy
-    index over the float32 words is ~3x slower); columns are decoded in groups of at most
-    ``_SMALL`` samples (a short trial: one block, one decode; a long one: a column at a
-    time, so the extra memory stays one column).
+    map as such units and gathering the wanted columns moves whole units (a fancy index
+    over the float32 words is ~3x slower). A short trial (at most ``_SMALL`` samples) is
+    gathered and decoded as one block; a long one in blocks of about ``_BLOCK`` samples
+    (all the wanted columns of a run of frames), so that each block's stored words, its
+    gap masks and its float64 results stay in the CPU cache while they are decoded and
+    the data section is read once, front to back.
 
     Returns
     -------
     list of ndarray, each shape (n_frames, 3), float64
-        One per column, in order (see :func:`_decode_point`).
+        One per column, in order (see :func:`_decode_block`): C-contiguous views of one
+        ``(len(columns), n_frames, 3)`` buffer.
     """
     is_float, processor = layout.is_float, layout.processor
-    n_frames = frames.shape[0]
+    n_frames, m = frames.shape[0], len(columns)
     unit = 16 if is_float else 8
     big = processor == PROCESSOR_SGI
+    dec = is_float and processor == PROCESSOR_DEC
     word: np.dtype[Any]
-    if is_float and processor == PROCESSOR_DEC:
-        word, per = np.dtype("<u2"), 8
+    if dec:
+        word = np.dtype("<u2")
     elif is_float:
-        word, per = np.dtype(">f4" if big else "<f4"), 4
+        word = np.dtype(">f4" if big else "<f4")
     else:
-        word, per = np.dtype(">i2" if big else "<i2"), 4
-    scale = abs(layout.scale)
-    out: list[NDArray[np.float64]] = []
+        word = np.dtype(">i2" if big else "<i2")
+    scale = None if is_float else np.float64(np.float32(abs(layout.scale)))
     units = frames[:, : layout.n_points * unit].view(np.complex128 if is_float else np.int64)
-    # columns are decoded in groups of up to _SMALL samples: one decode per group
-    # (per-call overhead dominates short trials), temporaries bounded for long ones
-    per_group = max(1, _SMALL // max(n_frames, 1))
-    for lo in range(0, len(columns), per_group):
-        group = columns[lo : lo + per_group]
-        block = np.empty((len(group), n_frames), dtype=units.dtype)
-        for j, c in enumerate(group):
-            block[j] = units[:, c]
-        xyz = _decode_point(block.view(word).reshape(len(group) * n_frames, per),
-                            is_float, processor, scale)
-        out.extend(xyz.reshape(len(group), n_frames, 3))
+    take = np.asarray(columns, dtype=np.intp)
+    out = np.empty((m, n_frames, 3))
+    step = n_frames if n_frames * m <= _SMALL else max(1, _BLOCK // max(m, 1))
+    for lo in range(0, n_frames, step):
+        hi = min(lo + step, n_frames)
+        block = units[lo:hi].take(take, axis=1)  # (frames, columns) units, a copy
+        words = block.view(word).reshape(hi - lo, m, -1)
+        _decode_block(dec_to_ieee(words) if dec else words, out[:, lo:hi], scale)
     del units
-    return out
+    return list(out)
 
 
-#: Point samples decoded in one block (per-call overhead dominates short trials; beyond,
-#: one column at a time, to bound the temporaries).
+#: Point samples (frames x columns) decoded as one block: a short trial is one block (the
+#: per-call overhead dominates it).
 _SMALL = 1 << 18
 
+#: Samples per block of a long trial: the block's words, masks and float64 results stay
+#: in the CPU cache (measured: ``benchmarks/bench_long.py``).
+_BLOCK = 1 << 15
 
-def _decode_point(
-    words: NDArray[Any], is_float: bool, processor: int, scale: float
-) -> NDArray[np.float64]:
-    """One point's stored words (n_frames, 4 or 8) to (n_frames, 3) float64, NaN gaps.
 
-    A sample is a gap when its fourth word (residual) is negative or when x, y, z are
-    exactly 0 (Vicon, Motion Lab Systems), as in the ezc3d path. The result owns its
-    memory (the trial keeps it without a copy).
+def _decode_block(
+    vals: NDArray[Any], out: NDArray[np.float64], scale: np.float64 | None
+) -> None:
+    """A block's stored values (frames, columns, 4) to float64 points, written into ``out``
+    (columns, frames, 3), NaN gaps.
+
+    ``vals`` are IEEE float32 (DEC words already converted) or int16 words times
+    ``scale``. A sample is a gap when its fourth word (residual) is negative or when x, y,
+    z are exactly 0 (Vicon, Motion Lab Systems), as in the ezc3d path. Each coordinate is
+    converted by one strided cast per axis (a cast of the (frames, 3) rows is a call per
+    row inside numpy: ~10x slower), into the destination directly.
     """
-    vals = dec_to_ieee(words) if is_float and processor == PROCESSOR_DEC else words
-    xyz = vals[:, :3].astype(np.float64)
-    if not is_float:
-        xyz *= np.float64(np.float32(scale))
-    bad = vals[:, 3] < 0
-    bad |= ~xyz.any(axis=1)  # x, y and z exactly 0 (NaN counts as non-zero)
+    for k in range(3):
+        np.copyto(out[:, :, k], vals[:, :, k].T)
+    if scale is not None:
+        out *= scale
+    bad = vals[:, :, 3] < 0  # (frames, columns)
+    zero = out[:, :, 0] == 0  # x, y and z exactly 0 (NaN is not 0)
+    zero &= out[:, :, 1] == 0
+    zero &= out[:, :, 2] == 0
+    bad |= zero.T
     if bad.any():
-        xyz[bad] = np.nan
-    return xyz
+        out[bad.T] = np.nan
