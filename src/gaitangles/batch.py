@@ -433,6 +433,20 @@ def _remove(path: Path) -> None:
         pass
 
 
+#: How the parts are written (``pyarrow.parquet.write_table`` keywords), measured on a
+#: 10^6-frame frame table (``benchmarks/bench_long.py --parquet``): the float64 angles do
+#: not compress (LZ4 saved 5 % of the size, for 20-30 % more write time), dictionary
+#: encoding pays only on the trial name, min/max statistics only on the columns a reader
+#: filters on (trial, frame), and larger write batches cut per-batch overhead. Values
+#: are stored as computed (float64): float32 would halve the files but change them.
+PARQUET_OPTIONS: dict[str, Any] = {
+    "compression": "none",
+    "use_dictionary": ["trial"],
+    "write_statistics": ["trial", "frame"],
+    "write_batch_size": 65536,
+}
+
+
 def _stage_part(table: Any, path: Path) -> Path:
     """Write a Parquet part under a temporary name the readers ignore; return that name.
 
@@ -447,9 +461,7 @@ def _stage_part(table: Any, path: Path) -> Path:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = temporary_beside(path, remove_stale=False)  # _cleanup_partial did
-        # dictionary-encode only the trial name (trying it on the float columns costs
-        # more than the whole write) and LZ4: fastest of snappy / zstd / none here
-        pq.write_table(table, tmp, compression="lz4", use_dictionary=["trial"])
+        pq.write_table(table, tmp, **PARQUET_OPTIONS)
     except OSError as exc:
         if tmp is not None:
             _remove(tmp)

@@ -440,11 +440,12 @@ def _read_points(
 
     Each point of a frame is one 16-byte (float) or 8-byte (integer) unit; viewing the
     map as such units and gathering the wanted columns moves whole units (a fancy index
-    over the float32 words is ~3x slower). A short trial (at most ``_SMALL`` samples) is
-    gathered and decoded as one block; a long one in blocks of about ``_BLOCK`` samples
-    (all the wanted columns of a run of frames), so that each block's stored words, its
-    gap masks and its float64 results stay in the CPU cache while they are decoded and
-    the data section is read once, front to back.
+    over the float32 words is ~3x slower), column-major (each column's frames
+    contiguous, as the results). A short trial (at most ``_SMALL`` samples) is gathered
+    and decoded as one block; a long one in blocks of about ``_BLOCK`` samples (all the
+    wanted columns of a run of frames), so that each block's words, masks and float64
+    results stay in the CPU cache while they are decoded, and the data section is read
+    once, front to back.
 
     Returns
     -------
@@ -468,12 +469,16 @@ def _read_points(
     units = frames[:, : layout.n_points * unit].view(np.complex128 if is_float else np.int64)
     take = np.asarray(columns, dtype=np.intp)
     out = np.empty((m, n_frames, 3))
+    rows = out.reshape(m * n_frames, 3)
     step = n_frames if n_frames * m <= _SMALL else max(1, _BLOCK // max(m, 1))
     for lo in range(0, n_frames, step):
         hi = min(lo + step, n_frames)
-        block = units[lo:hi].take(take, axis=1)  # (frames, columns) units, a copy
-        words = block.view(word).reshape(hi - lo, m, -1)
-        _decode_block(dec_to_ieee(words) if dec else words, out[:, lo:hi], scale)
+        # (columns, frames) units, a copy (``ndarray.take`` would first copy the whole
+        # strided map: ~30x slower)
+        block = units[lo:hi].T[take]
+        words = block.view(word).reshape(m, hi - lo, -1)
+        _decode_block(dec_to_ieee(words) if dec else words, out[:, lo:hi], scale, rows,
+                      lo, n_frames)
     del units
     return list(out)
 
@@ -488,25 +493,31 @@ _BLOCK = 1 << 15
 
 
 def _decode_block(
-    vals: NDArray[Any], out: NDArray[np.float64], scale: np.float64 | None
+    vals: NDArray[Any], out: NDArray[np.float64], scale: np.float64 | None,
+    rows: NDArray[np.float64], lo: int, n_frames: int,
 ) -> None:
-    """A block's stored values (frames, columns, 4) to float64 points, written into ``out``
-    (columns, frames, 3), NaN gaps.
+    """A block's stored values (columns, frames, 4) to float64 points, written into ``out``
+    (columns, frames, 3): frames ``lo:`` of the ``(columns, n_frames, 3)`` buffer whose
+    ``(columns * n_frames, 3)`` view is ``rows``. Gaps are NaN.
 
     ``vals`` are IEEE float32 (DEC words already converted) or int16 words times
     ``scale``. A sample is a gap when its fourth word (residual) is negative or when x, y,
     z are exactly 0 (Vicon, Motion Lab Systems), as in the ezc3d path. Each coordinate is
-    converted by one strided cast per axis (a cast of the (frames, 3) rows is a call per
-    row inside numpy: ~10x slower), into the destination directly.
+    converted by one strided cast per axis straight into the destination (a cast of the
+    (frames, 3) rows is a loop per row inside numpy: ~3x slower).
     """
     for k in range(3):
-        np.copyto(out[:, :, k], vals[:, :, k].T)
+        np.copyto(out[:, :, k], vals[:, :, k])
     if scale is not None:
         out *= scale
-    bad = vals[:, :, 3] < 0  # (frames, columns)
+    bad = vals[:, :, 3] < 0  # (columns, frames)
     zero = out[:, :, 0] == 0  # x, y and z exactly 0 (NaN is not 0)
     zero &= out[:, :, 1] == 0
     zero &= out[:, :, 2] == 0
-    bad |= zero.T
+    bad |= zero
     if bad.any():
-        out[bad.T] = np.nan
+        flat = np.flatnonzero(bad)  # column j, frame i of the block: j * c + i
+        c = out.shape[1]
+        if c != n_frames:  # its row in the whole buffer: j * n_frames + lo + i
+            flat += flat // c * (n_frames - c) + lo
+        rows[flat] = np.nan
