@@ -1,7 +1,7 @@
 """A long trial on one core: read + 18 angles + Parquet, each step, Parquet options.
 
     python benchmarks/bench_long.py [--frames 1000000] [--points 39] [--profile]
-                                    [--parquet]
+                                    [--parquet] [--compare-src DIR] [--rounds 5]
 
 Issue 15 target 4: the whole pipeline of one long trial (what a batch worker does with
 it: ``gaitangles.batch.process_chunk`` of one trial, its part staged and renamed) at
@@ -13,6 +13,13 @@ encoding, statistics); ``--profile`` prints the top of a cProfile of the pipelin
 ``--compare-angles FILE`` times the seed angles of another version of ``angles.py``
 (e.g. ``git show a7bc08f:src/gaitangles/angles.py > /tmp/angles_before.py``) against
 this tree's, interleaved in this process, and checks that they are bit for bit equal;
+``--compare-src DIR`` imports another checkout's ``src/gaitangles`` as ``gaitangles_base``
+(``git archive 1b3b112 src | tar -x -C DIR && mv DIR/src/gaitangles DIR/gaitangles_base``)
+and times its read, seed angles, Parquet write and whole pipeline against this tree's,
+interleaved over ``--rounds`` rounds, with the trigonometry floor (the 12 ``arctan2`` and
+6 ``arcsin`` per frame the seed needs, numpy's, on arrays of the block size) in the same
+rounds: ratios of process CPU time (steadier than wall-clock time on a shared machine;
+both are printed), paired per round, and the bits of both trees' angles compared.
 ``--memory K`` prints the traced heap peak of a batch worker computing the trial whole and
 computing one of ``K`` frame ranges of it (how batch splits a long trial).
 """
@@ -25,6 +32,7 @@ import os
 import pstats
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -109,6 +117,90 @@ def compare_angles(other: Path, markers: dict, n: int, base: float, rep: int) ->
           f"{same}")
 
 
+def trig_floor(n: int, block: int = 4096) -> Callable[[], None]:
+    """The seed's trigonometry alone: 12 ``arctan2`` and 6 ``arcsin`` per frame (numpy's,
+    float64, blocks of ``block`` frames into a reused buffer), on angles like a trial's."""
+    import numpy as np
+
+    rng = np.random.default_rng(1)
+    e = rng.uniform(-1.2, 1.2, (3, block))
+    y, x, s = np.sin(e[0]), np.cos(e[1]), np.sin(e[2]) * 0.9
+    out = np.empty(block)
+
+    def run() -> None:
+        for lo in range(0, n, block):
+            c = min(block, n - lo)
+            for _ in range(6):
+                np.arctan2(y[:c], x[:c], out=out[:c])
+                np.arctan2(x[:c], y[:c], out=out[:c])
+                np.arcsin(s[:c], out=out[:c])
+
+    return run
+
+
+def compare_src(src: Path, path: Path, trial: object, out: Path, rounds: int) -> None:
+    """This tree against ``src``'s ``gaitangles_base``, step by step, interleaved; CPU and
+    wall-clock time per round, paired ratios; the trig floor in the same rounds."""
+    import importlib
+    import statistics
+    import time
+
+    import numpy as np
+
+    sys.path.insert(0, str(src))
+    trees = {"this tree": "gaitangles", "base": "gaitangles_base"}
+    mods = {k: (importlib.import_module(f"{m}.batch"),
+                importlib.import_module(f"{m}.io.c3d_fast"),
+                importlib.import_module(f"{m}.angles")) for k, m in trees.items()}
+    n = trial.n_frames  # type: ignore[attr-defined]
+    markers = dict(trial.markers)  # type: ignore[attr-defined]
+    a = mods["this tree"][2].seed_angles(markers)
+    b = mods["base"][2].seed_angles(markers)
+    same = all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    ra = mods["this tree"][1].read_c3d_fast(path, labels=_synth.SEED).markers
+    rb = mods["base"][1].read_c3d_fast(path, labels=_synth.SEED).markers
+    same_read = list(ra) == list(rb) and all(
+        np.array_equal(ra[k], rb[k], equal_nan=True) for k in ra)
+    table = _to_arrow([tables_from_angles(trial, a, "t.c3d", "seed", False)[0]],
+                      frame_columns("seed"), "seed", ["t.c3d"], False)
+    runs = iter(range(10_000))
+    steps: dict[str, Callable[[], object]] = {"trig floor": trig_floor(n)}
+    for k, (batch, fast, ang) in mods.items():
+        steps[f"read, {k}"] = (lambda fast=fast: fast.read_c3d_fast(path, labels=_synth.SEED))
+        steps[f"angles, {k}"] = (lambda ang=ang: ang.seed_angles(markers))
+        steps[f"Parquet, {k}"] = (lambda batch=batch: os.unlink(
+            batch._stage_part(table, out / "cmp" / "p.parquet")))
+        steps[f"pipeline, {k}"] = (lambda batch=batch: batch.process_chunk(
+            [(str(path), path.name)], str(out / f"cmp{next(runs)}")))
+    for fn in steps.values():  # warm up
+        fn()
+    cpu: dict[str, list[float]] = {k: [] for k in steps}
+    wall: dict[str, list[float]] = {k: [] for k in steps}
+    loads = []
+    for _ in range(rounds):
+        loads.append(os.getloadavg()[0])
+        for k, fn in steps.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            cpu[k].append(time.process_time() - c0)
+            wall[k].append(time.perf_counter() - t0)
+    print(f"\nthis tree vs {src} (gaitangles_base), {rounds} interleaved rounds, load "
+          f"{min(loads):.1f}-{max(loads):.1f}; angles bit for bit equal: {same}; "
+          f"points equal: {same_read}")
+    print(f"{'step':<24} {'CPU ms':>9} {'Mframes/s':>10} {'wall ms':>9} {'/ trig':>7} "
+          f"{'this/base':>10}")
+    trig = min(cpu["trig floor"])
+    for k in steps:
+        c = min(cpu[k])
+        ratio = ""
+        if k.endswith("this tree"):
+            base = k.replace("this tree", "base")
+            paired = [x / y for x, y in zip(cpu[k], cpu[base], strict=True)]
+            ratio = f"{statistics.median(paired):.2f}"
+        print(f"{k:<24} {c * 1e3:9.1f} {n / c / 1e6:10.3f} {min(wall[k]) * 1e3:9.1f} "
+              f"{c / trig:7.2f} {ratio:>10}")
+
+
 def heap_peaks(path: Path, pieces: int) -> None:
     """Traced heap peak of ``_compute_chunk`` on the whole trial and on one range."""
     import tracemalloc
@@ -136,6 +228,8 @@ def main() -> None:
     ap.add_argument("--parquet", action="store_true")
     ap.add_argument("--compare-angles", type=Path, metavar="FILE")
     ap.add_argument("--memory", type=int, metavar="K", default=0)
+    ap.add_argument("--compare-src", type=Path, metavar="DIR")
+    ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
     path = _synth.tiled_trial(args.frames, args.points)
     rep = args.repeat
@@ -195,6 +289,8 @@ def main() -> None:
               f"Arrow {(t_tab + t_arrow) / parts:.0%}, Parquet {t_w / parts:.0%}")
         if args.compare_angles:
             compare_angles(args.compare_angles, dict(trial.markers), n, base, max(rep, 5))
+        if args.compare_src:
+            compare_src(args.compare_src, path, trial, out, args.rounds)
         if args.memory:
             heap_peaks(path, args.memory)
         if args.parquet:

@@ -372,16 +372,42 @@ def _block(
             np.subtract(pts(y_to), pts(y_from), out=f[1])  # y direction
         frames_cf_inplace(frames, resolution)
         e = _cardan_cf(frames[:, :3], frames[:, 1:])  # (2 sides, 3 joints, frames), radians
-        for si, side in enumerate("LR"):
-            for ji, joint in enumerate(JOINT_SEGMENTS):
-                row = 9 * si + 3 * ji
-                for k, (src, sign) in enumerate(SIGN_RULES[joint][side]):
-                    np.multiply(e[src][si, ji], sign * _DEG,
-                                out=out_cols[row + k, start:stop])
-                off = _FLEXION_OFFSET.get(joint)
-                if off is not None:
-                    first = out_cols[row, start:stop]
-                    first[...] = _wrap180(first + off)
+        # rows 9 * side + 3 * joint + component of the output, as (side, joint, comp, c)
+        out = out_cols[:, start:stop].reshape(2, len(JOINT_SEGMENTS), 3, c)
+        for k, src, j0, j1, factor in _SIGN_PLAN:
+            np.multiply(e[src][:, j0:j1], factor, out=out[:, j0:j1, k])
+        for ji, off in _OFFSET_PLAN:
+            first = out[:, ji, 0]
+            first[...] = _wrap180(first + off)
+
+
+def _sign_plan() -> tuple[tuple[int, int, int, int, NDArray[np.float64]], ...]:
+    """:data:`SIGN_RULES` of the three joints as few multiplications as possible: for
+    each output component, the runs of joints that take the same source angle (both sides
+    do), with their factors ``sign * 180 / pi``, shape (2 sides, joints, 1)."""
+    joints = list(JOINT_SEGMENTS)
+    plan = []
+    for k in range(3):
+        srcs = []
+        for joint in joints:
+            both = {SIGN_RULES[joint][side][k][0] for side in "LR"}
+            assert len(both) == 1  # both sides decompose the same way
+            srcs.append(both.pop())
+        j0 = 0
+        for j1 in range(1, len(joints) + 1):
+            if j1 == len(joints) or srcs[j1] != srcs[j0]:
+                factor = np.array([[[SIGN_RULES[joints[j]][side][k][1] * _DEG]
+                                    for j in range(j0, j1)] for side in "LR"])
+                plan.append((k, srcs[j0], j0, j1, factor))
+                j0 = j1
+    return tuple(plan)
+
+
+_SIGN_PLAN = _sign_plan()
+
+#: (joint index, offset in degrees) of the flexion columns offset after the signs.
+_OFFSET_PLAN = tuple((ji, off) for ji, joint in enumerate(JOINT_SEGMENTS)
+                     if (off := _FLEXION_OFFSET.get(joint)) is not None)
 
 
 def seed_angles_reference(
