@@ -32,6 +32,7 @@ import os
 import pstats
 import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -53,21 +54,24 @@ from gaitangles.io.c3d_fast import read_c3d_fast  # noqa: E402
 from gaitangles.pipeline import compute_angles  # noqa: E402
 
 
-def parquet_variants(table: object, out: Path, n: int, base: float) -> None:
+def parquet_variants(table: object, out: Path, n: int, rounds: int) -> None:
     """The same frame table written with other Parquet settings (size and time)."""
     import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
+    from gaitangles.batch import PARQUET_OPTIONS
+
     assert isinstance(table, pa.Table)
     f32 = pa.table({name: (pc.cast(col, pa.float32()) if pa.types.is_float64(col.type)
                            and name != "time" else col)
                     for name, col in zip(table.column_names, table.columns, strict=True)})
+    previous = {"compression": "lz4", "use_dictionary": ["trial"]}
     variants = [
-        ("lz4, dictionary: trial (batch's choice)", table, {"compression": "lz4",
-                                                           "use_dictionary": ["trial"]}),
-        ("no compression, dictionary: trial", table, {"compression": "none",
-                                                     "use_dictionary": ["trial"]}),
+        ("batch's setting (batch.PARQUET_OPTIONS)", table, PARQUET_OPTIONS),
+        ("lz4, dictionary: trial (the previous setting)", table, previous),
+        ("no compression, dictionary: trial, all statistics", table,
+         {"compression": "none", "use_dictionary": ["trial"]}),
         ("snappy, dictionary: trial", table, {"compression": "snappy",
                                              "use_dictionary": ["trial"]}),
         ("zstd (level 1), dictionary: trial", table, {"compression": "zstd",
@@ -75,20 +79,26 @@ def parquet_variants(table: object, out: Path, n: int, base: float) -> None:
                                                      "use_dictionary": ["trial"]}),
         ("lz4, dictionary on every column", table, {"compression": "lz4"}),
         ("pyarrow defaults (snappy, dictionary)", table, {}),
-        ("lz4, trial dict, no statistics", table, {"compression": "lz4",
-                                                  "use_dictionary": ["trial"],
-                                                  "write_statistics": ["trial", "frame"]}),
-        ("lz4, trial dict, float32 angles", f32, {"compression": "lz4",
-                                                 "use_dictionary": ["trial"]}),
-        ("none, trial dict, float32 angles", f32, {"compression": "none",
-                                                  "use_dictionary": ["trial"]}),
+        ("batch's, float32 angles (changes the values)", f32, PARQUET_OPTIONS),
     ]
-    print("\nParquet write of the frame table (Arrow table built; one file):")
-    for name, tab, kw in variants:
-        path = out / "variant.parquet"
-        t = best_of(lambda tab=tab, kw=kw, path=path: pq.write_table(tab, path, **kw),
-                    repeat=3)
-        print(row(f"{name}", t, n, base) + f" {os.path.getsize(path) / 1e6:8.1f} MB")
+    import statistics
+
+    cpu: list[list[float]] = [[] for _ in variants]
+    size = [0] * len(variants)
+    path = out / "variant.parquet"
+    for _ in range(rounds):  # interleaved: paired ratios against batch's setting
+        for i, (_, tab, kw) in enumerate(variants):
+            c0 = time.process_time()
+            pq.write_table(tab, path, **kw)
+            cpu[i].append(time.process_time() - c0)
+            size[i] = os.path.getsize(path)
+            os.unlink(path)
+    print(f"\nParquet write of the frame table ({rounds} interleaved rounds, process CPU "
+          f"time, load {os.getloadavg()[0]:.1f}):")
+    for i, (name, _, _) in enumerate(variants):
+        paired = statistics.median(a / b for a, b in zip(cpu[i], cpu[0], strict=True))
+        print(f"{name:<50} {min(cpu[i]) * 1e3:8.1f} ms {n / min(cpu[i]) / 1e6:7.2f} "
+              f"Mframes/s  {paired:5.2f}x  {size[i] / 1e6:7.1f} MB")
 
 
 def compare_angles(other: Path, markers: dict, n: int, base: float, rep: int) -> None:
@@ -143,7 +153,6 @@ def compare_src(src: Path, path: Path, trial: object, out: Path, rounds: int) ->
     wall-clock time per round, paired ratios; the trig floor in the same rounds."""
     import importlib
     import statistics
-    import time
 
     import numpy as np
 
@@ -294,9 +303,9 @@ def main() -> None:
         if args.memory:
             heap_peaks(path, args.memory)
         if args.parquet:
-            parquet_variants(table, out, n, base)
+            parquet_variants(table, out, n, args.rounds)
         if args.profile:
-            prof = cProfile.Profile()
+            prof = cProfile.Profile(time.process_time)  # CPU time: a shared machine
             prof.enable()
             process_chunk(chunk, str(out / "dsprof"))
             prof.disable()
