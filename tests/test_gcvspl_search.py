@@ -102,11 +102,11 @@ def test_search_evaluates_gcvspl_sequence(monkeypatch: pytest.MonkeyPatch) -> No
         seen: list[float] = []
         original = dyn.gcvspl_search
 
-        def spy(gcv, n, _seen=seen, _orig=original):  # type: ignore[no-untyped-def]
+        def spy(gcv, n, refine=None, _seen=seen, _orig=original):  # type: ignore[no-untyped-def]
             def logged(logp: float) -> float:
                 _seen.append(10.0**logp)
                 return float(gcv(logp))
-            return _orig(logged, n)
+            return _orig(logged, n, refine="golden")
 
         monkeypatch.setattr(dyn, "gcvspl_search", spy)
         best = dyn._gcv_search(y)[0]
@@ -129,3 +129,43 @@ def test_search_evaluates_gcvspl_sequence(monkeypatch: pytest.MonkeyPatch) -> No
         assert k >= min(25, len(same)), (segment, k)
         for a, b in zip(seen[k:], want[k:], strict=True):
             assert math.isclose(a, b, rel_tol=1e-5), (segment, a, b)
+
+
+def test_brent_refinement_gives_the_golden_sections_accelerations(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default refinement (Brent on log10 p inside GCVSPL's own bracket, the same
+    walk) and GCVSPL's golden section give the same accelerations on all 132 centres of
+    mass: to 1e-6 of each series' range (measured: 3e-8; the two land within 1e-4 in
+    log10 p of each other except where GCV is flat to 1e-12 near interpolation,
+    p < 1e-5, where the spline is the interpolating one either way), in fewer
+    evaluations (measured: 2580 against 3227 in all, the walks included)."""
+    import gaitangles.kinetics.dynamics as dyn
+
+    original = dyn.gcvspl_search
+    counts = {"brent": 0, "golden": 0}
+
+    def counting(gcv, n, refine="brent"):  # type: ignore[no-untyped-def]
+        def counted(logp: float) -> float:
+            counts[refine] += 1
+            return float(gcv(logp))
+        return original(counted, n, refine=refine)
+
+    monkeypatch.setattr(dyn, "gcvspl_search", counting)
+    by_file: dict[str, list[dict]] = {}
+    for s in REFERENCE["series"]:
+        by_file.setdefault(s["file"], []).append(s)
+    seen, worst = 0, 0.0
+    for rel, series in by_file.items():
+        for s in series:
+            c = _centre_of_mass(rel, s["segment"])
+            y = c[s["first"]: s["first"] + s["n"]]
+            acc = {}
+            for how in counts:
+                monkeypatch.setattr(dyn, "GCV_REFINE", how)
+                acc[how] = dyn.gcv_spline_second_derivative(y, 100.0)
+            span = float(np.ptp(acc["golden"], axis=0).max())
+            worst = max(worst, float(np.abs(acc["brent"] - acc["golden"]).max()) / span)
+            seen += 1
+    assert seen == 132
+    assert worst < 1e-6, worst
+    assert counts["brent"] < 0.85 * counts["golden"], counts

@@ -175,6 +175,10 @@ GCV_GRID = np.arange(-6.0, 6.0001, 0.25)
 GCVSPL_RATIO = 2.0
 GCVSPL_TAU = 1.618033983
 GCVSPL_TOL = 1e-6
+#: How the gcv-spline locates the minimum inside GCVSPL's bracket (:func:`gcvspl_search`):
+#: ``"brent"`` (the default: about half the refinement's GCV evaluations, the same
+#: accelerations to 1e-6 of their range) or GCVSPL's own ``"golden"``.
+GCV_REFINE = "brent"
 #: The ends of the walk (``p`` with the samples one unit apart). GCVSPL walks towards
 #: interpolation until ``p EL < 1e-15`` (its rounding floor) and towards the least-squares
 #: polynomial until ``p EL > 1e15``; our banded normal equations hold GCV's digits to
@@ -203,7 +207,7 @@ def gcvspl_start(n: int) -> float:
     return (n + 92.5) / (64.0 * n + 160.0)
 
 
-def gcvspl_search(gcv: Callable[[float], float], n: int) -> float:
+def gcvspl_search(gcv: Callable[[float], float], n: int, refine: str = "brent") -> float:
     """``log10 p`` by GCVSPL's own search (its mode 2) over a GCV evaluator.
 
     ``gcv(log10 p)`` is the GCV function of the ``n`` samples. As GCVSPL.FOR does: from
@@ -211,9 +215,15 @@ def gcvspl_search(gcv: Callable[[float], float], n: int) -> float:
     it halves ``r1`` (towards interpolation; at :data:`GCV_P_MIN` it stops and
     interpolates); then it doubles the upper point while that is no worse (towards the
     polynomial, up to :data:`GCV_P_MAX`), so ``[r1, r3]`` brackets the first local
-    minimum reached downhill; a golden-section search on ``p`` (linear, not ``log p``)
-    narrows the bracket to a relative width of :data:`GCVSPL_TOL` and its midpoint is
-    the result. Where GCV has several minima this is the one the walk from the start
+    minimum reached downhill; then the minimum inside that bracket is located. With
+    ``refine="golden"`` as GCVSPL does: a golden-section search on ``p`` (linear, not
+    ``log p``) narrows the bracket to a relative width of :data:`GCVSPL_TOL` and its
+    midpoint is the result (~28 evaluations). The default, ``"brent"``, locates the same
+    minimum of the same bracket by Brent's method on ``log10 p`` to the same tolerance
+    (:data:`GCVSPL_TOL` relative in ``p``) in fewer evaluations: the walk, and so which
+    minimum, is GCVSPL's, and the accelerations of the two agree to 1e-6 of their range
+    on every centre of mass of docs/validation-kinetics.md (tests/test_gcvspl_search.py).
+    Where GCV has several minima this is the one the walk from the start
     reaches, not the lowest: Nexus's choice on the three feet of the data with two
     (PiG_Motion-FlatFoot-Full left and right, -One right; docs/kinetics.md).
     """
@@ -244,6 +254,16 @@ def gcvspl_search(gcv: Callable[[float], float], n: int) -> float:
         r2, gf2 = r3, gf3
         r3 *= ratio
     r2 = r3  # the bracket [r1, r2] holds a minimum
+    if refine == "brent":
+        from scipy.optimize import minimize_scalar
+
+        lo, hi = math.log10(r1), math.log10(r2)
+        # a relative width tol in p is tol / ln(10) in log10 p (either side: half that)
+        res = minimize_scalar(gcv, bounds=(lo, hi), method="bounded",
+                              options={"xatol": 0.5 * tol / math.log(10.0)})
+        return float(res.x)
+    if refine != "golden":
+        raise ValueError(f"refine={refine!r}: 'brent' or 'golden'")
     alpha = (r2 - r1) / tau
     r4 = r1 + alpha
     r3 = r2 - alpha
@@ -336,7 +356,7 @@ def _gcv_search(y: Array) -> tuple[float, Array]:
             solved[logp] = (out, coef)
         return out
 
-    best = gcvspl_search(gcv, n)
+    best = gcvspl_search(gcv, n, refine=GCV_REFINE)
     if best in solved:
         return best, solved[best][1]
     return best, _woltring_coefficients(y, 10.0**best)
