@@ -113,20 +113,65 @@ def timed(folder: Path, workers: int, scheduler: str | None,
     return t, res.n_done, res.n_frames
 
 
+class RunningCluster:
+    """A Dask cluster as a user runs one: ``dask scheduler`` and ``dask worker``
+    processes (``workers`` worker processes, one thread each), with the seconds from
+    the commands' start to the workers connected (``started``)."""
+
+    def __init__(self, workers: int) -> None:
+        import json
+        import subprocess
+
+        self.tmp = tempfile.TemporaryDirectory()
+        file = Path(self.tmp.name) / "scheduler.json"
+        t0 = time.perf_counter()
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        self.procs = [subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--port", "0",
+             "--no-dashboard", "--dashboard-address", "127.0.0.1:0",
+             "--scheduler-file", str(file)], **quiet)]  # type: ignore[call-overload]
+        self.procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", "--nworkers", str(workers),
+             "--nthreads", "1", "--no-dashboard", "--scheduler-file", str(file)],
+            **quiet))  # type: ignore[call-overload]
+        import dask.distributed as dd
+
+        while not file.exists() or not file.read_text().strip():
+            time.sleep(0.01)
+        self.address = json.loads(file.read_text())["address"]
+        with dd.Client(self.address) as client:
+            client.wait_for_workers(workers)
+        self.started = time.perf_counter() - t0
+
+    def close(self) -> None:
+        for proc in reversed(self.procs):
+            proc.terminate()
+            proc.wait(30)
+        self.tmp.cleanup()
+
+
 def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False,
-          unsplit: bool = False) -> None:
+          unsplit: bool = False, running: bool = False) -> None:
     configs: list[tuple[str, int, str | None]] = [("pool", 1, None), ("pool", 2, None)]
     if dask:
         configs.append(("dask local", 2, "local"))
+    cluster: RunningCluster | None = None
+    if running:  # a user's cluster, already running: its address as the scheduler
+        cluster = RunningCluster(2)
+        configs.append(("dask running", 2, cluster.address))
     if unsplit:
         configs.append(("pool unsplit", 2, None))
     times: dict[tuple[str, int], list[float]] = {(n, w): [] for n, w, _ in configs}
     trials = frames = 0
-    for _ in range(repeat):
-        for name, workers, scheduler in configs:
-            t, trials, frames = timed(folder, workers, scheduler,
-                                      UNSPLIT if name == "pool unsplit" else None)
-            times[name, workers].append(t)
+    try:
+        for _ in range(repeat):
+            for name, workers, scheduler in configs:
+                t, trials, frames = timed(folder, workers, scheduler,
+                                          UNSPLIT if name == "pool unsplit" else None)
+                times[name, workers].append(t)
+    finally:
+        if cluster is not None:
+            cluster.close()
     how = "whole processes" if CLI else "run_batch calls in this process"
     print(f"\n{label}: {trials} trials written ({frames} frames), {how}, in {folder}")
     print(f"{'':<26} {'median s':>9} {'runs':>24} {'trials/s':>9} {'Mframes/s':>10}")
@@ -149,6 +194,16 @@ def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False
     if dask:
         print(f"Dask local cluster / process pool, 2 workers: "
               f"{med['dask local', 2] / med['pool', 2]:.2f} (target <= 1.2)")
+    if cluster is not None:
+        started = cluster.started
+        run = med["dask running", 2]
+        first = times["dask running", 2][0]  # the workers' first tasks import gaitangles
+        print(f"running Dask cluster (--scheduler ADDRESS) / process pool, 2 workers, "
+              f"cluster start-up excluded: {run / med['pool', 2]:.2f} (median run; "
+              f"first run {first / med['pool', 2]:.2f}) (target <= 1.2)")
+        print(f"running Dask cluster / process pool, 2 workers, cluster start-up "
+              f"({started:.2f} s) included in one run: "
+              f"{(started + first) / med['pool', 2]:.2f}")
     if unsplit:
         print(f"2 workers, long trials split / kept whole: "
               f"{med['pool', 2] / med['pool unsplit', 2]:.2f} of the time")
@@ -209,6 +264,9 @@ def main() -> None:
     ap.add_argument("--copies", type=int, default=5, help="copies of ../shared/data (0: none)")
     ap.add_argument("--mixed", action="store_true", help="also the mixed archive")
     ap.add_argument("--dask", action="store_true", help="also the Dask local cluster")
+    ap.add_argument("--running", action="store_true",
+                    help="also a running Dask cluster given by its address (--scheduler "
+                    "tcp://...), its start-up timed apart")
     ap.add_argument("--chunks", action="store_true",
                     help="also the cost of the finer chunks (one process, paired)")
     ap.add_argument("--unsplit", action="store_true",
@@ -225,12 +283,12 @@ def main() -> None:
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     if args.copies:
         bench(real_archive(args.copies), f"real archive ({args.copies} copies of shared/data)",
-              args.dask, args.repeat, unsplit=args.unsplit)
+              args.dask, args.repeat, unsplit=args.unsplit, running=args.running)
         if args.chunks:
             chunk_cost(real_archive(args.copies), args.repeat)
     if args.mixed:
         bench(mixed_archive(args.copies or 1), "mixed archive (real + 4 x 1e5 + 1 x 1e6 frames)",
-              args.dask, args.repeat, unsplit=args.unsplit)
+              args.dask, args.repeat, unsplit=args.unsplit, running=args.running)
     if args.typical:
         bench(_synth.archive(args.typical, 337, None), "typical trials (337 frames)",
               args.dask, args.repeat, bound=True)

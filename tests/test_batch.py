@@ -264,6 +264,50 @@ def test_dask_local_cluster_equals_process_pool(archive: Path, tmp_path: Path) -
                                   _read_frames(tmp_path / "remote"))
 
 
+@pytest.mark.slow
+def test_dask_local_workers_fork_from_the_preloaded_server(tmp_path: Path,
+                                                           example_c3d: Path) -> None:
+    """Issue 15 item 2: the local cluster's workers are forked from the batch's forkserver
+    (distributed, gaitangles and pyarrow imported once, no pandas), not spawned."""
+    pytest.importorskip("dask.distributed")
+    code = (
+        "import os, sys\n"
+        "from multiprocessing import forkserver\n"
+        "from gaitangles import _forkserver\n"
+        "from gaitangles.batch import _Dask\n"
+        "if __name__ == '__main__':\n"
+        "    _forkserver.start(dask=True)\n"
+        "    d = _Dask('local', 2)\n"
+        "    try:\n"
+        "        d._ready()\n"
+        "        got = d.client.run(lambda: (os.getppid(), 'gaitangles.pipeline' in "
+        "sys.modules, 'pyarrow.parquet' in sys.modules, 'pandas' in sys.modules))\n"
+        "    finally:\n"
+        "        d.close()\n"
+        "    server = forkserver._forkserver._forkserver_pid\n"
+        "    print(sorted(set((p == server, *rest) for p, *rest in got.values())))\n")
+    script = tmp_path / "run.py"
+    script.write_text(code)
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         check=True, timeout=300)
+    assert res.stdout.strip() == "[(True, True, True, False)]", res.stdout + res.stderr
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_closed_when_the_inputs_fail(tmp_path: Path) -> None:
+    """The local cluster starts while the inputs are listed: an input error stops it."""
+    pytest.importorskip("dask.distributed")
+    import threading
+
+    with pytest.raises(FileNotFoundError):
+        run_batch([tmp_path / "missing.c3d"], tmp_path / "ds", scheduler="local")
+    assert not (tmp_path / "ds").exists()
+    assert not [t for t in threading.enumerate() if t.name == "gaitangles-dask-start"]
+    from distributed.deploy.spec import SpecCluster
+
+    assert all(c.status.name == "closed" for c in SpecCluster._instances)
+
+
 def test_dask_missing_message(archive: Path, tmp_path: Path,
                               monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "dask.distributed", None)

@@ -3,6 +3,11 @@
 Kept free of heavy imports so that ``gaitangles batch`` can start the server (a new
 interpreter importing numpy, pyarrow and gaitangles, ~0.3-0.5 s) before it imports
 those modules itself: the two imports then overlap instead of adding up.
+
+The Dask local cluster's workers fork from the same server (one per Python process),
+with ``distributed`` preloaded too when the server is started for it
+(:func:`start` with ``dask=True``), instead of being spawned as fresh interpreters that
+each import distributed, numpy, pyarrow and gaitangles again.
 """
 
 from __future__ import annotations
@@ -12,22 +17,29 @@ from typing import Any
 #: Modules the forkserver imports before it forks the workers.
 PRELOAD = ["gaitangles.batch", "gaitangles.io.c3d_fast", "gaitangles.pipeline",
            "pyarrow.parquet"]
+#: Also imported by the server when it starts for a Dask local cluster.
+DASK_PRELOAD = ["distributed"]
 
 
-def context() -> Any:
-    """The multiprocessing context of the batch workers (forkserver where available)."""
+def context(dask: bool = False) -> Any:
+    """The multiprocessing context of the batch workers (forkserver where available).
+
+    ``dask``: the server, if this call is the one that will start it, also preloads
+    :data:`DASK_PRELOAD` (a server already running is reused as it is: its workers then
+    import distributed after the fork).
+    """
     import multiprocessing as mp
 
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(PRELOAD)
+        ctx.set_forkserver_preload(PRELOAD + DASK_PRELOAD if dask else PRELOAD)
         return ctx
     return mp.get_context("spawn")  # pragma: no cover - Windows
 
 
-def start() -> None:
+def start(dask: bool = False) -> None:
     """Start the forkserver now, without waiting for it (its imports run meanwhile)."""
-    ctx = context()
+    ctx = context(dask)
     if ctx.get_start_method() == "forkserver":
         from multiprocessing import forkserver
 

@@ -1406,53 +1406,124 @@ def _check_scheduler(address: str, timeout: float = 5.0) -> None:
         ) from exc
 
 
+def _dask_missing(exc: BaseException | str) -> MissingDependencyError:
+    return MissingDependencyError(
+        "scheduler= needs Dask: pip install 'gaitangles[dask]' "
+        f"(dask.distributed could not be imported: {exc})")
+
+
 def _import_dask() -> Any:
     try:
         import dask.distributed as dd
     except ImportError as exc:
-        raise MissingDependencyError(
-            "scheduler= needs Dask: pip install 'gaitangles[dask]' "
-            f"(dask.distributed could not be imported: {exc})"
-        ) from exc
+        raise _dask_missing(exc) from exc
     return dd
 
 
+def _check_dask() -> None:
+    """Fail at once, without importing it, when dask.distributed cannot be found."""
+    import importlib.util
+    import sys
+
+    if "dask.distributed" in sys.modules:  # imported already, or blocked (None)
+        if sys.modules["dask.distributed"] is None:
+            raise _dask_missing("import of dask.distributed halted; None in sys.modules")
+        return
+    for name in ("dask", "distributed"):  # top-level names: nothing is imported
+        if importlib.util.find_spec(name) is None:
+            raise _dask_missing(f"no module named {name!r}")
+
+
+#: The Dask settings of the local cluster, in effect while it runs (a worker restarted
+#: after a death forks from the same server): a worker holds one task at a time (no
+#: innocent task queued on a worker that dies), a task whose worker dies comes back at
+#: once (run() retries it once), workers fork from the batch's forkserver (distributed,
+#: numpy, pyarrow and gaitangles imported once) instead of spawned interpreters
+LOCAL_DASK_CONFIG: dict[str, object] = {"distributed.scheduler.allowed-failures": 0,
+                     "distributed.scheduler.worker-saturation": 1.0}
+
+
 class _Dask:
-    """A Dask client (a local cluster, or a scheduler's address) running the chunks."""
+    """A Dask client (a local cluster, or a scheduler's address) running the chunks.
+
+    A local cluster starts in a thread (the import of distributed, the scheduler, the
+    workers forked from the batch's forkserver), while the driver lists the inputs and
+    reads the dataset's parts; :meth:`run` waits for it. No dashboard (its modules are
+    not imported), one thread per worker process.
+    """
 
     def __init__(self, scheduler: str, workers: int) -> None:
-        dd = _import_dask()
-        self.cluster = None
+        self.cluster: Any = None
+        self.client: Any = None
+        self.config: Any = None
+        self.error: BaseException | None = None
+        self.starter: Any = None
         if scheduler == "local":
+            import threading
+
+            _check_dask()
+            self.starter = threading.Thread(target=self._start_local, args=(workers,),
+                                            daemon=True, name="gaitangles-dask-start")
+            self.starter.start()
+            return
+        dd = _import_dask()
+        _check_scheduler(scheduler)
+        try:
+            self.client = dd.Client(scheduler, timeout="10s")
+        except OSError as exc:
+            raise SchedulerUnreachableError(
+                f"{scheduler}: cannot connect to the Dask scheduler "
+                f"({_one_line(exc)}); check the address, or run without a scheduler"
+            ) from exc
+
+    def _start_local(self, workers: int) -> None:
+        try:
+            from . import _forkserver
+
+            ctx = _forkserver.context(dask=True)
+            dd = _import_dask()
             import dask
 
-            # a worker holds one task at a time (no innocent task queued on a worker that
-            # dies), a task whose worker dies comes back at once (run() retries it once);
-            # no port is fixed (8787 may be taken); the scheduler's log of a dead worker
-            # stays off the one-line output
-            with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                                  "distributed.scheduler.worker-saturation": 1.0}):
-                self.cluster = dd.LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True,
-                    dashboard_address="127.0.0.1:0", scheduler_port=0, silence_logs=50)
+            config = dict(LOCAL_DASK_CONFIG)
+            if ctx.get_start_method() == "forkserver":
+                import distributed.utils as du
+
+                # our server and preload: distributed would otherwise import pandas and
+                # the rest of its optional packages here to preload them
+                du._forkserver_preload_set = True
+                config["distributed.worker.multiprocessing-method"] = "forkserver"
+            self.config = dask.config.set(config)
+            # no dashboard (the scheduler's HTTP routes on a free port: 8787 may be
+            # taken); the scheduler's log of a dead worker stays off the one-line output
+            self.cluster = dd.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True,
+                dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
+                scheduler_port=0, silence_logs=50)
             self.client = dd.Client(self.cluster)
-        else:
-            _check_scheduler(scheduler)
-            try:
-                self.client = dd.Client(scheduler, timeout="10s")
-            except OSError as exc:
-                raise SchedulerUnreachableError(
-                    f"{scheduler}: cannot connect to the Dask scheduler "
-                    f"({_one_line(exc)}); check the address, or run without a scheduler"
-                ) from exc
+        except BaseException as exc:  # reported by run()
+            self.error = exc
+
+    def _ready(self) -> None:
+        if self.starter is not None:
+            self.starter.join()
+        if self.error is not None:
+            if isinstance(self.error, ImportError) and \
+                    not isinstance(self.error, GaitAnglesError):
+                raise _dask_missing(self.error) from self.error
+            raise self.error
 
     def run(self, chunks: list[list[tuple[str, str]]],
             kwargs: dict[str, Any]) -> Iterator[Result]:
+        self._ready()
         dd = _import_dask()
         from distributed.scheduler import KilledWorker
 
-        futures = {self.client.submit(_dask_chunk, c, _task_kwargs(c, kwargs), pure=False): c
-                   for c in chunks}
+        # priorities keep the plan's order (largest first)
+        n = len(chunks)
+        futures: dict[Any, list[tuple[str, str]]] = {}
+        for i, c in enumerate(chunks):
+            futures[self.client.submit(_dask_chunk, c, _task_kwargs(c, kwargs), pure=False,
+                                       priority=n - i)] = c
         queue = dd.as_completed(list(futures))
         deaths: dict[tuple[Any, ...], int] = {}
         for f in queue:
@@ -1469,7 +1540,7 @@ class _Dask:
                                  "Dask KilledWorker: the workers that ran it died")
                 for c in again:
                     nf = self.client.submit(_dask_chunk, c, _task_kwargs(c, kwargs),
-                                            pure=False)
+                                            pure=False, priority=n)
                     futures[nf] = c
                     queue.add(nf)
                 if failed:
@@ -1478,9 +1549,16 @@ class _Dask:
             yield result
 
     def close(self) -> None:
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        if self.starter is not None:
+            self.starter.join()
+        try:
+            if self.client is not None:
+                self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            if self.config is not None:
+                self.config.__exit__(None, None, None)
 
 
 # --------------------------------------------------------------------------- run
@@ -1588,19 +1666,28 @@ def run_batch(
     out = Path(out_dir).resolve()
     if out.exists() and not out.is_dir():
         raise _NoInput(f"{out}: exists and is not a folder; name a folder for the dataset")
-    if not scheduler:  # the workers' server imports its modules while the inputs are listed
-        from . import _forkserver
-
-        _forkserver.start()
-    files, root = collect_trials(inputs, exclude=out)
-    if session_of is not None:
-        files = [f for f in files if str(f) in session_of]
-    if cycles:
-        cycle_columns(definition)  # fail early if the cycles module is missing
     n_workers = workers or os.cpu_count() or 1
     executor: _Pool | _Dask | None = None
-    if scheduler and scheduler != "local":
-        executor = _Dask(scheduler, n_workers)  # fails fast, before anything is created
+    if scheduler in (None, "", "local"):
+        # the workers' server imports its modules while the inputs are listed
+        from . import _forkserver
+
+        _forkserver.start(dask=scheduler == "local")
+    if scheduler == "local" and not (out / "frames").is_dir():
+        # a new dataset: the cluster starts (in a thread) while the inputs are listed
+        executor = _Dask(scheduler, n_workers)
+    try:
+        files, root = collect_trials(inputs, exclude=out)
+        if session_of is not None:
+            files = [f for f in files if str(f) in session_of]
+        if cycles:
+            cycle_columns(definition)  # fail early if the cycles module is missing
+        if scheduler and scheduler != "local":
+            executor = _Dask(scheduler, n_workers)  # fails fast, before anything is created
+    except BaseException:
+        if executor is not None:
+            executor.close()
+        raise
     lock = -1
     outcomes: list[TrialOutcome] = []
     named: list[tuple[Path, str]] = []

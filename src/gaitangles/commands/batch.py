@@ -75,10 +75,10 @@ def run(args: argparse.Namespace) -> int:
     # workers end, the parts already committed stay, errors.csv is written
     import threading
 
-    if args.scheduler is None:  # the workers' server imports while this process does
+    if args.scheduler in (None, "local"):  # the workers' server imports while this does
         from .. import _forkserver
 
-        _forkserver.start()
+        _forkserver.start(dask=args.scheduler == "local")
     from ..batch import run_batch
     from ._shared import check_files
 
