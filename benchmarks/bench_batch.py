@@ -21,9 +21,16 @@ Configurations are run in turn, ``--repeat`` times, and the median is kept. Prin
 ratios: 2 workers over 1 (the issue's target >= 1.7 on a quiet machine) and the Dask
 local cluster over the process pool at 2 workers (target <= 1.2). ``--unsplit`` also
 runs the pool at 2 workers with long trials kept whole (no frame ranges: the batch
-before issue 15 item 2), and prints split over unsplit. ``--chunks`` times the chunks
-planned for 2 workers against those planned for 1, computed one after the other in this
-process (no pool): the cost of the finer chunks that balance the work.
+before issue 15 item 2), and prints split over unsplit. ``--running`` also runs the batch
+on a running Dask cluster given by its address (``dask scheduler`` and ``dask worker``
+processes started by the script, as a user would, before the timing): printed over the
+pool with the cluster's start-up excluded (the ``--scheduler tcp://...`` case) and
+included. ``--chunks`` computes every chunk of the plans for 1 and 2 workers (with
+several minimum chunk sizes) alone in this process and prints their CPU time (robust to
+the machine's load) and the 2 / 1 ratio the plan allows once dispatched as the pool
+does: the cost of the finer chunks that balance the work, start-up excluded. Each
+``bench`` also prints the plan-level bound (total work over the largest of a worker's
+share and the largest task), which does not depend on the load.
 """
 
 from __future__ import annotations
@@ -35,6 +42,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import _synth
@@ -82,6 +90,8 @@ def mixed_archive(copies: int) -> Path:
 
 
 CLI = False  # --cli: time whole `gaitangles batch` processes instead of run_batch calls
+#: --cli: CPU seconds of each whole process and its children, by (workers, scheduler)
+CPU: dict[tuple[int, str | None], list[float]] = {}
 
 
 #: piece_bytes of the "unsplit" configuration: no trial is that large
@@ -100,8 +110,11 @@ def timed(folder: Path, workers: int, scheduler: str | None,
                    "--workers", str(workers), "--no-progress"]
             if scheduler:
                 cmd += ["--scheduler", scheduler]
-            subprocess.run(cmd, capture_output=True, check=False)
+            tree = Path(__file__).with_name("_cputree.py")
+            got = subprocess.run([sys.executable, str(tree), *cmd], capture_output=True,
+                                 text=True, check=True).stdout.split()
             t = time.perf_counter() - t0
+            CPU.setdefault((workers, scheduler), []).append(float(got[3]))
             import pyarrow.parquet as pq
 
             meta = [pq.read_metadata(p) for p in out.glob("frames/part-*.parquet")]
@@ -190,7 +203,17 @@ def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False
               f"{frames / base / 1e6:10.3f}")
         for (name, workers), t in med.items():
             print(f"  {name} --workers {workers}: {t / base:.2f}x the read bound")
-    print(f"speed-up, 2 workers over 1: {med['pool', 1] / med['pool', 2]:.2f} (target >= 1.7)")
+    if CLI:  # the CPU time of the process trees: the work, whatever the load
+        cpu = {(n, w): statistics.median(CPU[w, s]) for n, w, s in configs}
+        CPU.clear()
+        print("CPU s of each whole process and its children (median): " + ", ".join(
+            f"{n} --workers {w} {c:.2f}" for (n, w), c in cpu.items())
+            + (" (dask running: the driver only)" if cluster is not None else ""))
+        if dask:
+            print(f"Dask local cluster / process pool, CPU time: "
+                  f"{cpu['dask local', 2] / cpu['pool', 2]:.2f}")
+    print(f"speed-up, 2 workers over 1: {med['pool', 1] / med['pool', 2]:.2f} (target >= 1.7; "
+          f"plan: {plan_bound(folder, 2, None)})")
     if dask:
         print(f"Dask local cluster / process pool, 2 workers: "
               f"{med['dask local', 2] / med['pool', 2]:.2f} (target <= 1.2)")
@@ -211,32 +234,57 @@ def bench(folder: Path, label: str, dask: bool, repeat: int, bound: bool = False
             print(f"plan, long trials {how}: {plan_bound(folder, 2, piece)}")
 
 
-def chunk_cost(folder: Path, repeat: int) -> None:
-    """The archive's chunks as planned for 2 workers and for 1, in this process, paired."""
+def chunk_cost(folder: Path, repeat: int, floors_mib: Sequence[float] = (0, 8, 16, 32)) -> None:
+    """The cost of the finer chunks that balance 2 workers, in this process's CPU time
+    (which other processes' turns on the cores do not inflate).
+
+    Every chunk of each plan is computed alone, in this process, ``repeat`` times (at
+    least 5), and its best CPU time kept. The plan for 1 worker costs the sum; the plans
+    for 2 workers (``plan_chunks`` with each minimum chunk size of ``floors_mib``) are
+    dispatched as the pool does (in the plan's order, each to the first worker free),
+    and their makespan is the time 2 workers would take, start-up and driver excluded.
+    Printed: each plan's chunks, its CPU over the 1-worker plan's, and 1 worker over 2.
+    """
+    import heapq
     import warnings
 
     from gaitangles.batch import _commit, _compute_chunk, collect_trials, plan_chunks
 
     files, root = collect_trials([folder])
     named = [(f, f.relative_to(root).as_posix()) for f in files]
-    plans = {w: plan_chunks(named, w, split=True) for w in (2, 1)}
+    plans = {"1 worker": plan_chunks(named, 1, split=True),
+             "1 worker, <= 16 trials a chunk": plan_chunks(named, 1, 16, split=True)}
+    for mib in floors_mib:
+        plans[f"2 workers, min chunk {mib:g} MiB"] = plan_chunks(
+            named, 2, split=True, min_chunk_bytes=int(mib * 2**20))
 
-    def run(chunks: list[list[tuple[str, str]]]) -> float:
-        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            t0 = time.perf_counter()
-            for c in chunks:
-                piece = getattr(c, "piece", None)
-                _commit(_compute_chunk(c, tmp, piece=piece)[1])
-            return time.perf_counter() - t0
+    def cpu(chunk: list[tuple[str, str]], tmp: str) -> float:
+        c0 = time.process_time()
+        _commit(_compute_chunk(chunk, tmp, piece=getattr(chunk, "piece", None))[1])
+        return time.process_time() - c0
 
-    pairs = [(run(plans[2]), run(plans[1])) for _ in range(max(repeat, 5))]
-    ratio = statistics.median(a / b for a, b in pairs)
-    fine, coarse = min(a for a, _ in pairs), min(b for _, b in pairs)
-    extra = max(len(plans[2]) - len(plans[1]), 1)
-    print(f"chunks, one process: {len(plans[2])} (planned for 2 workers) in {fine:.3f} s, "
-          f"{len(plans[1])} (for 1) in {coarse:.3f} s; paired ratio median {ratio:.2f}; "
-          f"{(fine - coarse) * 1e3 / extra:.1f} ms per extra chunk")
+    best: dict[str, list[float]] = {k: [float("inf")] * len(v) for k, v in plans.items()}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for r in range(max(repeat, 5) + 1):  # the first round warms (page cache, imports)
+            for name, chunks in plans.items():
+                with tempfile.TemporaryDirectory() as tmp:
+                    for i, c in enumerate(chunks):
+                        t = cpu(c, tmp)
+                        if r:
+                            best[name][i] = min(best[name][i], t)
+    one = sum(best["1 worker"])
+    print(f"\nchunk plans, {len(named)} trials, best CPU time of each chunk alone "
+          f"(of {max(repeat, 5)}), 2 workers dispatched as the pool does:")
+    for name, times in best.items():
+        free = [0.0] if name.startswith("1 worker") else [0.0, 0.0]
+        for t in times:  # each chunk to the worker free first, in the plan's order
+            heapq.heappush(free, heapq.heappop(free) + t)
+        span = max(free)
+        sizes = [len(c) for c in plans[name]]
+        print(f"  {name:<28} {len(times):3d} chunks ({min(sizes)}-{max(sizes)} trials): "
+              f"CPU {sum(times):.3f} s = {sum(times) / one:.3f}x the 1-worker plan; "
+              f"makespan {span:.3f} s; 1 worker / this: {one / span:.2f}")
 
 
 def plan_bound(folder: Path, workers: int, piece_bytes: int | None) -> str:

@@ -815,7 +815,7 @@ def test_plan_chunks_balances_and_puts_the_largest_first(tmp_path: Path) -> None
         with open(p, "wb") as fh:
             fh.truncate(size)
         files.append((p, p.name))
-    chunks = plan_chunks(files, n_workers=2)
+    chunks = plan_chunks(files, n_workers=2, min_chunk_bytes=0)
     assert chunks[0] == [(str(files[30][0]), "t30.c3d")]  # the long trial, alone, first
     flat = sorted(n for c in chunks for _, n in c)
     assert flat == sorted(n for _, n in files)  # every trial exactly once
@@ -823,3 +823,28 @@ def test_plan_chunks_balances_and_puts_the_largest_first(tmp_path: Path) -> None
         assert [n for _, n in c] == sorted(n for _, n in c)
     assert len(chunks) >= 8  # the short trials spread over both workers
     assert len(plan_chunks(files, n_workers=1)) <= 3
+
+
+def test_plan_chunks_has_a_minimum_chunk_size(tmp_path: Path) -> None:
+    """Chunks are not cut below MIN_CHUNK_BYTES of work to spread short trials over the
+    workers, unless a worker would get fewer than 2 chunks."""
+    from gaitangles.batch import MIN_CHUNK_BYTES, TRIAL_COST_BYTES, plan_chunks
+
+    def trials(n: int) -> list[tuple[Path, str]]:
+        out = []
+        for i in range(n):
+            p = tmp_path / f"n{n}_{i:03d}.c3d"
+            with open(p, "wb") as fh:
+                fh.truncate(1000)
+            out.append((p, p.name))
+        return out
+
+    per_chunk = MIN_CHUNK_BYTES // (TRIAL_COST_BYTES + 1000)  # trials of this work
+    files = trials(100)
+    chunks = plan_chunks(files, n_workers=2)
+    assert sorted(n for c in chunks for _, n in c) == [n for _, n in files]
+    assert all(len(c) >= per_chunk for c in chunks[:-1])  # only the rest may be smaller
+    assert len(chunks) < len(plan_chunks(files, n_workers=2, min_chunk_bytes=0))
+    few = trials(20)  # 20 MiB of work: 4 chunks, 2 a worker, below the minimum
+    assert len(plan_chunks(few, n_workers=2)) == 4
+    assert len(plan_chunks(few, n_workers=1)) == 1

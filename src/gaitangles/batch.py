@@ -94,6 +94,12 @@ META_RANGE = b"gaitangles.range"
 #: ranges computed as separate tasks (when every output is a function of each frame
 #: alone); pieces are never smaller than PIECE_MIN_BYTES, nor more than MAX_PIECES.
 PIECE_MIN_BYTES = 8 * 2**20
+#: Work (bytes, as :data:`TRIAL_COST_BYTES` counts it) below which chunks are not cut to
+#: spread the trials over the workers, unless a worker would get fewer than 2: a chunk
+#: costs about 1.5 short trials of its own (two Parquet parts, the chunk's angle call),
+#: so 20 chunks of 1-4 trials took 1.42x the CPU time of the same trials in 2 chunks
+#: (``benchmarks/bench_batch.py --chunks``; 7 chunks at this floor: 1.08x)
+MIN_CHUNK_BYTES = 16 * 2**20
 MAX_PIECES = 64
 #: The file in the dataset folder recording the root the trial names are relative to.
 DATASET_META = "dataset.json"
@@ -1134,15 +1140,18 @@ def _can_split(definition: str, engine: str, **options: Any) -> bool:
 def plan_chunks(
     files: Sequence[tuple[Path, str]], n_workers: int, max_trials: int = CHUNK_TRIALS,
     split: bool = False, piece_bytes: int | None = None,
+    min_chunk_bytes: int | None = None,
 ) -> list[list[tuple[str, str]]]:
     """Group trials into chunks of similar work, deterministically, largest first.
 
     A trial's work is estimated as its file size plus :data:`TRIAL_COST_BYTES` (the
     per-file cost of a short trial, in bytes of a long one). Chunks follow the trials'
     order and hold at most ``max_trials`` trials and about :data:`CHUNK_BYTES` of work,
-    or an eighth of each worker's share when smaller, so that the work spreads over the
-    workers and a chunk's tables stay small in memory. They are returned largest first
-    (a long trial starts at once instead of ending the run alone on one worker).
+    or an eighth of each worker's share when smaller (but not below ``min_chunk_bytes``,
+    default :data:`MIN_CHUNK_BYTES`, unless a worker would get fewer than 2 chunks), so
+    that the work spreads over the workers and a chunk's tables stay small in memory.
+    They are returned largest first (a long trial starts at once instead of ending the
+    run alone on one worker).
 
     With ``split``, a C3D larger than a chunk (or than ``piece_bytes``) becomes pieces
     of about that size, one task each (:class:`_Piece`, at least
@@ -1153,7 +1162,11 @@ def plan_chunks(
     work = [s + TRIAL_COST_BYTES for s in sizes]
     total = sum(work)
     share = total // max(8 * n_workers, 1) if n_workers > 1 else total
-    target = max(min(CHUNK_BYTES, share), 1)
+    target = min(CHUNK_BYTES, share)
+    if n_workers > 1:  # not below the minimum, unless a worker would get fewer than 2
+        floor = MIN_CHUNK_BYTES if min_chunk_bytes is None else min_chunk_bytes
+        target = max(target, min(floor, total // (2 * n_workers)))
+    target = max(target, 1)
     if piece_bytes is None:
         piece_bytes = max(target, PIECE_MIN_BYTES)
     chunks: list[tuple[int, list[tuple[str, str]]]] = []
