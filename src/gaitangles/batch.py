@@ -1448,12 +1448,15 @@ def _check_dask() -> None:
 
 
 #: The Dask settings of the local cluster, in effect while it runs (a worker restarted
-#: after a death forks from the same server): a worker holds one task at a time (no
-#: innocent task queued on a worker that dies), a task whose worker dies comes back at
-#: once (run() retries it once), workers fork from the batch's forkserver (distributed,
-#: numpy, pyarrow and gaitangles imported once) instead of spawned interpreters
+#: after a death forks from the same server; the nannies pass them to the workers): a
+#: worker holds one task at a time (no innocent task queued on a worker that dies), a
+#: task whose worker dies comes back at once (run() retries it once), no statistical
+#: profiler in the workers (a thread sampling every 10 ms: 0.5-0.9 s of CPU in a 20 s
+#: run of the real archive at load 16). The workers fork from the batch's forkserver
+#: (distributed, numpy, pyarrow and gaitangles imported once), not spawned interpreters.
 LOCAL_DASK_CONFIG: dict[str, object] = {"distributed.scheduler.allowed-failures": 0,
-                     "distributed.scheduler.worker-saturation": 1.0}
+                                        "distributed.scheduler.worker-saturation": 1.0,
+                                        "distributed.worker.profile.enabled": False}
 
 
 class _Dask:
