@@ -264,6 +264,50 @@ def test_dask_local_cluster_equals_process_pool(archive: Path, tmp_path: Path) -
                                   _read_frames(tmp_path / "remote"))
 
 
+@pytest.mark.slow
+def test_dask_local_workers_fork_from_the_preloaded_server(tmp_path: Path,
+                                                           example_c3d: Path) -> None:
+    """Issue 15 item 2: the local cluster's workers are forked from the batch's forkserver
+    (distributed, gaitangles and pyarrow imported once, no pandas), not spawned."""
+    pytest.importorskip("dask.distributed")
+    code = (
+        "import os, sys\n"
+        "from multiprocessing import forkserver\n"
+        "from gaitangles import _forkserver\n"
+        "from gaitangles.batch import _Dask\n"
+        "if __name__ == '__main__':\n"
+        "    _forkserver.start(dask=True)\n"
+        "    d = _Dask('local', 2)\n"
+        "    try:\n"
+        "        d._ready()\n"
+        "        got = d.client.run(lambda: (os.getppid(), 'gaitangles.pipeline' in "
+        "sys.modules, 'pyarrow.parquet' in sys.modules, 'pandas' in sys.modules))\n"
+        "    finally:\n"
+        "        d.close()\n"
+        "    server = forkserver._forkserver._forkserver_pid\n"
+        "    print(sorted(set((p == server, *rest) for p, *rest in got.values())))\n")
+    script = tmp_path / "run.py"
+    script.write_text(code)
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         check=True, timeout=300)
+    assert res.stdout.strip() == "[(True, True, True, False)]", res.stdout + res.stderr
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_closed_when_the_inputs_fail(tmp_path: Path) -> None:
+    """The local cluster starts while the inputs are listed: an input error stops it."""
+    pytest.importorskip("dask.distributed")
+    import threading
+
+    with pytest.raises(FileNotFoundError):
+        run_batch([tmp_path / "missing.c3d"], tmp_path / "ds", scheduler="local")
+    assert not (tmp_path / "ds").exists()
+    assert not [t for t in threading.enumerate() if t.name == "gaitangles-dask-start"]
+    from distributed.deploy.spec import SpecCluster
+
+    assert all(c.status.name == "closed" for c in SpecCluster._instances)
+
+
 def test_dask_missing_message(archive: Path, tmp_path: Path,
                               monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "dask.distributed", None)
@@ -771,7 +815,7 @@ def test_plan_chunks_balances_and_puts_the_largest_first(tmp_path: Path) -> None
         with open(p, "wb") as fh:
             fh.truncate(size)
         files.append((p, p.name))
-    chunks = plan_chunks(files, n_workers=2)
+    chunks = plan_chunks(files, n_workers=2, min_chunk_bytes=0)
     assert chunks[0] == [(str(files[30][0]), "t30.c3d")]  # the long trial, alone, first
     flat = sorted(n for c in chunks for _, n in c)
     assert flat == sorted(n for _, n in files)  # every trial exactly once
@@ -779,3 +823,28 @@ def test_plan_chunks_balances_and_puts_the_largest_first(tmp_path: Path) -> None
         assert [n for _, n in c] == sorted(n for _, n in c)
     assert len(chunks) >= 8  # the short trials spread over both workers
     assert len(plan_chunks(files, n_workers=1)) <= 3
+
+
+def test_plan_chunks_has_a_minimum_chunk_size(tmp_path: Path) -> None:
+    """Chunks are not cut below MIN_CHUNK_BYTES of work to spread short trials over the
+    workers, unless a worker would get fewer than 2 chunks."""
+    from gaitangles.batch import MIN_CHUNK_BYTES, TRIAL_COST_BYTES, plan_chunks
+
+    def trials(n: int) -> list[tuple[Path, str]]:
+        out = []
+        for i in range(n):
+            p = tmp_path / f"n{n}_{i:03d}.c3d"
+            with open(p, "wb") as fh:
+                fh.truncate(1000)
+            out.append((p, p.name))
+        return out
+
+    per_chunk = MIN_CHUNK_BYTES // (TRIAL_COST_BYTES + 1000)  # trials of this work
+    files = trials(100)
+    chunks = plan_chunks(files, n_workers=2)
+    assert sorted(n for c in chunks for _, n in c) == [n for _, n in files]
+    assert all(len(c) >= per_chunk for c in chunks[:-1])  # only the rest may be smaller
+    assert len(chunks) < len(plan_chunks(files, n_workers=2, min_chunk_bytes=0))
+    few = trials(20)  # 20 MiB of work: 4 chunks, 2 a worker, below the minimum
+    assert len(plan_chunks(few, n_workers=2)) == 4
+    assert len(plan_chunks(few, n_workers=1)) == 1
