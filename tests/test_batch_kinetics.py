@@ -47,7 +47,11 @@ def test_batch_kinetics_table(tmp_path: Path) -> None:
             a = rows[col].to_numpy(dtype=float)
             b = ref[col].to_numpy(dtype=float)
             np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=col)
-            np.testing.assert_allclose(a, b, rtol=1e-15, atol=0, equal_nan=True, err_msg=col)
+            # the same computation, but not always the same bits: numpy's reductions round
+            # by the buffers' memory alignment, and the GCV search's comparisons of values
+            # equal to the last bit can then step differently: 8e-11 seen once in five runs
+            # (batch's worker process against this one); any other computation is far off
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=0, equal_nan=True, err_msg=col)
     # resuming skips every trial; a dataset made without kinetics is refused
     again = run_batch([src], out, workers=1, kinetics=True)
     assert again.skipped == 3
