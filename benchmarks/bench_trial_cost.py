@@ -50,7 +50,10 @@ sys.path.insert(0, str(Path(__file__).parent))
 import _synth  # noqa: E402
 from _common import machine  # noqa: E402
 
-from gaitangles.batch import SEED_MARKER_SET  # noqa: E402
+from gaitangles.batch import _markers_needed  # noqa: E402
+
+#: the 19 markers batch reads for the seed definition
+SEED_MARKER_SET = frozenset(_markers_needed("seed") or ())
 
 TYPICAL = "biomechZoo/HC002D/Straight/HC002D06.c3d"
 

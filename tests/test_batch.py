@@ -307,6 +307,30 @@ def test_different_real_trials_in_one_chunk_bit_for_bit(tmp_path: Path) -> None:
     assert peak == sel.max()
 
 
+@pytest.mark.reference
+def test_chunk_angles_join_trials_of_different_storage_resolutions() -> None:
+    """Integer files of two scales and float files in one chunk: one joined seed call per
+    resolution (none falls back trial by trial), each trial's angles bit for bit those of
+    its own call."""
+    from conftest import shared_file
+
+    from gaitangles.pipeline import seed_angles_together, seed_trial_angles
+
+    names = ["c3d.org/sample03/gait-pig.c3d", "biomechZoo/HC040A/Straight/HC040A14.c3d",
+             "c3d.org/sample09/PlugInC3D.c3d", "BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d",
+             "c3d.org/sample03/gait-pig.c3d"]
+    trials = [read_trial(shared_file(n)) for n in names]
+    assert len({t.resolution for t in trials}) == 3  # two integer scales and float (0)
+    together = seed_angles_together(trials)
+    assert together is not None
+    for n, t, got in zip(names, trials, together, strict=True):
+        ref = seed_trial_angles(t)
+        assert sorted(got) == sorted(ref)
+        for k in ref:
+            assert got[k].shape == (t.n_frames, 3)
+            np.testing.assert_array_equal(got[k], ref[k], err_msg=f"{n} {k}")
+
+
 def test_worker_of_a_killed_run_writes_nothing(archive: Path, tmp_path: Path) -> None:
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()

@@ -140,20 +140,26 @@ def seed_angles_together(trials: Sequence[Trial]) -> list[dict[str, NDArray[np.f
     needed = sorted({m for labels in SEED_MARKERS.values() for m in labels})
     if any(not all(m in t.markers for m in needed) for t in trials):
         return None
-    resolutions = {getattr(t, "resolution", 0.0) for t in trials}
-    if len(resolutions) != 1:  # integer files of different scales: trial by trial
-        return None
-    lengths = [t.n_frames for t in trials]
+    # the storage resolution is an argument of the kernel: the trials are joined per
+    # resolution (float files: 0; each integer scale its own call), so that one integer
+    # file does not send a whole chunk trial by trial
+    groups: dict[float, list[int]] = {}
+    for i, t in enumerate(trials):
+        groups.setdefault(getattr(t, "resolution", 0.0), []).append(i)
+    out: list[dict[str, NDArray[np.float64]]] = [{}] * len(trials)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        try:
-            joined = {m: np.concatenate([t.markers[m] for t in trials]) for m in needed}
-            angles = seed_angles(joined, resolution=resolutions.pop())
-        except Exception:
-            return None
-    bounds = np.cumsum([0, *lengths])
-    spans = zip(bounds[:-1], bounds[1:], strict=True)
-    return [{k: v[a:b] for k, v in angles.items()} for a, b in spans]
+        for resolution, members in groups.items():
+            try:
+                joined = {m: np.concatenate([trials[i].markers[m] for i in members])
+                          for m in needed}
+                angles = seed_angles(joined, resolution=resolution)
+            except Exception:
+                return None
+            bounds = np.cumsum([0, *(trials[i].n_frames for i in members)])
+            for i, a, b in zip(members, bounds[:-1], bounds[1:], strict=True):
+                out[i] = {k: v[a:b] for k, v in angles.items()}
+    return out
 
 
 def compute_angles(
