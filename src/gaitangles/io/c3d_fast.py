@@ -160,7 +160,12 @@ class _LazyGroup(Mapping[str, Any]):
     def scalars(self) -> dict[str, float | None]:
         """:meth:`scalar` of every parameter, in order."""
         sec, proc = self._section, self._processor
-        return {name: _first_value(e, sec, proc) for name, e in self._raw.items()}
+        if proc != PROCESSOR_INTEL:
+            return {name: _first_value(e, sec, proc) for name, e in self._raw.items()}
+        # Intel reals (a Nexus PROCESSING group: about a hundred), decoded in the loop
+        f32 = _F32_LE.unpack_from
+        return {name: f32(sec, e[3])[0] if e[7] == 4 and e[4] != e[3]
+                else _first_value(e, sec, proc) for name, e in self._raw.items()}
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._raw)

@@ -194,7 +194,99 @@ def _walk(
     or decoded: the readers decode the few values they use from ``section`` on first
     access (:func:`gaitangles.io.c3d_fast.parameter_groups`), the write-back materialises
     :class:`ParamRecord` s (:func:`parse_parameter_section`).
+
+    A section the lean walk (:func:`_walk_lean`) finds anything wrong with is walked again
+    by :func:`_walk_checked`, which names the first problem.
     """
+    walked = _walk_lean(section, processor == PROCESSOR_SGI)
+    return walked if walked is not None else _walk_checked(section, processor, path)
+
+
+def _walk_lean(section: bytes, big: bool) -> tuple[list[Entry], bool] | None:
+    """:func:`_walk_checked` for a sound section, with the fewest operations per record
+    (a reader walks 100-250 records per file): None as soon as any check of
+    :func:`_walk_checked` might fail, or a read falls outside the section (IndexError),
+    so that the checked walk gives the message. On a sound section both give the same
+    entries (``tests/test_c3d_layout.py``, every real file and the fuzz cases)."""
+    entries: list[Entry] = []
+    append = entries.append
+    size_of = _SIZE_OF_CODE
+    text_without_dims = False
+    pos = 4
+    n = len(section)
+    try:
+        while pos + 2 <= n:
+            n_chars = section[pos]
+            if n_chars == 0:
+                break
+            gid = section[pos + 1]
+            if gid == 0:
+                break
+            if n_chars > 127:
+                n_chars = 256 - n_chars
+            at = pos + 2 + n_chars
+            offset = (section[at] << 8 | section[at + 1]) if big else (
+                section[at] | section[at + 1] << 8)
+            if offset > 32767:
+                return None
+            next_pos = at + offset if offset else 0
+            body = at + 2
+            if gid > 127:  # a group: its description's length byte at body
+                end = body + 1 + section[body]
+                entry = (gid - 256, section[pos + 2 : at], pos, body, body, end, next_pos, 0,
+                         ())
+            else:
+                code = section[body]
+                ndim = section[body + 1]
+                size = size_of[code]
+                if not size:  # not a C3D type
+                    return None
+                if ndim == 1:
+                    dim = section[body + 2]
+                    dims: tuple[int, ...] = (dim,)
+                    size *= dim
+                elif ndim == 2:
+                    d0, d1 = section[body + 2], section[body + 3]
+                    dims = (d0, d1)
+                    size *= d0 * d1
+                elif ndim == 0:
+                    dims = ()
+                    if code == 255:
+                        text_without_dims = True
+                else:
+                    if ndim > 7:
+                        return None
+                    dims = tuple(section[body + 2 : body + 2 + ndim])
+                    for dim in dims:
+                        size *= dim
+                data_start = body + 2 + ndim
+                data_end = data_start + size
+                end = data_end + 1 + section[data_end]  # IndexError: past the section
+                entry = (gid, section[pos + 2 : at], pos, data_start, data_end, end, next_pos,
+                         -1 if code == 255 else code, dims)
+            if not offset:  # the last record
+                if end > n:
+                    return None
+                append(entry)
+                break
+            if next_pos > n or end > next_pos:
+                return None
+            append(entry)
+            pos = next_pos
+    except IndexError:
+        return None
+    return entries, text_without_dims
+
+
+#: Bytes per element by the stored type byte (0: not a C3D type).
+_SIZE_OF_CODE = tuple({255: 1, 1: 1, 2: 2, 4: 4}.get(c, 0) for c in range(256))
+
+
+def _walk_checked(
+    section: bytes, processor: int, path: Path | str = "<c3d>"
+) -> tuple[list[Entry], bool]:
+    """:func:`_walk`, every check in order: the first problem raises
+    :class:`InvalidFileError` naming it."""
     big = processor == PROCESSOR_SGI
     entries: list[Entry] = []
     append = entries.append
