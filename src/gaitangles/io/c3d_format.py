@@ -231,6 +231,7 @@ def _walk_lean(section: bytes, big: bool) -> tuple[list[Entry], bool] | None:
                 return None
             next_pos = at + offset if offset else 0
             body = at + 2
+            entry: Entry
             if gid > 127:  # a group: its description's length byte at body
                 end = body + 1 + section[body]
                 entry = (gid - 256, section[pos + 2 : at], pos, body, body, end, next_pos, 0,
