@@ -313,16 +313,23 @@ def trial_tables(
 
 
 def tables_from_angles(
-    trial: Any, angles: Any, name: str, definition: str, cycles: bool
+    trial: Any, angles: Any, name: str, definition: str, cycles: bool,
+    columns: tuple[list[str], list[str]] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
-    """The frame table (and cycle table) of a trial whose angles are computed."""
+    """The frame table (and cycle table) of a trial whose angles are computed.
+
+    ``columns``: ``(frame_columns(definition), cycle_columns(definition))`` when the
+    caller has them (a chunk asks once, not per trial).
+    """
     from .pipeline import angle_table, warn_seed_torsion
 
+    frame_cols, cycle_cols = columns if columns is not None else (
+        frame_columns(definition), cycle_columns(definition) if cycles else [])
     warn_seed_torsion(trial, definition)  # recorded in the trial's outcome
     table = angle_table(trial, angles)
     n = trial.n_frames
     frames: dict[str, Any] = {"trial": name}
-    for col in frame_columns(definition)[1:]:
+    for col in frame_cols[1:]:
         frames[col] = table[col] if col in table else np.full(n, np.nan)
     cyc: dict[str, Any] | None = None
     if cycles:
@@ -332,9 +339,22 @@ def tables_from_angles(
         ct = cycle_table(trial, angles, gait_cycles(trial_events(trial), name=name))
         rows = len(ct["cycle"])
         cyc = {"trial": name}
-        for col in cycle_columns(definition)[1:]:
+        for col in cycle_cols[1:]:
             cyc[col] = ct[col] if col in ct else np.full(rows, np.nan)
     return frames, cyc
+
+
+def _gap_frames(tables: Sequence[dict[str, Any]]) -> list[int]:
+    """Per frame table, how many of its rows have a missing angle (any of
+    :data:`~gaitangles.angles.ANGLE_COLUMNS` NaN): one pass over the chunk's rows."""
+    if not tables:
+        return []
+    bounds = np.cumsum([0, *(len(t["frame"]) for t in tables)])
+    gap = np.zeros(int(bounds[-1]), dtype=bool)
+    for col in ANGLE_COLUMNS:
+        gap |= np.isnan(np.concatenate([t[col] for t in tables]))
+    seen = np.concatenate([[0], np.cumsum(gap)])
+    return (seen[bounds[1:]] - seen[bounds[:-1]]).tolist()
 
 
 def _arrow_strings(values: Sequence[str]) -> Any:
@@ -606,6 +626,8 @@ def _compute_chunk(
     at(-1)
     together = (d.compute_many([t for _, _, t, _ in read])
                 if d.compute_many is not None and len(read) > 1 else None)
+    table_columns = (frame_columns(definition), cycle_columns(definition) if cycles else [])
+    done_trials: list[tuple[str, str, dict[str, Any], int, tuple[str, ...]]] = []
     for i, (path, name, trial, notes) in enumerate(read):
         at(index[name])
         with warnings.catch_warnings(record=True) as caught:
@@ -613,7 +635,8 @@ def _compute_chunk(
             try:
                 angles = (together[i] if together is not None
                           else compute_angles(trial, definition))
-                frames, cyc = tables_from_angles(trial, angles, name, definition, cycles)
+                frames, cyc = tables_from_angles(trial, angles, name, definition, cycles,
+                                                 table_columns)
                 if span is not None:  # the times of these frames in the whole trial
                     frames["time"] = np.round(
                         np.arange(span[0], span[1], dtype=np.float64) / trial.rate, 9)
@@ -637,14 +660,16 @@ def _compute_chunk(
             cycle_tables.append(cyc)
         if kin is not None:
             kinetic_tables.append(kin)
-        gap = np.zeros(len(frames["frame"]), dtype=bool)
-        for col in ANGLE_COLUMNS:
-            gap |= np.isnan(frames[col])
-        outcomes[name] = TrialOutcome(
-            name, path, "ok", n_frames=len(frames["frame"]), n_gap_frames=int(gap.sum()),
-            n_cycles=len(set(zip(cyc["side"], cyc["cycle"], strict=True))) if cyc else 0,
-            warnings=tuple(dict.fromkeys(notes + tuple(str(w.message) for w in caught))))
+        done_trials.append((
+            name, path, frames,
+            len(set(zip(cyc["side"], cyc["cycle"], strict=True))) if cyc else 0,
+            tuple(dict.fromkeys(notes + tuple(str(w.message) for w in caught)))))
     at(-1)
+    # the trials' gap counts in one pass over the chunk's rows
+    for (name, path, frames, n_cycles, notes), n_gap in zip(
+            done_trials, _gap_frames([t[2] for t in done_trials]), strict=True):
+        outcomes[name] = TrialOutcome(name, path, "ok", n_frames=len(frames["frame"]),
+                                      n_gap_frames=n_gap, n_cycles=n_cycles, warnings=notes)
     done = [t["trial"] for t in frame_tables]
     staged: list[tuple[str, str]] = []
     ranged = {META_RANGE: json.dumps(dict(zip(("start", "stop", "frames"), span,
