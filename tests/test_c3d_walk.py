@@ -91,3 +91,52 @@ def test_lean_walk_gives_up_wherever_the_checked_walk_refuses() -> None:
                 seen["gave up, read"] += 1
     assert seen["lean"] > 100 and seen["gave up, refused"] > 100, seen
 
+
+
+def _groups(layout: object) -> dict[str, list[object]]:
+    from gaitangles.io.c3d_fast import parameter_groups
+
+    return {g: list(v._entries) for g, v in parameter_groups(layout).items()}  # type: ignore[attr-defined]
+
+
+def _synthetic_layout(entries: list[tuple]) -> object:  # type: ignore[type-arg]
+    from gaitangles.io.c3d_format import C3DLayout, _index
+
+    lay = C3DLayout(1, 0, 1, 1, -1.0, 3, 84, 100.0)
+    lay.entries = entries
+    lay.index = _index(entries)
+    return lay
+
+
+@pytest.mark.parametrize("name,section,processor", SECTIONS[:8], ids=[s[0] for s in SECTIONS[:8]])
+def test_groups_from_the_index_equal_groups_from_the_entries(name: str, section: bytes,
+                                                              processor: int) -> None:
+    """parameter_groups takes each group's records from the layout's index; without it
+    (index.by_gid None) it groups the entries itself: the same groups, same order."""
+    entries = _walk_checked(section, processor, name)[0]
+    lay = _synthetic_layout(entries)
+    grouped = _groups(lay)
+    lay.index.by_gid = None  # type: ignore[attr-defined]
+    assert grouped == _groups(lay)
+    index = lay.index  # type: ignore[attr-defined]
+    assert list(index) and all(index[g] for g in index if g in ("POINT",))
+
+
+def test_index_and_groups_with_repeated_group_names() -> None:
+    """Two group ids named alike (POINT twice; 'point ' and 'POINT' share a lookup key):
+    one group, its parameters in file order, as the entry-by-entry grouping gives."""
+    def e(gid: int, name: bytes) -> tuple:  # type: ignore[type-arg]
+        return (gid, name, 0, 0, 0, 0, 0, 4 if gid > 0 else 0, ())
+
+    entries = [e(-1, b"POINT"), e(-2, b"POINT"), e(-3, b"point "), e(2, b"B"), e(1, b"A"),
+               e(3, b"C"), e(2, b"D"), e(4, b"ORPHAN"), e(-5, b"EVENT"), e(5, b"USED")]
+    lay = _synthetic_layout(entries)
+    grouped = _groups(lay)
+    assert [x[1] for x in grouped["POINT"]] == [b"B", b"A", b"D"]
+    assert [x[1] for x in grouped["point "]] == [b"C"]
+    lay.index.by_gid = None  # type: ignore[attr-defined]
+    assert _groups(lay) == grouped
+    index = lay.index  # type: ignore[attr-defined]
+    assert list(index) == ["POINT", "EVENT"]
+    assert index["POINT"] == {"B": 3, "A": 4, "C": 5, "D": 6}
+    assert index["EVENT"] == {"USED": 9}

@@ -208,13 +208,20 @@ def parameter_groups(layout: C3DLayout) -> dict[str, Mapping[str, Any]]:
     Names are as stored; a name repeated in a group keeps its last value, as in ezc3d.
     """
     entries = layout.entries
+    index = layout.index
+    heads = getattr(index, "heads", None)
+    by_gid = getattr(index, "by_gid", None)
     names: dict[int, str] = {}
-    for e in entries:
+    for e in (entries if heads is None else [entries[k] for k in heads]):
         if e[0] < 0:
             names.setdefault(-e[0], _name(e[1]))
     out: dict[str, _LazyGroup] = {}
     for _, gname in sorted(names.items()):
         out.setdefault(gname, _LazyGroup(layout.processor, layout.section))
+    if by_gid is not None and len(out) == len(names):  # the layout's index grouped them
+        for gid, gname in names.items():
+            out[gname]._entries = [entries[k] for k in by_gid.get(gid, ())]
+        return dict(out)
     by_id = {gid: out[gname]._entries for gid, gname in names.items()}
     for e in entries:
         group = by_id.get(e[0])

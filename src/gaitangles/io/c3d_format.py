@@ -593,26 +593,46 @@ def _index(entries: list[Entry]) -> _Index:
     """``{GROUP: {PARAM: entry number}}``: :func:`parameter_lookup` over entries (a
     repeated name keeps its last record, as ezc3d does); a group's names are converted
     when the group is first looked up."""
-    keys = _KEYS
-    groups = {-e[0]: keys.get(e[1]) or _key(e[1]) for e in entries if e[0] < 0}
-    members: dict[str, list[int]] = {g: [] for g in groups.values()}
-    by_id = {gid: members[g] for gid, g in groups.items()}
+    heads: list[int] = []  # the group records
+    by_gid: dict[int, list[int]] = {}  # the parameters of each group id, in file order
     for k, e in enumerate(entries):
-        group = by_id.get(e[0])
-        if group is not None:
-            group.append(k)
-    return _Index(entries, members)
+        gid = e[0]
+        if gid < 0:
+            heads.append(k)
+        else:
+            ks = by_gid.get(gid)
+            if ks is None:
+                by_gid[gid] = [k]
+            else:
+                ks.append(k)
+    keys = _KEYS
+    groups = {-entries[k][0]: keys.get(entries[k][1]) or _key(entries[k][1]) for k in heads}
+    members: dict[str, list[int]] = {}
+    for gid, g in groups.items():
+        ks = by_gid.get(gid, [])
+        # two group ids of one name: one group, its parameters in file order
+        members[g] = sorted(members[g] + ks) if g in members else ks
+    return _Index(entries, members, heads, by_gid)
 
 
 class _Index(Mapping[str, dict[str, int]]):
-    """:attr:`C3DLayout.index`: each group's ``{PARAM: entry number}`` made on first use."""
+    """:attr:`C3DLayout.index`: each group's ``{PARAM: entry number}`` made on first use.
 
-    __slots__ = ("_entries", "_members", "_done")
+    ``heads`` (the group records' entry numbers) and ``by_gid`` (each group id's
+    parameter entry numbers, file order) are shared with
+    :func:`gaitangles.io.c3d_fast.parameter_groups` (read only).
+    """
 
-    def __init__(self, entries: list[Entry], members: dict[str, list[int]]) -> None:
+    __slots__ = ("_entries", "_members", "_done", "heads", "by_gid")
+
+    def __init__(self, entries: list[Entry], members: dict[str, list[int]],
+                 heads: list[int] | None = None,
+                 by_gid: dict[int, list[int]] | None = None) -> None:
         self._entries = entries
         self._members = members
         self._done: dict[str, dict[str, int]] = {}
+        self.heads = heads
+        self.by_gid = by_gid
 
     def __getitem__(self, group: str) -> dict[str, int]:
         done = self._done.get(group)
