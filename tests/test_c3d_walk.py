@@ -140,3 +140,13 @@ def test_index_and_groups_with_repeated_group_names() -> None:
     assert list(index) == ["POINT", "EVENT"]
     assert index["POINT"] == {"B": 3, "A": 4, "C": 5, "D": 6}
     assert index["EVENT"] == {"USED": 9}
+
+
+def test_type_rules_by_group_cover_every_rule() -> None:
+    """_type_problem reads the rules grouped (_RULES): every type rule and every
+    needs-a-value rule is there."""
+    from gaitangles.io.c3d_format import _NEED_A_VALUE, _RULES, PARAMETER_TYPES
+
+    flat = {(g, p): (allowed, need) for g, rules in _RULES.items() for p, allowed, need in rules}
+    assert {k: v[0] for k, v in flat.items()} == PARAMETER_TYPES
+    assert {k for k, v in flat.items() if v[1]} == set(_NEED_A_VALUE)

@@ -108,7 +108,10 @@ def _events(params: Mapping[str, Mapping[str, Any]], rate: float) -> tuple[Event
         return ()
     n = len(labels)
     # EVENT:USED may be absent (ezc3d-written files): the arrays' length says it then
-    used = _scalar(ev.get("USED")) if "USED" in ev else None
+    used = None
+    if "USED" in ev:  # the fast reader's group decodes the first number alone
+        scalar = getattr(ev, "scalar", None)
+        used = scalar("USED") if scalar is not None else _scalar(ev.get("USED"))
     if used is not None and np.isfinite(used) and used >= 0:
         n = min(n, int(used))
     contexts = _strings(ev.get("CONTEXTS")) + ["General"] * n
@@ -125,7 +128,7 @@ def _events(params: Mapping[str, Mapping[str, Any]], rate: float) -> tuple[Event
         pairs = flat[: (flat.size // 2) * 2].reshape(-1, 2)
         secs = pairs[:, 0] * 60.0 + pairs[:, 1]
     n = min(n, secs.size)
-    return make_events(labels[:n], contexts[:n], secs[:n], rate)
+    return make_events(labels[:n], contexts[:n], secs[:n].tolist(), rate)
 
 
 def read_c3d(
@@ -223,11 +226,15 @@ def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict
     # the fast reader's groups decode first numbers alone (a Nexus file holds dozens)
     scalars = getattr(processing, "scalars", None)
     firsts = scalars() if scalars is not None else dict.fromkeys(processing)
-    for name, v in firsts.items():
-        if v is None:
-            v = _scalar(processing[name])
-        if v is not None and math.isfinite(v):
-            subject[name] = v
+    isfinite = math.isfinite
+    if None not in firsts.values():  # all numbers (a Nexus file's PROCESSING)
+        subject = {name: v for name, v in firsts.items() if isfinite(v)}  # type: ignore[arg-type,misc]
+    else:
+        for name, v in firsts.items():
+            if v is None:
+                v = _scalar(processing[name])
+            if v is not None and isfinite(v):
+                subject[name] = v
     manu = params.get("MANUFACTURER", {})
     names = _strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]
     software = " ".join(s for s in names if s).strip()
@@ -238,15 +245,26 @@ def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict
 
 def _output_kinds(point: Mapping[str, Any], prefix: str | None) -> dict[str, str]:
     """Labels listed in POINT:ANGLES / FORCES / ... (``prefix`` stripped) -> their kind."""
-    typed: dict[str, str] = {}
-    head = f"{prefix}:" if prefix else None
-    for group, kind in _OUTPUT_GROUPS.items():
-        for lab in _strings(point.get(group)):
-            lab = lab.strip()
-            if head and lab.startswith(head):
-                lab = lab[len(head) :]
-            typed[lab] = kind
+    lists = tuple(tuple(_strings(point.get(group))) for group in _OUTPUT_GROUPS)
+    # a lab's files list the same outputs: converted once per process (read only)
+    typed = _KINDS.get((prefix, lists))
+    if typed is None:
+        typed = {}
+        head = f"{prefix}:" if prefix else None
+        for labels, kind in zip(lists, _OUTPUT_GROUPS.values(), strict=True):
+            for lab in labels:
+                lab = lab.strip()
+                if head and lab.startswith(head):
+                    lab = lab[len(head) :]
+                typed[lab] = kind
+        if len(_KINDS) > 256:
+            _KINDS.clear()
+        _KINDS[prefix, lists] = typed
     return typed
+
+
+#: :func:`_output_kinds` by (prefix, the stored lists), shared by the reads of a process.
+_KINDS: dict[tuple[str | None, tuple[tuple[str, ...], ...]], dict[str, str]] = {}
 
 
 def assemble_trial(

@@ -152,6 +152,14 @@ class _LazyGroup(Mapping[str, Any]):
                                                     self._processor)
             return value
 
+    def get(self, name: str, default: Any = None) -> Any:
+        """``group[name]``, or ``default`` when the group has no such parameter (without
+        the KeyError :meth:`Mapping.get` goes through: readers ask for many absent ones)."""
+        done = self._done.get(name)
+        if done is not None:
+            return done
+        return self[name] if name in self._raw else default
+
     def scalar(self, name: str) -> float | None:
         """The first value of a numeric parameter as a float, decoded alone (what
         ``float(np.ravel(group[name])[0])`` gives); None when it has none or is text."""

@@ -516,18 +516,29 @@ def _check_types(path: Path, layout: C3DLayout) -> None:
 def _type_problem(layout: C3DLayout) -> bool:
     """Whether any parameter may break a rule of :func:`_check_types` (a superset)."""
     index, entries = layout.index, layout.entries
-    for (gname, pname), allowed in PARAMETER_TYPES.items():
-        k = index.get(gname, {}).get(pname)
-        if k is not None and entries[k][7] not in allowed:
-            return True
-    for gname, pname in _NEED_A_VALUE:
-        k = index.get(gname, {}).get(pname)
-        if k is not None and entries[k][4] == entries[k][3]:
-            return True
-    for pname, k in index.get("POINT", {}).items():
-        if pname[:6] in ("LABELS", "DESCRI") and entries[k][7] != -1:
-            return True
+    for gname, rules in _RULES.items():
+        group = index.get(gname)
+        if group is None:
+            continue
+        for pname, allowed, need_value in rules:
+            k = group.get(pname)
+            if k is not None:
+                e = entries[k]
+                if e[7] not in allowed or (need_value and e[4] == e[3]):
+                    return True
+        if gname == "POINT":
+            for pname, k in group.items():
+                if pname[:6] in ("LABELS", "DESCRI") and entries[k][7] != -1:
+                    return True
     return layout.text_without_dims
+
+
+#: :data:`PARAMETER_TYPES` and :data:`_NEED_A_VALUE` by group: (name, allowed types,
+#: needs a value), so that :func:`_type_problem` looks each group up once.
+_RULES: dict[str, list[tuple[str, frozenset[int], bool]]] = {}
+for (_g, _p), _allowed in PARAMETER_TYPES.items():
+    _RULES.setdefault(_g, []).append((_p, _allowed, (_g, _p) in _NEED_A_VALUE))
+del _g, _p, _allowed
 
 
 def _check_types_in_order(path: Path, layout: C3DLayout) -> None:
@@ -855,15 +866,58 @@ def check_c3d_layout(
         section = fh.read(n_blocks * 512)
     layout = _header_layout(path, head, processor, size, param_block, n_blocks)
     _walk_parameters(path, layout, section)
-    _check_declared(path, layout, layout.lookup)
+    values = _ValueLookup(layout)  # what the checks read: type and data, no records
+    _check_declared(path, layout, values)
     if size < layout.data_offset:
         raise TruncatedFileError(
             f"{path}: truncated C3D: the file ends before its data section "
             f"({size} bytes, data declared at byte {layout.data_offset}); "
             "copy the file again from the capture PC"
         )
-    _frames(path, layout, layout.lookup)
+    _frames(path, layout, values)
     return layout
+
+
+class _Value:
+    """A parameter's data type and data bytes: what the checks of :func:`_check_declared`
+    and :func:`_frames` read of a :class:`ParamRecord` (``dtype``, ``data``,
+    :meth:`ParamRecord.numbers`), without materialising the record."""
+
+    __slots__ = ("dtype", "data")
+
+    def __init__(self, dtype: int, data: bytes) -> None:
+        self.dtype = dtype
+        self.data = data
+
+    numbers = ParamRecord.numbers
+
+
+class _ValueGroup:
+    __slots__ = ("_layout", "_names")
+
+    def __init__(self, layout: C3DLayout, names: dict[str, int]) -> None:
+        self._layout = layout
+        self._names = names
+
+    def get(self, name: str, default: Any = None) -> Any:
+        k = self._names.get(name)
+        if k is None:
+            return default
+        e = self._layout.entries[k]
+        return _Value(e[7], self._layout.section[e[3] : e[4]])
+
+
+class _ValueLookup:
+    """``{GROUP: {PARAM: _Value}}`` lookups (``.get`` only) over a walked layout."""
+
+    __slots__ = ("_layout",)
+
+    def __init__(self, layout: C3DLayout) -> None:
+        self._layout = layout
+
+    def get(self, group: str, default: Any = None) -> Any:
+        names = self._layout.index.get(group)
+        return default if names is None else _ValueGroup(self._layout, names)
 
 
 def _check_signature(path: Path, head: bytes, size: int) -> None:
@@ -985,9 +1039,13 @@ def _agree(a: float, b: float) -> bool:
 
 
 def _check_declared(
-    path: Path, layout: C3DLayout, lookup: Mapping[str, Mapping[str, ParamRecord]]
+    path: Path, layout: C3DLayout, lookup: Any
 ) -> None:
-    """Header and parameters must agree on what the data section holds."""
+    """Header and parameters must agree on what the data section holds.
+
+    ``lookup``: ``lookup.get(GROUP, {}).get(PARAM)`` gives a :class:`ParamRecord` or a
+    :class:`_Value` (``dtype``, ``data``, ``numbers``), or None.
+    """
     point = lookup.get("POINT", {})
     analog = lookup.get("ANALOG", {})
     proc = layout.processor
@@ -1099,7 +1157,7 @@ def field_number(rec: ParamRecord | None, processor: int) -> int | None:
 
 
 def _frames(
-    path: Path, layout: C3DLayout, lookup: Mapping[str, Mapping[str, ParamRecord]]
+    path: Path, layout: C3DLayout, lookup: Any
 ) -> None:
     """Frame count and capture numbering, the same for every reader.
 
