@@ -52,9 +52,12 @@ class Event:
 def _freeze(d: Mapping[str, NDArray[np.float64]]) -> Mapping[str, NDArray[np.float64]]:
     """Read-only views of the arrays (the caller's own arrays are not touched or copied)."""
     out = {}
+    f8 = np.dtype(np.float64)
     for k, v in d.items():
-        view = np.asarray(v, dtype=np.float64).view()
-        view.flags.writeable = False
+        # a reader's float64 arrays (the usual case) need no conversion
+        view = (v if type(v) is np.ndarray and v.dtype == f8
+                else np.asarray(v, dtype=np.float64)).view()
+        view.setflags(write=False)
         out[k] = view
     return MappingProxyType(out)
 
