@@ -80,6 +80,17 @@ def _strings(value: Any) -> list[str]:
     return list(map(str, value))  # a new list (callers extend it)
 
 
+def _texts(group: Mapping[str, Any], name: str) -> tuple[str, ...]:
+    """``tuple(_strings(group.get(name)))``; from the fast reader's groups, the text
+    decoded once per process, without copies."""
+    text = getattr(group, "text", None)
+    if text is not None:
+        found = text(name)
+        if found is not None:
+            return found  # type: ignore[no-any-return]
+    return tuple(_strings(group.get(name)))
+
+
 def _scalar(value: Any) -> float | None:
     if value is None:
         return None
@@ -91,10 +102,10 @@ def _scalar(value: Any) -> float | None:
 
 
 def _point_labels(point: Mapping[str, Any], n_points: int) -> list[str]:
-    labels = _strings(point.get("LABELS"))
+    labels = list(_texts(point, "LABELS"))
     k = 2
     while f"LABELS{k}" in point:
-        labels += _strings(point[f"LABELS{k}"])
+        labels += _texts(point, f"LABELS{k}")
         k += 1
     labels = labels[:n_points]
     labels += [f"unnamed_{i}" for i in range(len(labels), n_points)]
@@ -103,7 +114,7 @@ def _point_labels(point: Mapping[str, Any], n_points: int) -> list[str]:
 
 def _events(params: Mapping[str, Mapping[str, Any]], rate: float) -> tuple[Event, ...]:
     ev = params.get("EVENT", {})
-    labels = _strings(ev.get("LABELS"))
+    labels = _texts(ev, "LABELS")
     if not labels:
         return ()
     n = len(labels)
@@ -114,7 +125,7 @@ def _events(params: Mapping[str, Mapping[str, Any]], rate: float) -> tuple[Event
         used = scalar("USED") if scalar is not None else _scalar(ev.get("USED"))
     if used is not None and np.isfinite(used) and used >= 0:
         n = min(n, int(used))
-    contexts = _strings(ev.get("CONTEXTS")) + ["General"] * n
+    contexts = [*_texts(ev, "CONTEXTS"), *["General"] * n]
     raw = ev.get("TIMES")
     if raw is None:
         return ()
@@ -236,7 +247,7 @@ def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict
             if v is not None and isfinite(v):
                 subject[name] = v
     manu = params.get("MANUFACTURER", {})
-    names = _strings(manu.get("SOFTWARE"))[:1] + _strings(manu.get("VERSION_LABEL"))[:1]
+    names = [*_texts(manu, "SOFTWARE")[:1], *_texts(manu, "VERSION_LABEL")[:1]]
     software = " ".join(s for s in names if s).strip()
     if not software and "VERSION" in manu:
         software = " ".join(str(v) for v in np.ravel(manu["VERSION"]))
@@ -245,7 +256,7 @@ def _subject_and_software(params: Mapping[str, Mapping[str, Any]]) -> tuple[dict
 
 def _output_kinds(point: Mapping[str, Any], prefix: str | None) -> dict[str, str]:
     """Labels listed in POINT:ANGLES / FORCES / ... (``prefix`` stripped) -> their kind."""
-    lists = tuple(tuple(_strings(point.get(group))) for group in _OUTPUT_GROUPS)
+    lists = tuple(_texts(point, group) for group in _OUTPUT_GROUPS)
     # a lab's files list the same outputs: converted once per process (read only)
     typed = _KINDS.get((prefix, lists))
     if typed is None:

@@ -43,7 +43,7 @@ from ._common import duplicates, split_subjects
 from .analog import AnalogBlock, analog_block, channel_parameter, scale_analogs
 from .c3d import (
     _point_labels,
-    _strings,
+    _texts,
     assemble_trial,
 )
 from .c3d_format import (
@@ -72,14 +72,7 @@ def _param_value(
     int8 / int16 as int, float32 as float64.
     """
     if kind == -1:
-        # the same labels, units and descriptions come back file after file (a lab's
-        # marker set): decoded once per process, each caller given its own list
-        cached = _TEXTS.get((dims, data))
-        if cached is None:
-            if len(_TEXTS) > 1024:
-                _TEXTS.clear()
-            cached = _TEXTS[dims, data] = _text_value(dims, data)
-        return list(cached)
+        return list(_text_tuple(dims, data))  # each caller its own list
     n = math.prod(dims)
     big = processor == PROCESSOR_SGI
     if kind == 1:
@@ -100,6 +93,17 @@ def _param_value(
 
 #: Decoded text parameters by (dims, bytes), shared by the reads of one process.
 _TEXTS: dict[tuple[tuple[int, ...], bytes], tuple[str, ...]] = {}
+
+
+def _text_tuple(dims: tuple[int, ...], data: bytes) -> tuple[str, ...]:
+    """:func:`_text_value`, converted once per process: the same labels, units and
+    descriptions come back file after file (a lab's marker set)."""
+    cached = _TEXTS.get((dims, data))
+    if cached is None:
+        if len(_TEXTS) > 1024:
+            _TEXTS.clear()
+        cached = _TEXTS[dims, data] = _text_value(dims, data)
+    return cached
 
 
 def _text_value(dims: tuple[int, ...], data: bytes) -> tuple[str, ...]:
@@ -159,6 +163,14 @@ class _LazyGroup(Mapping[str, Any]):
         if done is not None:
             return done
         return self[name] if name in self._raw else default
+
+    def text(self, name: str) -> tuple[str, ...] | None:
+        """A text parameter's entries (the per-process tuple: no copy), or None when the
+        group has no such parameter or it is not text."""
+        e = self._raw.get(name)
+        if e is None or e[7] != -1:
+            return None
+        return _text_tuple(e[8], self._section[e[3] : e[4]])
 
     def scalar(self, name: str) -> float | None:
         """The first value of a numeric parameter as a float, decoded alone (what
@@ -341,7 +353,7 @@ _PLANS: dict[tuple[tuple[str, ...], str | None, frozenset[str] | None], _Plan] =
 
 def _point_units(point: Mapping[str, Any]) -> str:
     """``POINT:UNITS`` (``"mm"`` when absent or blank)."""
-    return (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
+    return (_texts(point, "UNITS") or ("mm",))[0].strip() or "mm"
 
 
 def _columns(all_labels: list[str], wanted: Collection[str] | None) -> dict[str, int]:
