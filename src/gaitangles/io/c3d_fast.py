@@ -43,7 +43,7 @@ from ._common import duplicates, split_subjects
 from .analog import AnalogBlock, analog_block, channel_parameter, scale_analogs
 from .c3d import (
     _point_labels,
-    _strings,
+    _texts,
     assemble_trial,
 )
 from .c3d_format import (
@@ -72,14 +72,7 @@ def _param_value(
     int8 / int16 as int, float32 as float64.
     """
     if kind == -1:
-        # the same labels, units and descriptions come back file after file (a lab's
-        # marker set): decoded once per process, each caller given its own list
-        cached = _TEXTS.get((dims, data))
-        if cached is None:
-            if len(_TEXTS) > 1024:
-                _TEXTS.clear()
-            cached = _TEXTS[dims, data] = _text_value(dims, data)
-        return list(cached)
+        return list(_text_tuple(dims, data))  # each caller its own list
     n = math.prod(dims)
     big = processor == PROCESSOR_SGI
     if kind == 1:
@@ -100,6 +93,17 @@ def _param_value(
 
 #: Decoded text parameters by (dims, bytes), shared by the reads of one process.
 _TEXTS: dict[tuple[tuple[int, ...], bytes], tuple[str, ...]] = {}
+
+
+def _text_tuple(dims: tuple[int, ...], data: bytes) -> tuple[str, ...]:
+    """:func:`_text_value`, converted once per process: the same labels, units and
+    descriptions come back file after file (a lab's marker set)."""
+    cached = _TEXTS.get((dims, data))
+    if cached is None:
+        if len(_TEXTS) > 1024:
+            _TEXTS.clear()
+        cached = _TEXTS[dims, data] = _text_value(dims, data)
+    return cached
 
 
 def _text_value(dims: tuple[int, ...], data: bytes) -> tuple[str, ...]:
@@ -152,6 +156,22 @@ class _LazyGroup(Mapping[str, Any]):
                                                     self._processor)
             return value
 
+    def get(self, name: str, default: Any = None) -> Any:
+        """``group[name]``, or ``default`` when the group has no such parameter (without
+        the KeyError :meth:`Mapping.get` goes through: readers ask for many absent ones)."""
+        done = self._done.get(name)
+        if done is not None:
+            return done
+        return self[name] if name in self._raw else default
+
+    def text(self, name: str) -> tuple[str, ...] | None:
+        """A text parameter's entries (the per-process tuple: no copy), or None when the
+        group has no such parameter or it is not text."""
+        e = self._raw.get(name)
+        if e is None or e[7] != -1:
+            return None
+        return _text_tuple(e[8], self._section[e[3] : e[4]])
+
     def scalar(self, name: str) -> float | None:
         """The first value of a numeric parameter as a float, decoded alone (what
         ``float(np.ravel(group[name])[0])`` gives); None when it has none or is text."""
@@ -160,7 +180,12 @@ class _LazyGroup(Mapping[str, Any]):
     def scalars(self) -> dict[str, float | None]:
         """:meth:`scalar` of every parameter, in order."""
         sec, proc = self._section, self._processor
-        return {name: _first_value(e, sec, proc) for name, e in self._raw.items()}
+        if proc != PROCESSOR_INTEL:
+            return {name: _first_value(e, sec, proc) for name, e in self._raw.items()}
+        # Intel reals (a Nexus PROCESSING group: about a hundred), decoded in the loop
+        f32 = _F32_LE.unpack_from
+        return {name: f32(sec, e[3])[0] if e[7] == 4 and e[4] != e[3]
+                else _first_value(e, sec, proc) for name, e in self._raw.items()}
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._raw)
@@ -203,13 +228,20 @@ def parameter_groups(layout: C3DLayout) -> dict[str, Mapping[str, Any]]:
     Names are as stored; a name repeated in a group keeps its last value, as in ezc3d.
     """
     entries = layout.entries
+    index = layout.index
+    heads = getattr(index, "heads", None)
+    by_gid = getattr(index, "by_gid", None)
     names: dict[int, str] = {}
-    for e in entries:
+    for e in (entries if heads is None else [entries[k] for k in heads]):
         if e[0] < 0:
             names.setdefault(-e[0], _name(e[1]))
     out: dict[str, _LazyGroup] = {}
     for _, gname in sorted(names.items()):
         out.setdefault(gname, _LazyGroup(layout.processor, layout.section))
+    if by_gid is not None and len(out) == len(names):  # the layout's index grouped them
+        for gid, gname in names.items():
+            out[gname]._entries = [entries[k] for k in by_gid.get(gid, ())]
+        return dict(out)
     by_id = {gid: out[gname]._entries for gid, gname in names.items()}
     for e in entries:
         group = by_id.get(e[0])
@@ -321,7 +353,7 @@ _PLANS: dict[tuple[tuple[str, ...], str | None, frozenset[str] | None], _Plan] =
 
 def _point_units(point: Mapping[str, Any]) -> str:
     """``POINT:UNITS`` (``"mm"`` when absent or blank)."""
-    return (_strings(point.get("UNITS")) or ["mm"])[0].strip() or "mm"
+    return (_texts(point, "UNITS") or ("mm",))[0].strip() or "mm"
 
 
 def _columns(all_labels: list[str], wanted: Collection[str] | None) -> dict[str, int]:

@@ -194,7 +194,100 @@ def _walk(
     or decoded: the readers decode the few values they use from ``section`` on first
     access (:func:`gaitangles.io.c3d_fast.parameter_groups`), the write-back materialises
     :class:`ParamRecord` s (:func:`parse_parameter_section`).
+
+    A section the lean walk (:func:`_walk_lean`) finds anything wrong with is walked again
+    by :func:`_walk_checked`, which names the first problem.
     """
+    walked = _walk_lean(section, processor == PROCESSOR_SGI)
+    return walked if walked is not None else _walk_checked(section, processor, path)
+
+
+def _walk_lean(section: bytes, big: bool) -> tuple[list[Entry], bool] | None:
+    """:func:`_walk_checked` for a sound section, with the fewest operations per record
+    (a reader walks 100-250 records per file): None as soon as any check of
+    :func:`_walk_checked` might fail, or a read falls outside the section (IndexError),
+    so that the checked walk gives the message. On a sound section both give the same
+    entries (``tests/test_c3d_layout.py``, every real file and the fuzz cases)."""
+    entries: list[Entry] = []
+    append = entries.append
+    size_of = _SIZE_OF_CODE
+    text_without_dims = False
+    pos = 4
+    n = len(section)
+    try:
+        while pos + 2 <= n:
+            n_chars = section[pos]
+            if n_chars == 0:
+                break
+            gid = section[pos + 1]
+            if gid == 0:
+                break
+            if n_chars > 127:
+                n_chars = 256 - n_chars
+            at = pos + 2 + n_chars
+            offset = (section[at] << 8 | section[at + 1]) if big else (
+                section[at] | section[at + 1] << 8)
+            if offset > 32767:
+                return None
+            next_pos = at + offset if offset else 0
+            body = at + 2
+            entry: Entry
+            if gid > 127:  # a group: its description's length byte at body
+                end = body + 1 + section[body]
+                entry = (gid - 256, section[pos + 2 : at], pos, body, body, end, next_pos, 0,
+                         ())
+            else:
+                code = section[body]
+                ndim = section[body + 1]
+                size = size_of[code]
+                if not size:  # not a C3D type
+                    return None
+                if ndim == 1:
+                    dim = section[body + 2]
+                    dims: tuple[int, ...] = (dim,)
+                    size *= dim
+                elif ndim == 2:
+                    d0, d1 = section[body + 2], section[body + 3]
+                    dims = (d0, d1)
+                    size *= d0 * d1
+                elif ndim == 0:
+                    dims = ()
+                    if code == 255:
+                        text_without_dims = True
+                else:
+                    if ndim > 7:
+                        return None
+                    dims = tuple(section[body + 2 : body + 2 + ndim])
+                    for dim in dims:
+                        size *= dim
+                data_start = body + 2 + ndim
+                data_end = data_start + size
+                end = data_end + 1 + section[data_end]  # IndexError: past the section
+                entry = (gid, section[pos + 2 : at], pos, data_start, data_end, end, next_pos,
+                         -1 if code == 255 else code, dims)
+            if not offset:  # the last record
+                if end > n:
+                    return None
+                append(entry)
+                break
+            if next_pos > n or end > next_pos:
+                return None
+            append(entry)
+            pos = next_pos
+    except IndexError:
+        return None
+    return entries, text_without_dims
+
+
+#: Bytes per element by the stored type byte (0: not a C3D type).
+_SIZE_OF_CODE = tuple({255: 1, 1: 1, 2: 2, 4: 4}.get(c, 0) for c in range(256))
+
+
+def _walk_checked(
+    section: bytes, processor: int, path: Path | str = "<c3d>"
+) -> tuple[list[Entry], bool]:
+    """:func:`_walk`, every check in order: the first problem raises
+    :class:`InvalidFileError` naming it."""
     big = processor == PROCESSOR_SGI
     entries: list[Entry] = []
     append = entries.append
@@ -423,18 +516,29 @@ def _check_types(path: Path, layout: C3DLayout) -> None:
 def _type_problem(layout: C3DLayout) -> bool:
     """Whether any parameter may break a rule of :func:`_check_types` (a superset)."""
     index, entries = layout.index, layout.entries
-    for (gname, pname), allowed in PARAMETER_TYPES.items():
-        k = index.get(gname, {}).get(pname)
-        if k is not None and entries[k][7] not in allowed:
-            return True
-    for gname, pname in _NEED_A_VALUE:
-        k = index.get(gname, {}).get(pname)
-        if k is not None and entries[k][4] == entries[k][3]:
-            return True
-    for pname, k in index.get("POINT", {}).items():
-        if pname[:6] in ("LABELS", "DESCRI") and entries[k][7] != -1:
-            return True
+    for gname, rules in _RULES.items():
+        group = index.get(gname)
+        if group is None:
+            continue
+        for pname, allowed, need_value in rules:
+            k = group.get(pname)
+            if k is not None:
+                e = entries[k]
+                if e[7] not in allowed or (need_value and e[4] == e[3]):
+                    return True
+        if gname == "POINT":
+            for pname, k in group.items():
+                if pname[:6] in ("LABELS", "DESCRI") and entries[k][7] != -1:
+                    return True
     return layout.text_without_dims
+
+
+#: :data:`PARAMETER_TYPES` and :data:`_NEED_A_VALUE` by group: (name, allowed types,
+#: needs a value), so that :func:`_type_problem` looks each group up once.
+_RULES: dict[str, list[tuple[str, frozenset[int], bool]]] = {}
+for (_g, _p), _allowed in PARAMETER_TYPES.items():
+    _RULES.setdefault(_g, []).append((_p, _allowed, (_g, _p) in _NEED_A_VALUE))
+del _g, _p, _allowed
 
 
 def _check_types_in_order(path: Path, layout: C3DLayout) -> None:
@@ -500,26 +604,46 @@ def _index(entries: list[Entry]) -> _Index:
     """``{GROUP: {PARAM: entry number}}``: :func:`parameter_lookup` over entries (a
     repeated name keeps its last record, as ezc3d does); a group's names are converted
     when the group is first looked up."""
-    keys = _KEYS
-    groups = {-e[0]: keys.get(e[1]) or _key(e[1]) for e in entries if e[0] < 0}
-    members: dict[str, list[int]] = {g: [] for g in groups.values()}
-    by_id = {gid: members[g] for gid, g in groups.items()}
+    heads: list[int] = []  # the group records
+    by_gid: dict[int, list[int]] = {}  # the parameters of each group id, in file order
     for k, e in enumerate(entries):
-        group = by_id.get(e[0])
-        if group is not None:
-            group.append(k)
-    return _Index(entries, members)
+        gid = e[0]
+        if gid < 0:
+            heads.append(k)
+        else:
+            ks = by_gid.get(gid)
+            if ks is None:
+                by_gid[gid] = [k]
+            else:
+                ks.append(k)
+    keys = _KEYS
+    groups = {-entries[k][0]: keys.get(entries[k][1]) or _key(entries[k][1]) for k in heads}
+    members: dict[str, list[int]] = {}
+    for gid, g in groups.items():
+        ks = by_gid.get(gid, [])
+        # two group ids of one name: one group, its parameters in file order
+        members[g] = sorted(members[g] + ks) if g in members else ks
+    return _Index(entries, members, heads, by_gid)
 
 
 class _Index(Mapping[str, dict[str, int]]):
-    """:attr:`C3DLayout.index`: each group's ``{PARAM: entry number}`` made on first use."""
+    """:attr:`C3DLayout.index`: each group's ``{PARAM: entry number}`` made on first use.
 
-    __slots__ = ("_entries", "_members", "_done")
+    ``heads`` (the group records' entry numbers) and ``by_gid`` (each group id's
+    parameter entry numbers, file order) are shared with
+    :func:`gaitangles.io.c3d_fast.parameter_groups` (read only).
+    """
 
-    def __init__(self, entries: list[Entry], members: dict[str, list[int]]) -> None:
+    __slots__ = ("_entries", "_members", "_done", "heads", "by_gid")
+
+    def __init__(self, entries: list[Entry], members: dict[str, list[int]],
+                 heads: list[int] | None = None,
+                 by_gid: dict[int, list[int]] | None = None) -> None:
         self._entries = entries
         self._members = members
         self._done: dict[str, dict[str, int]] = {}
+        self.heads = heads
+        self.by_gid = by_gid
 
     def __getitem__(self, group: str) -> dict[str, int]:
         done = self._done.get(group)
@@ -742,15 +866,58 @@ def check_c3d_layout(
         section = fh.read(n_blocks * 512)
     layout = _header_layout(path, head, processor, size, param_block, n_blocks)
     _walk_parameters(path, layout, section)
-    _check_declared(path, layout, layout.lookup)
+    values = _ValueLookup(layout)  # what the checks read: type and data, no records
+    _check_declared(path, layout, values)
     if size < layout.data_offset:
         raise TruncatedFileError(
             f"{path}: truncated C3D: the file ends before its data section "
             f"({size} bytes, data declared at byte {layout.data_offset}); "
             "copy the file again from the capture PC"
         )
-    _frames(path, layout, layout.lookup)
+    _frames(path, layout, values)
     return layout
+
+
+class _Value:
+    """A parameter's data type and data bytes: what the checks of :func:`_check_declared`
+    and :func:`_frames` read of a :class:`ParamRecord` (``dtype``, ``data``,
+    :meth:`ParamRecord.numbers`), without materialising the record."""
+
+    __slots__ = ("dtype", "data")
+
+    def __init__(self, dtype: int, data: bytes) -> None:
+        self.dtype = dtype
+        self.data = data
+
+    numbers = ParamRecord.numbers
+
+
+class _ValueGroup:
+    __slots__ = ("_layout", "_names")
+
+    def __init__(self, layout: C3DLayout, names: dict[str, int]) -> None:
+        self._layout = layout
+        self._names = names
+
+    def get(self, name: str, default: Any = None) -> Any:
+        k = self._names.get(name)
+        if k is None:
+            return default
+        e = self._layout.entries[k]
+        return _Value(e[7], self._layout.section[e[3] : e[4]])
+
+
+class _ValueLookup:
+    """``{GROUP: {PARAM: _Value}}`` lookups (``.get`` only) over a walked layout."""
+
+    __slots__ = ("_layout",)
+
+    def __init__(self, layout: C3DLayout) -> None:
+        self._layout = layout
+
+    def get(self, group: str, default: Any = None) -> Any:
+        names = self._layout.index.get(group)
+        return default if names is None else _ValueGroup(self._layout, names)
 
 
 def _check_signature(path: Path, head: bytes, size: int) -> None:
@@ -872,9 +1039,13 @@ def _agree(a: float, b: float) -> bool:
 
 
 def _check_declared(
-    path: Path, layout: C3DLayout, lookup: Mapping[str, Mapping[str, ParamRecord]]
+    path: Path, layout: C3DLayout, lookup: Any
 ) -> None:
-    """Header and parameters must agree on what the data section holds."""
+    """Header and parameters must agree on what the data section holds.
+
+    ``lookup``: ``lookup.get(GROUP, {}).get(PARAM)`` gives a :class:`ParamRecord` or a
+    :class:`_Value` (``dtype``, ``data``, ``numbers``), or None.
+    """
     point = lookup.get("POINT", {})
     analog = lookup.get("ANALOG", {})
     proc = layout.processor
@@ -986,7 +1157,7 @@ def field_number(rec: ParamRecord | None, processor: int) -> int | None:
 
 
 def _frames(
-    path: Path, layout: C3DLayout, lookup: Mapping[str, Mapping[str, ParamRecord]]
+    path: Path, layout: C3DLayout, lookup: Any
 ) -> None:
     """Frame count and capture numbering, the same for every reader.
 
