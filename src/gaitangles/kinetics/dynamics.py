@@ -169,13 +169,47 @@ GCV_GRID = np.arange(-6.0, 6.0001, 0.25)
 
 def _woltring_coefficients(y: Array, p: float) -> Array:
     """B-spline coefficients of Woltring's quintic smoothing spline of ``y`` (n, k)."""
-    from scipy.linalg import solveh_banded
-
-    from ..preprocess.woltring import smoothing_matrices
+    from ..preprocess.woltring import smoothing_matrices, solve_penalised
 
     b, c, g = smoothing_matrices(len(y))
-    rhs = b.T @ y  # type: ignore[attr-defined]
-    return np.asarray(solveh_banded(c + p * g, rhs, check_finite=False))
+    rhs = np.asarray(b.T @ y)  # type: ignore[attr-defined]
+    return solve_penalised(c, g, p, rhs)
+
+
+def _gcv_evaluator(y: Array, fast_from: int | None = None):  # type: ignore[no-untyped-def]
+    """GCV of Woltring's spline of ``y`` (n, k) as a function of ``log10 p``.
+
+    Returns ``(gcv, trace)``: ``gcv(logp)`` gives ``(GCV(p), coefficients (n + 4, k))``,
+    ``trace(logp)`` the influence trace ``tr A(p)`` (memoised). ``B^T y`` is formed
+    once; each evaluation is one :func:`~gaitangles.preprocess.woltring.solve_penalised`
+    (``fast_from`` its threshold, default its own) and the residual ``y - B c``.
+    """
+    from ..preprocess.woltring import (
+        FAST_SOLVE_N,
+        influence_trace,
+        smoothing_matrices,
+        solve_penalised,
+    )
+
+    y = np.asarray(y, dtype=np.float64)
+    n, k = y.shape
+    b, c, g = smoothing_matrices(n)
+    bty = np.asarray(b.T @ y)  # type: ignore[attr-defined]
+    threshold = FAST_SOLVE_N if fast_from is None else int(fast_from)
+    traces: dict[float, float] = {}
+
+    def trace(logp: float) -> float:
+        if logp not in traces:
+            traces[logp] = influence_trace(n, logp)
+        return traces[logp]
+
+    def gcv(logp: float) -> tuple[float, Array]:
+        coef = solve_penalised(c, g, 10.0**logp, bty, fast_from=threshold)
+        s = np.asarray(b @ coef)  # type: ignore[operator]
+        dof = 1.0 - trace(logp) / n
+        return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2, coef
+
+    return gcv, trace
 
 
 def gcv_log10p(y: Array) -> float:
@@ -205,28 +239,15 @@ def _gcv_search(y: Array) -> tuple[float, Array]:
     once, and the coefficients of the chosen ``p`` are those of its GCV evaluation (the
     same solve as :func:`_woltring_coefficients`).
     """
-    from scipy.linalg import solveh_banded
     from scipy.optimize import minimize_scalar
 
-    from ..preprocess.woltring import influence_trace, smoothing_matrices
-
     y = np.asarray(y, dtype=np.float64)
-    n, k = y.shape
-    b, c, g = smoothing_matrices(n)
-    bty = np.asarray(b.T @ y)  # type: ignore[attr-defined]
-    traces: dict[float, float] = {}
+    n = len(y)
+    evaluate, trace = _gcv_evaluator(y)
     solved: dict[float, tuple[float, Array]] = {}  # the lowest GCV seen: its coefficients
 
-    def trace(logp: float) -> float:
-        if logp not in traces:
-            traces[logp] = influence_trace(n, logp)
-        return traces[logp]
-
     def gcv(logp: float) -> float:
-        coef = solveh_banded(c + 10.0**logp * g, bty, overwrite_ab=True, check_finite=False)
-        s = np.asarray(b @ coef)  # type: ignore[operator]
-        dof = 1.0 - trace(logp) / n
-        out = float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2
+        out, coef = evaluate(logp)
         if not solved or out <= next(iter(solved.values()))[0]:
             solved.clear()
             solved[logp] = (out, coef)

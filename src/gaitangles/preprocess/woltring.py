@@ -29,7 +29,7 @@ import functools
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["smoothing_matrices", "smooth", "mse_criterion", "woltring_mse"]
+__all__ = ["smoothing_matrices", "solve_penalised", "smooth", "mse_criterion", "woltring_mse"]
 
 DEGREE = 5
 HALF_ORDER = 3
@@ -103,6 +103,163 @@ def _upper_band(m, nb: int) -> NDArray[np.float64]:  # type: ignore[no-untyped-d
         diag = mm.diagonal(k)
         dense_band[DEGREE - k, k:] = diag
     return dense_band
+
+
+#: From this many samples on, :func:`solve_penalised` factors only the ends of the system.
+FAST_SOLVE_N = 4096
+#: Relative agreement of two Cholesky rows, half a head apart, that :func:`solve_penalised`
+#: takes for the factor's steady state (below it the rows wander by their own rounding:
+#: 1e-14 - 1e-12 of the row at large ``p``).
+STEADY_TOL = 1e-11
+#: The largest ``(sum |a|)^2 / m(1)`` (``a`` the steady Cholesky row, ``m(1)`` the sum of
+#: the interior's band, 1: the splines' partition of unity) :func:`solve_penalised` takes
+#: the steady factor for: the ratio of a row's entries to the matrix's low-frequency scale
+#: grows with ``p`` (1 at log10 p -6, 1.6e4 at 3, 1.6e7 at 6) and so does the rounding a
+#: repeated row carries to the spline's low frequencies. At log10 p 4 the steady solve's
+#: GCV strayed from ``solveh_banded``'s by 1e-10 (a random walk); below this bound (about
+#: log10 p 3.2) by 3e-11 at most in tests/test_gcv_eval.py; beyond it the full factor is
+#: used.
+STEADY_GAIN_MAX = 3e4
+_HEAD = 64
+
+
+def _steady_factor(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
+                   ) -> tuple[NDArray[np.float64], int, NDArray[np.float64]] | None:
+    """The Cholesky factor of the ends of ``m = C + p G`` (6, nb), banded SPD with a
+    Toeplitz interior, and its steady row: ``(U, h, a)``.
+
+    ``U`` (6, 2h) is the upper factor, banded, of ``m``'s first ``h`` and last ``h``
+    columns joined (the same system for ``2h`` samples: its first ``h`` rows are those
+    of ``m``'s factor, its last ``h`` those of the end of ``m``'s factor once the rows
+    have settled); ``a`` (6,) the settled row (``a[0]`` the diagonal, ``a[k] = U[j-k,
+    j]``), refined by :func:`_spectral_factor`. ``h`` = 64, 128, ... until two rows
+    ``h / 2`` apart agree to :data:`STEADY_TOL`. None when they have not settled by a
+    quarter of ``nb``, or when the row's gain exceeds :data:`STEADY_GAIN_MAX`.
+    """
+    from scipy.linalg.lapack import dpbtrf
+
+    nb = c.shape[1]
+    h = _HEAD
+    while 4 * h <= nb:
+        ends = np.r_[0:h, nb - h:nb]
+        u, info = dpbtrf(c[:, ends] + p * g[:, ends], lower=0, overwrite_ab=1)
+        if info == 0:
+            ref = u[:, h]
+            if float(np.max(np.abs(u[:, h // 2] - ref))) <= STEADY_TOL * float(
+                    np.max(np.abs(ref))):
+                band = c[::-1, h] + p * g[::-1, h]
+                a = _spectral_factor(u[::-1, h], band)
+                gain = float(np.sum(np.abs(a))) ** 2 / float(band[0] + 2.0 * band[1:].sum())
+                return (u, h, a) if gain <= STEADY_GAIN_MAX else None
+        h *= 2
+    return None
+
+
+def _spectral_factor(a: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The steady Cholesky row ``a`` (6,) refined so that its autocorrelation is the
+    Toeplitz band ``m`` (6,): ``sum_l a[l] a[l + k] = m[k]``, by Newton's method.
+
+    A row of the factor carries its rounding (1e-14 - 1e-12 of the row at large ``p``,
+    whose entries are far larger than the matrix's: at ``z = 1`` the symbol is ``1``
+    while the row sums to thousands), and repeating one row over the interior would
+    repeat that error on every row; the refined row reproduces the interior to rounding.
+    """
+    out = np.array(a, dtype=np.float64)
+    idx = np.arange(DEGREE + 1)
+    for _ in range(3):
+        acf = np.array([out[: DEGREE + 1 - k] @ out[k:] for k in range(DEGREE + 1)])
+        jac = np.zeros((DEGREE + 1, DEGREE + 1))
+        for k in range(DEGREE + 1):
+            up = idx + k <= DEGREE
+            jac[k, idx[up]] += out[idx[up] + k]
+            down = idx - k >= 0
+            jac[k, idx[down]] += out[idx[down] - k]
+        step = np.linalg.solve(jac, acf - m)
+        out = out - step
+        if float(np.max(np.abs(step))) <= 1e-15 * float(np.max(np.abs(out))):
+            break
+    return out
+
+
+def _initial_state(an: NDArray[np.float64], prev: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``zi`` of :func:`scipy.signal.lfilter` (b = [1], a normalised ``an`` (6,)) that
+    continues a recursion whose last five outputs were ``prev`` (5, k), latest first."""
+    zi = np.empty_like(prev)
+    for i in range(DEGREE):
+        zi[i] = -(an[i + 1:] @ prev[: DEGREE - i])
+    return zi
+
+
+def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
+                    rhs: NDArray[np.float64],
+                    fast_from: int = FAST_SOLVE_N) -> NDArray[np.float64]:
+    """``(C + p G)^-1 rhs`` for the banded ``C, G`` of :func:`smoothing_matrices`.
+
+    Below ``fast_from`` columns, :func:`scipy.linalg.solveh_banded`. From it on, the
+    matrix is Toeplitz away from its ends (knots one unit apart), and so, to rounding, is
+    its Cholesky factor ``U`` (``C + p G = U^T U``): its rows settle, exponentially, on the
+    steady state. Only the ends are factored (LAPACK ``dpbtrf`` on the first and last ``h``
+    columns joined, ``h`` = 64, 128, ... until two rows ``h / 2`` apart agree to
+    :data:`STEADY_TOL`), the two triangular solves are LAPACK ``dtbtrs`` at the ends and,
+    between them, the steady row's recursion run as an IIR filter
+    (:func:`scipy.signal.lfilter`, forwards for ``U^T``, backwards for ``U``), the
+    steady row refined so that the interior is reproduced to rounding
+    (:func:`_spectral_factor`). The result differs from ``solveh_banded``'s by rounding:
+    the GCV of a 1e4 - 1e5-frame centre of mass or of a synthetic signal moves by
+    1e-16 - 3e-11 relative, as much as scaling the system by 3 moves ``solveh_banded``'s
+    own (tests/test_gcv_eval.py). Falls back to ``solveh_banded`` when the rows do not
+    settle by a quarter of the length, or beyond :data:`STEADY_GAIN_MAX` (large ``p``).
+
+    Parameters
+    ----------
+    c, g : ndarray, shape (6, nb)
+        Upper banded, as :func:`smoothing_matrices` returns them.
+    p : float
+    rhs : ndarray, shape (nb, k)
+    fast_from : int
+        The least ``nb`` solved by the steady factor.
+
+    Returns
+    -------
+    ndarray, shape (nb, k)
+    """
+    from scipy.linalg import solveh_banded
+
+    nb = c.shape[1]
+    factored = _steady_factor(c, g, p) if nb >= fast_from else None
+    if factored is None:
+        return np.asarray(solveh_banded(c + p * g, rhs, overwrite_ab=True,
+                                        check_finite=False))
+    from scipy.linalg.lapack import dtbtrs
+    from scipy.signal import lfilter
+
+    u, h, a = factored
+    r = np.asarray(rhs, dtype=np.float64)
+    an = a / a[0]
+    t0 = nb - h  # the first row of the tail block
+    # U^T z = r: the head, the interior (forwards), the tail (its first rows lean on the
+    # interior's last five)
+    z = np.empty_like(r)
+    z[:h] = dtbtrs(u[:, :h], r[:h], trans="T")[0]
+    z[h:t0] = lfilter([1.0], a, r[h:t0], axis=0,
+                      zi=_initial_state(an, z[h - 1:h - DEGREE - 1:-1]))[0]
+    rt = r[t0:].copy()
+    for t in range(DEGREE):
+        for k in range(t + 1, DEGREE + 1):
+            rt[t] -= u[DEGREE - k, h + t] * z[t0 + t - k]
+    z[t0:] = dtbtrs(u[:, h:], rt, trans="T")[0]
+    # U x = z: the tail, the interior (backwards), the head (its last rows lean on the
+    # interior's first five)
+    x = np.empty_like(r)
+    x[t0:] = dtbtrs(u[:, h:], z[t0:], trans="N")[0]
+    x[t0 - 1:h - 1:-1] = lfilter([1.0], a, z[t0 - 1:h - 1:-1], axis=0,
+                                 zi=_initial_state(an, x[t0:t0 + DEGREE]))[0]
+    zh = z[:h].copy()
+    for j in range(h - DEGREE, h):
+        for k in range(h - j, DEGREE + 1):
+            zh[j] -= a[k] * x[j + k]
+    x[:h] = dtbtrs(u[:, :h], zh, trans="N")[0]
+    return x
 
 
 def smooth(y: NDArray[np.float64], p: float) -> NDArray[np.float64]:
