@@ -203,9 +203,13 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
             # row-major, as a row-major ``samples`` would be summed (a column-major block
             # would be summed pairwise: another rounding)
             sums[j] = np.ascontiguousarray(samples[starts[j] : starts[j] + spf]).sum(axis=0)
+        # the inner windows are one run of frames (lo rises), their starts spf apart:
+        # slices, not gathers
+        i0, i1 = int(idx[0]), int(idx[-1]) + 1
         if 2 * half + 1 > spf:
-            sums = sums + samples[starts + spf]
-        out[idx] = sums / float(2 * half + 1)
+            s0 = int(starts[0]) + spf
+            sums += samples[s0 : s0 + spf * (idx.size - 1) + 1 : spf]
+        out[i0:i1] = sums / float(2 * half + 1)
     for i in np.flatnonzero(~inner):
         a, b = max(int(lo[i]), 0), min(int(hi[i]), n)
         if b > a:
@@ -216,12 +220,40 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
 def _saturated(ch: Array, limits: Array | None, spf: int,
                n_frames: int) -> NDArray[np.bool_]:
     """Frames holding a clipped sample: 3+ consecutive samples at a channel's converter
-    rail (:func:`gaitangles.io.analog.clipped_samples`)."""
+    rail (:func:`gaitangles.io.analog.clipped_samples`).
+
+    A channel's samples all inside its rails by more than the rule's tolerance hold no
+    clipped sample: a minimum and a maximum per channel (one pass each, contiguous on a
+    column-major ``ch``) settle most trials without the rule's comparisons and runs.
+    """
     out = np.zeros(n_frames, dtype=bool)
+    if limits is None or ch.shape[0] < 3:
+        return out
+    lim = np.asarray(limits, dtype=np.float64)
+    tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])  # clipped_samples's own tolerance
+    with np.errstate(invalid="ignore"):
+        inside = ~np.isfinite(lim).all(axis=1) | (
+            (ch.min(axis=0) > lim[:, 0] + tol) & (ch.max(axis=0) < lim[:, 1] - tol))
+    if inside.all():
+        return out
     clip = clipped_samples(ch, limits).any(axis=1)
     if clip.any():
         frames = np.flatnonzero(clip) // max(int(spf), 1)
         out[frames[frames < n_frames]] = True
+    return out
+
+
+def _column_major(a: Array, chunk: int = 4096) -> Array:
+    """A column-major copy of ``a`` (n, k), ``chunk`` rows at a time: the same values,
+    but ``numpy.asfortranarray`` of a few columns of a wide row-major block walks the
+    whole block once per column (2.5x the time at 1e6 samples of 42 channels); blocks
+    of rows read each row once while it is in cache."""
+    n = a.shape[0]
+    if n <= chunk:
+        return np.asfortranarray(a)
+    out = np.empty(a.shape, dtype=a.dtype, order="F")
+    for i in range(0, n, chunk):
+        out[i : i + chunk] = a[i : i + chunk]
     return out
 
 
@@ -275,7 +307,7 @@ def ground_reaction(
     # out column-major: every later pass over the samples is then contiguous (the
     # reductions are the same, sample for sample, so the figures do not change)
     rows = raw
-    raw = np.asfortranarray(rows)
+    raw = _column_major(rows)
     lim = None
     if limits is not None and np.shape(limits)[0] >= max(plate.channels):
         lim = np.asarray(limits)[np.asarray(plate.channels) - 1]
