@@ -2,10 +2,11 @@
 
 Usage::
 
-    python benchmarks/bench_kinetics.py [--frames 10000 100000] [--repeat 5]
+    python benchmarks/bench_kinetics.py [--frames real 10000 100000] [--repeat 5]
 
 The input is the shipped real trial (gaitangles.example_path(): 4 force plates, 1000 Hz
-analogs) with its markers and analog samples tiled to n frames. Kinetics get the trial
+analogs) with its markers and analog samples tiled to n frames (``real``: the trial's own
+length, 337 frames, untiled). Kinetics get the trial
 without events (so every frame is computed); the gait parameters get the events tiled
 with the markers and ``all_cycles=True`` (every cycle of the tiled trial). The baseline,
 in the same process on the same trial, is the nexus angle computation
@@ -66,12 +67,15 @@ def interleaved(fns: dict[str, Callable[[], Any]], repeat: int) -> dict[str, flo
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--frames", type=int, nargs="+", default=[10_000, 100_000])
+    ap.add_argument("--frames", nargs="+", default=["real", "10000", "100000"],
+                    help="frame counts, or 'real' for the shipped trial's own length")
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     print(f"machine: {machine()}")
     print(f"{'frames':>9} {'computation':<28} {'ms':>9} {'frames/s':>11} {'ratio':>7}")
-    for n in args.frames:
+    own = ga.read_trial(ga.example_path()).n_frames
+    for item in args.frames:
+        n = own if item == "real" else int(item)
         trial = tiled_trial(n)
         walked = tiled_trial(n, events=True)
         with warnings.catch_warnings():

@@ -190,6 +190,21 @@ def _initial_state(an: NDArray[np.float64], prev: NDArray[np.float64]) -> NDArra
     return zi
 
 
+def _banded_solve(m: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``solveh_banded(m, rhs, overwrite_ab=True, check_finite=False)`` (upper form, 6
+    rows): the same LAPACK ``dpbsv`` call, the same figures bit for bit, without the
+    wrapper's checks (a third of the time of a 300-sample solve). ``m`` is overwritten."""
+    from scipy.linalg import LinAlgError
+    from scipy.linalg.lapack import dpbsv
+
+    _, x, info = dpbsv(m, rhs, lower=0, overwrite_ab=1)
+    if info > 0:
+        raise LinAlgError(f"{info}th leading minor not positive definite")
+    if info < 0:
+        raise ValueError(f"illegal value in {-info}th argument of internal pbsv")
+    return np.asarray(x)
+
+
 def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
                     rhs: NDArray[np.float64],
                     fast_from: int = FAST_SOLVE_N) -> NDArray[np.float64]:
@@ -223,13 +238,10 @@ def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
     -------
     ndarray, shape (nb, k)
     """
-    from scipy.linalg import solveh_banded
-
     nb = c.shape[1]
     factored = _steady_factor(c, g, p) if nb >= fast_from else None
     if factored is None:
-        return np.asarray(solveh_banded(c + p * g, rhs, overwrite_ab=True,
-                                        check_finite=False))
+        return _banded_solve(c + p * g, rhs)
     from scipy.linalg.lapack import dtbtrs
     from scipy.signal import lfilter
 
@@ -309,6 +321,7 @@ def _dense(band: NDArray[np.float64], nb: int) -> NDArray[np.float64]:
     return m
 
 
+@functools.lru_cache(maxsize=4096)
 def _trace_exact(n: int, logp: float) -> tuple[float, float]:
     """``tr A`` for ``n`` samples, and the diagonal of ``A`` at the centre.
 
