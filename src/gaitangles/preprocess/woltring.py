@@ -141,8 +141,9 @@ def _steady_factor(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
     nb = c.shape[1]
     h = _HEAD
     while 4 * h <= nb:
-        ends = np.r_[0:h, nb - h:nb]
-        u, info = dpbtrf(c[:, ends] + p * g[:, ends], lower=0, overwrite_ab=1)
+        ends = np.concatenate((c[:, :h], c[:, nb - h:]), axis=1)
+        ends += p * np.concatenate((g[:, :h], g[:, nb - h:]), axis=1)
+        u, info = dpbtrf(ends, lower=0, overwrite_ab=1)
         if info == 0:
             ref = u[:, h]
             if float(np.max(np.abs(u[:, h // 2] - ref))) <= STEADY_TOL * float(
@@ -155,6 +156,11 @@ def _steady_factor(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
     return None
 
 
+# index grids of the small 6x6 / 5x5 matrices the steady solve builds per evaluation
+_K6, _I6 = np.indices((DEGREE + 1, DEGREE + 1))
+_T5, _S5 = np.indices((DEGREE, DEGREE))
+
+
 def _spectral_factor(a: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[np.float64]:
     """The steady Cholesky row ``a`` (6,) refined so that its autocorrelation is the
     Toeplitz band ``m`` (6,): ``sum_l a[l] a[l + k] = m[k]``, by Newton's method.
@@ -163,31 +169,27 @@ def _spectral_factor(a: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[
     whose entries are far larger than the matrix's: at ``z = 1`` the symbol is ``1``
     while the row sums to thousands), and repeating one row over the interior would
     repeat that error on every row; the refined row reproduces the interior to rounding.
+    The row is within :data:`STEADY_TOL` of the solution, so two steps (quadratic
+    convergence) reach rounding.
     """
     out = np.array(a, dtype=np.float64)
-    idx = np.arange(DEGREE + 1)
-    for _ in range(3):
-        acf = np.array([out[: DEGREE + 1 - k] @ out[k:] for k in range(DEGREE + 1)])
-        jac = np.zeros((DEGREE + 1, DEGREE + 1))
-        for k in range(DEGREE + 1):
-            up = idx + k <= DEGREE
-            jac[k, idx[up]] += out[idx[up] + k]
-            down = idx - k >= 0
-            jac[k, idx[down]] += out[idx[down] - k]
-        step = np.linalg.solve(jac, acf - m)
-        out = out - step
-        if float(np.max(np.abs(step))) <= 1e-15 * float(np.max(np.abs(out))):
-            break
+    pad = np.zeros(2 * DEGREE + 2)
+    for _ in range(2):
+        acf = np.correlate(out, out, "full")[DEGREE:]
+        pad[: DEGREE + 1] = out
+        up = pad[_I6 + _K6]  # a[i + k], 0 beyond the row
+        pad[DEGREE + 1 :] = out
+        down = np.where(_I6 >= _K6, pad[DEGREE + 1 + _I6 - _K6], 0.0)  # a[i - k]
+        out = out - np.linalg.solve(up + down, acf - m)
     return out
 
 
 def _initial_state(an: NDArray[np.float64], prev: NDArray[np.float64]) -> NDArray[np.float64]:
     """``zi`` of :func:`scipy.signal.lfilter` (b = [1], a normalised ``an`` (6,)) that
-    continues a recursion whose last five outputs were ``prev`` (5, k), latest first."""
-    zi = np.empty_like(prev)
-    for i in range(DEGREE):
-        zi[i] = -(an[i + 1:] @ prev[: DEGREE - i])
-    return zi
+    continues a recursion whose last five outputs were ``prev`` (5, k), latest first:
+    ``zi[i] = -sum_q an[i + 1 + q] prev[q]``."""
+    q = np.where(_T5 + _S5 <= DEGREE - 1, an[np.minimum(_T5 + _S5 + 1, DEGREE)], 0.0)
+    return np.asarray(-(q @ prev))
 
 
 def _banded_solve(m: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -256,9 +258,10 @@ def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
     z[h:t0] = lfilter([1.0], a, r[h:t0], axis=0,
                       zi=_initial_state(an, z[h - 1:h - DEGREE - 1:-1]))[0]
     rt = r[t0:].copy()
-    for t in range(DEGREE):
-        for k in range(t + 1, DEGREE + 1):
-            rt[t] -= u[DEGREE - k, h + t] * z[t0 + t - k]
+    # row t0 + t takes U[t0 + t - k, t0 + t] z[t0 + t - k] for t0 + t - k < t0, i.e.
+    # column s = 5 + t - k of z[t0 - 5 : t0]: U[...] = u[s - t, h + t] for s >= t
+    lean = np.where(_S5 >= _T5, u[np.maximum(_S5 - _T5, 0), h + _T5], 0.0)
+    rt[:DEGREE] -= lean @ z[t0 - DEGREE:t0]
     z[t0:] = dtbtrs(u[:, h:], rt, trans="T")[0]
     # U x = z: the tail, the interior (backwards), the head (its last rows lean on the
     # interior's first five)
@@ -267,9 +270,10 @@ def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
     x[t0 - 1:h - 1:-1] = lfilter([1.0], a, z[t0 - 1:h - 1:-1], axis=0,
                                  zi=_initial_state(an, x[t0:t0 + DEGREE]))[0]
     zh = z[:h].copy()
-    for j in range(h - DEGREE, h):
-        for k in range(h - j, DEGREE + 1):
-            zh[j] -= a[k] * x[j + k]
+    # row h - 5 + t takes a[k] x[h - 5 + t + k] for h - 5 + t + k >= h, i.e. column
+    # s = t + k - 5 of x[h : h + 5]: a[5 - t + s] for s <= t
+    lean = np.where(_S5 <= _T5, a[np.minimum(DEGREE - _T5 + _S5, DEGREE)], 0.0)
+    zh[h - DEGREE:] -= lean @ x[h:h + DEGREE]
     x[:h] = dtbtrs(u[:, :h], zh, trans="N")[0]
     return x
 
