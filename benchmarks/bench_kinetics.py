@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_kinetics.py [--frames real 10000 100000] [--repeat 5]
+    python benchmarks/bench_kinetics.py [--frames real 10000 100000] [--repeat 5] [--cpu]
 
 The input is the shipped real trial (gaitangles.example_path(): 4 force plates, 1000 Hz
 analogs) with its markers and analog samples tiled to n frames (``real``: the trial's own
@@ -52,17 +52,22 @@ def tiled_trial(n: int, events: bool = False) -> ga.Trial:
                           output_types={}, events=tiled)
 
 
-def interleaved(fns: dict[str, Callable[[], Any]], repeat: int) -> dict[str, float]:
+def interleaved(fns: dict[str, Callable[[], Any]], repeat: int,
+                cpu: bool = False) -> dict[str, float]:
     """Best wall-clock seconds of each function, timed in turn ``repeat`` rounds (after
-    one warm-up round), so that a busy machine slows all of them alike."""
-    best = dict.fromkeys(fns, float("inf"))
+    one warm-up round), so that a busy machine slows all of them alike. ``cpu``: the
+    median of the rounds' process CPU seconds instead (steadier on a loaded machine,
+    whose waits for a core it does not count)."""
+    clock = time.process_time if cpu else time.perf_counter
+    times: dict[str, list[float]] = {name: [] for name in fns}
     for k in range(repeat + 1):
         for name, fn in fns.items():
-            t0 = time.perf_counter()
+            t0 = clock()
             fn()
             if k:
-                best[name] = min(best[name], time.perf_counter() - t0)
-    return best
+                times[name].append(clock() - t0)
+    pick = np.median if cpu else min
+    return {name: float(pick(v)) for name, v in times.items()}
 
 
 def main() -> None:
@@ -70,6 +75,8 @@ def main() -> None:
     ap.add_argument("--frames", nargs="+", default=["real", "10000", "100000"],
                     help="frame counts, or 'real' for the shipped trial's own length")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--cpu", action="store_true",
+                    help="median process CPU time of the rounds instead of the best wall time")
     args = ap.parse_args()
     print(f"machine: {machine()}")
     print(f"{'frames':>9} {'computation':<28} {'ms':>9} {'frames/s':>11} {'ratio':>7}")
@@ -85,7 +92,7 @@ def main() -> None:
                 "kinetics": lambda t=trial: compute_kinetics(t),
                 "gait parameters (all cycles)": lambda t=walked: gait_parameters(
                     t, all_cycles=True),
-            }, args.repeat)
+            }, args.repeat, cpu=args.cpu)
         base = best["angles (nexus, baseline)"]
         for name, sec in best.items():
             print(f"{n:>9} {name:<28} {sec * 1e3:>9.1f} {n / sec:>11,.0f} "
