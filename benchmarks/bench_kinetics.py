@@ -2,10 +2,11 @@
 
 Usage::
 
-    python benchmarks/bench_kinetics.py [--frames 10000 100000] [--repeat 5] [--no-kinetics]
+    python benchmarks/bench_kinetics.py [--frames real 10000 100000] [--repeat 5] [--cpu] [--no-kinetics]
 
 The input is the shipped real trial (gaitangles.example_path(): 4 force plates, 1000 Hz
-analogs) with its markers and analog samples tiled to n frames. Kinetics get the trial
+analogs) with its markers and analog samples tiled to n frames (``real``: the trial's own
+length, 337 frames, untiled). Kinetics get the trial
 without events (so every frame is computed); the gait parameters get the events tiled
 with the markers and ``all_cycles=True`` (every cycle of the tiled trial). The baseline,
 in the same process on the same trial, is the nexus angle computation
@@ -58,29 +59,39 @@ def tiled_trial(n: int, events: bool = False) -> ga.Trial:
                           output_types={}, events=tiled)
 
 
-def interleaved(fns: dict[str, Callable[[], Any]], repeat: int) -> dict[str, float]:
+def interleaved(fns: dict[str, Callable[[], Any]], repeat: int,
+                cpu: bool = False) -> dict[str, float]:
     """Best wall-clock seconds of each function, timed in turn ``repeat`` rounds (after
-    one warm-up round), so that a busy machine slows all of them alike."""
-    best = dict.fromkeys(fns, float("inf"))
+    one warm-up round), so that a busy machine slows all of them alike. ``cpu``: the
+    median of the rounds' process CPU seconds instead (steadier on a loaded machine,
+    whose waits for a core it does not count)."""
+    clock = time.process_time if cpu else time.perf_counter
+    times: dict[str, list[float]] = {name: [] for name in fns}
     for k in range(repeat + 1):
         for name, fn in fns.items():
-            t0 = time.perf_counter()
+            t0 = clock()
             fn()
             if k:
-                best[name] = min(best[name], time.perf_counter() - t0)
-    return best
+                times[name].append(clock() - t0)
+    pick = np.median if cpu else min
+    return {name: float(pick(v)) for name, v in times.items()}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--frames", type=int, nargs="+", default=[10_000, 100_000])
+    ap.add_argument("--frames", nargs="+", default=["real", "10000", "100000"],
+                    help="frame counts, or 'real' for the shipped trial's own length")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--no-kinetics", action="store_true", help="leave the kinetics out")
+    ap.add_argument("--cpu", action="store_true",
+                    help="median process CPU time of the rounds instead of the best wall time")
     args = ap.parse_args()
     print(f"machine: {machine()}")
     print(f"{'frames':>9} {'computation':<28} {'ms':>9} {'frames/s':>11} {'ratio':>7}")
     ratios: dict[int, dict[str, float]] = {}
-    for n in args.frames:
+    own = ga.read_trial(ga.example_path()).n_frames
+    for item in args.frames:
+        n = own if item == "real" else int(item)
         trial = tiled_trial(n)
         walked = tiled_trial(n, events=True)
         fns: dict[str, Callable[[], Any]] = {
@@ -95,7 +106,7 @@ def main() -> None:
             del fns["kinetics"]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            best = interleaved(fns, args.repeat)
+            best = interleaved(fns, args.repeat, cpu=args.cpu)
         base = best["angles (nexus, baseline)"]
         ratios[n] = {name: sec / base for name, sec in best.items()}
         for name, sec in best.items():

@@ -437,11 +437,12 @@ def plateau_samples(values: NDArray[Any], rate: float) -> NDArray[np.bool_]:
         span = hi[j] - lo[j]
         if not np.isfinite(span) or span <= 0:
             continue
-        med = float(np.nanmedian(x[:, j]))
+        def med(_j: int = j) -> float:  # only for a channel holding a long run
+            return float(np.nanmedian(x[:, _j]))
         for ext in (hi[j], lo[j]):
-            if abs(ext - med) <= 0.1 * span:
-                continue
             at = x[:, j] == ext
+            if np.count_nonzero(at) < min_run or abs(ext - med()) <= 0.1 * span:
+                continue
             edges = np.flatnonzero(np.diff(np.r_[0, at.astype(np.int8), 0]))
             for a, b in zip(edges[::2], edges[1::2], strict=True):
                 if b - a >= min_run:

@@ -29,7 +29,7 @@ import functools
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["smoothing_matrices", "smooth", "mse_criterion", "woltring_mse"]
+__all__ = ["smoothing_matrices", "solve_penalised", "smooth", "mse_criterion", "woltring_mse"]
 
 DEGREE = 5
 HALF_ORDER = 3
@@ -105,6 +105,179 @@ def _upper_band(m, nb: int) -> NDArray[np.float64]:  # type: ignore[no-untyped-d
     return dense_band
 
 
+#: From this many samples on, :func:`solve_penalised` factors only the ends of the system.
+FAST_SOLVE_N = 4096
+#: Relative agreement of two Cholesky rows, half a head apart, that :func:`solve_penalised`
+#: takes for the factor's steady state (below it the rows wander by their own rounding:
+#: 1e-14 - 1e-12 of the row at large ``p``).
+STEADY_TOL = 1e-11
+#: The largest ``(sum |a|)^2 / m(1)`` (``a`` the steady Cholesky row, ``m(1)`` the sum of
+#: the interior's band, 1: the splines' partition of unity) :func:`solve_penalised` takes
+#: the steady factor for: the ratio of a row's entries to the matrix's low-frequency scale
+#: grows with ``p`` (1 at log10 p -6, 1.6e4 at 3, 1.6e7 at 6) and so does the rounding a
+#: repeated row carries to the spline's low frequencies. At log10 p 4 the steady solve's
+#: GCV strayed from ``solveh_banded``'s by 1e-10 (a random walk); below this bound (about
+#: log10 p 3.2) by 3e-11 at most in tests/test_gcv_eval.py; beyond it the full factor is
+#: used.
+STEADY_GAIN_MAX = 3e4
+_HEAD = 64
+
+
+def _steady_factor(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
+                   ) -> tuple[NDArray[np.float64], int, NDArray[np.float64]] | None:
+    """The Cholesky factor of the ends of ``m = C + p G`` (6, nb), banded SPD with a
+    Toeplitz interior, and its steady row: ``(U, h, a)``.
+
+    ``U`` (6, 2h) is the upper factor, banded, of ``m``'s first ``h`` and last ``h``
+    columns joined (the same system for ``2h`` samples: its first ``h`` rows are those
+    of ``m``'s factor, its last ``h`` those of the end of ``m``'s factor once the rows
+    have settled); ``a`` (6,) the settled row (``a[0]`` the diagonal, ``a[k] = U[j-k,
+    j]``), refined by :func:`_spectral_factor`. ``h`` = 64, 128, ... until two rows
+    ``h / 2`` apart agree to :data:`STEADY_TOL`. None when they have not settled by a
+    quarter of ``nb``, or when the row's gain exceeds :data:`STEADY_GAIN_MAX`.
+    """
+    from scipy.linalg.lapack import dpbtrf
+
+    nb = c.shape[1]
+    h = _HEAD
+    while 4 * h <= nb:
+        ends = np.concatenate((c[:, :h], c[:, nb - h:]), axis=1)
+        ends += p * np.concatenate((g[:, :h], g[:, nb - h:]), axis=1)
+        u, info = dpbtrf(ends, lower=0, overwrite_ab=1)
+        if info == 0:
+            ref = u[:, h]
+            if float(np.max(np.abs(u[:, h // 2] - ref))) <= STEADY_TOL * float(
+                    np.max(np.abs(ref))):
+                band = c[::-1, h] + p * g[::-1, h]
+                a = _spectral_factor(u[::-1, h], band)
+                gain = float(np.sum(np.abs(a))) ** 2 / float(band[0] + 2.0 * band[1:].sum())
+                return (u, h, a) if gain <= STEADY_GAIN_MAX else None
+        h *= 2
+    return None
+
+
+# index grids of the small 6x6 / 5x5 matrices the steady solve builds per evaluation
+_K6, _I6 = np.indices((DEGREE + 1, DEGREE + 1))
+_T5, _S5 = np.indices((DEGREE, DEGREE))
+
+
+def _spectral_factor(a: NDArray[np.float64], m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The steady Cholesky row ``a`` (6,) refined so that its autocorrelation is the
+    Toeplitz band ``m`` (6,): ``sum_l a[l] a[l + k] = m[k]``, by Newton's method.
+
+    A row of the factor carries its rounding (1e-14 - 1e-12 of the row at large ``p``,
+    whose entries are far larger than the matrix's: at ``z = 1`` the symbol is ``1``
+    while the row sums to thousands), and repeating one row over the interior would
+    repeat that error on every row; the refined row reproduces the interior to rounding.
+    The row is within :data:`STEADY_TOL` of the solution, so two steps (quadratic
+    convergence) reach rounding.
+    """
+    out = np.array(a, dtype=np.float64)
+    pad = np.zeros(2 * DEGREE + 2)
+    for _ in range(2):
+        acf = np.correlate(out, out, "full")[DEGREE:]
+        pad[: DEGREE + 1] = out
+        up = pad[_I6 + _K6]  # a[i + k], 0 beyond the row
+        pad[DEGREE + 1 :] = out
+        down = np.where(_I6 >= _K6, pad[DEGREE + 1 + _I6 - _K6], 0.0)  # a[i - k]
+        out = out - np.linalg.solve(up + down, acf - m)
+    return out
+
+
+def _initial_state(an: NDArray[np.float64], prev: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``zi`` of :func:`scipy.signal.lfilter` (b = [1], a normalised ``an`` (6,)) that
+    continues a recursion whose last five outputs were ``prev`` (5, k), latest first:
+    ``zi[i] = -sum_q an[i + 1 + q] prev[q]``."""
+    q = np.where(_T5 + _S5 <= DEGREE - 1, an[np.minimum(_T5 + _S5 + 1, DEGREE)], 0.0)
+    return np.asarray(-(q @ prev))
+
+
+def _banded_solve(m: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``solveh_banded(m, rhs, overwrite_ab=True, check_finite=False)`` (upper form, 6
+    rows): the same LAPACK ``dpbsv`` call, the same figures bit for bit, without the
+    wrapper's checks (a third of the time of a 300-sample solve). ``m`` is overwritten."""
+    from scipy.linalg import LinAlgError
+    from scipy.linalg.lapack import dpbsv
+
+    _, x, info = dpbsv(m, rhs, lower=0, overwrite_ab=1)
+    if info > 0:
+        raise LinAlgError(f"{info}th leading minor not positive definite")
+    if info < 0:
+        raise ValueError(f"illegal value in {-info}th argument of internal pbsv")
+    return np.asarray(x)
+
+
+def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
+                    rhs: NDArray[np.float64],
+                    fast_from: int = FAST_SOLVE_N) -> NDArray[np.float64]:
+    """``(C + p G)^-1 rhs`` for the banded ``C, G`` of :func:`smoothing_matrices`.
+
+    Below ``fast_from`` columns, :func:`scipy.linalg.solveh_banded`. From it on, the
+    matrix is Toeplitz away from its ends (knots one unit apart), and so, to rounding, is
+    its Cholesky factor ``U`` (``C + p G = U^T U``): its rows settle, exponentially, on the
+    steady state. Only the ends are factored (LAPACK ``dpbtrf`` on the first and last ``h``
+    columns joined, ``h`` = 64, 128, ... until two rows ``h / 2`` apart agree to
+    :data:`STEADY_TOL`), the two triangular solves are LAPACK ``dtbtrs`` at the ends and,
+    between them, the steady row's recursion run as an IIR filter
+    (:func:`scipy.signal.lfilter`, forwards for ``U^T``, backwards for ``U``), the
+    steady row refined so that the interior is reproduced to rounding
+    (:func:`_spectral_factor`). The result differs from ``solveh_banded``'s by rounding:
+    the GCV of a 1e4 - 1e5-frame centre of mass or of a synthetic signal moves by
+    1e-16 - 3e-11 relative, as much as scaling the system by 3 moves ``solveh_banded``'s
+    own (tests/test_gcv_eval.py). Falls back to ``solveh_banded`` when the rows do not
+    settle by a quarter of the length, or beyond :data:`STEADY_GAIN_MAX` (large ``p``).
+
+    Parameters
+    ----------
+    c, g : ndarray, shape (6, nb)
+        Upper banded, as :func:`smoothing_matrices` returns them.
+    p : float
+    rhs : ndarray, shape (nb, k)
+    fast_from : int
+        The least ``nb`` solved by the steady factor.
+
+    Returns
+    -------
+    ndarray, shape (nb, k)
+    """
+    nb = c.shape[1]
+    factored = _steady_factor(c, g, p) if nb >= fast_from else None
+    if factored is None:
+        return _banded_solve(c + p * g, rhs)
+    from scipy.linalg.lapack import dtbtrs
+    from scipy.signal import lfilter
+
+    u, h, a = factored
+    r = np.asarray(rhs, dtype=np.float64)
+    an = a / a[0]
+    t0 = nb - h  # the first row of the tail block
+    # U^T z = r: the head, the interior (forwards), the tail (its first rows lean on the
+    # interior's last five)
+    z = np.empty_like(r)
+    z[:h] = dtbtrs(u[:, :h], r[:h], trans="T")[0]
+    z[h:t0] = lfilter([1.0], a, r[h:t0], axis=0,
+                      zi=_initial_state(an, z[h - 1:h - DEGREE - 1:-1]))[0]
+    rt = r[t0:].copy()
+    # row t0 + t takes U[t0 + t - k, t0 + t] z[t0 + t - k] for t0 + t - k < t0, i.e.
+    # column s = 5 + t - k of z[t0 - 5 : t0]: U[...] = u[s - t, h + t] for s >= t
+    lean = np.where(_S5 >= _T5, u[np.maximum(_S5 - _T5, 0), h + _T5], 0.0)
+    rt[:DEGREE] -= lean @ z[t0 - DEGREE:t0]
+    z[t0:] = dtbtrs(u[:, h:], rt, trans="T")[0]
+    # U x = z: the tail, the interior (backwards), the head (its last rows lean on the
+    # interior's first five)
+    x = np.empty_like(r)
+    x[t0:] = dtbtrs(u[:, h:], z[t0:], trans="N")[0]
+    x[t0 - 1:h - 1:-1] = lfilter([1.0], a, z[t0 - 1:h - 1:-1], axis=0,
+                                 zi=_initial_state(an, x[t0:t0 + DEGREE]))[0]
+    zh = z[:h].copy()
+    # row h - 5 + t takes a[k] x[h - 5 + t + k] for h - 5 + t + k >= h, i.e. column
+    # s = t + k - 5 of x[h : h + 5]: a[5 - t + s] for s <= t
+    lean = np.where(_S5 <= _T5, a[np.minimum(DEGREE - _T5 + _S5, DEGREE)], 0.0)
+    zh[h - DEGREE:] -= lean @ x[h:h + DEGREE]
+    x[:h] = dtbtrs(u[:, :h], zh, trans="N")[0]
+    return x
+
+
 def smooth(y: NDArray[np.float64], p: float) -> NDArray[np.float64]:
     """The smoothing spline at the samples for smoothing parameter ``p``.
 
@@ -152,6 +325,7 @@ def _dense(band: NDArray[np.float64], nb: int) -> NDArray[np.float64]:
     return m
 
 
+@functools.lru_cache(maxsize=4096)
 def _trace_exact(n: int, logp: float) -> tuple[float, float]:
     """``tr A`` for ``n`` samples, and the diagonal of ``A`` at the centre.
 
