@@ -2,7 +2,8 @@
 
 Usage::
 
-    python benchmarks/bench_kinetics.py [--frames real 10000 100000] [--repeat 5] [--cpu] [--no-kinetics]
+    python benchmarks/bench_kinetics.py [--frames real 10000 100000] [--repeat 5] [--cpu]
+        [--no-kinetics]
 
 The input is the shipped real trial (gaitangles.example_path(): 4 force plates, 1000 Hz
 analogs) with its markers and analog samples tiled to n frames (``real``: the trial's own
