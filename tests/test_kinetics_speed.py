@@ -86,7 +86,10 @@ def test_assignment_as_before(rel: str, manual: dict[int, str | None] | None) ->
     ajc = {s: leg_geometry(t.markers, s)["ajc"] for s in "LR"}
     new_c, new_p = assign_contacts(reactions, t.markers, ajc, manual)
     old_c, old_p = old_assign_contacts(reactions, t.markers, ajc, manual)
-    assert new_c == old_c and len(old_c) > 0
+    # the same contacts; the frames the other foot takes are a field of the new Contact
+    # (printed as capture frames), a 0-based text in the old reason
+    assert [c.describe(0) for c in new_c] == [c.describe(0) for c in old_c]
+    assert [c.window for c in new_c] == [c.window for c in old_c] and len(old_c) > 0
     a, b = _by_plate(new_p), _by_plate(old_p)
     assert [k for k, _ in a["L"]] == [k for k, _ in b["L"]]
     assert [k for k, _ in a["R"]] == [k for k, _ in b["R"]]

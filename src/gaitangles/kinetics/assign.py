@@ -66,6 +66,9 @@ class Contact:
         (empty when invalid).
     reason : str
         Why: ``"auto"``, ``"manual"``, or why it is invalid.
+    shared : tuple
+        ``(other side, first, last)``, 0-based frames, when the other foot takes some of
+        the strike's frames (the frames only its ankle covers); else empty.
     """
 
     plate: int
@@ -74,12 +77,18 @@ class Contact:
     last: int
     window: tuple[int, int] | tuple[()]
     reason: str
+    shared: tuple[str, int, int] | tuple[()] = ()
 
     def describe(self, first_frame: int = 1) -> str:
-        """One line, capture frame numbers: ``plate 2 frames 94-162: L (auto)``."""
+        """One line, capture frame numbers: ``plate 2 frames 94-162: L (auto)``, or
+        ``... L (auto; R on frames 352-354 of it)``."""
         who = self.side if self.side else "invalid"
+        why = self.reason
+        if self.shared:
+            other, a, b = self.shared
+            why += f"; {other} on frames {a + first_frame}-{b + first_frame} of it"
         return (f"plate {self.plate} frames {self.first + first_frame}-"
-                f"{self.last + first_frame}: {who} ({self.reason})")
+                f"{self.last + first_frame}: {who} ({why})")
 
 
 def runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -253,6 +262,7 @@ def assign_contacts(
                 else:
                     side, reason = None, "no foot over the plate"
             window: tuple[int, int] | tuple[()] = ()
+            shared: tuple[str, int, int] | tuple[()] = ()
             if side is not None:
                 own = over.get(side)
                 if r.plate.number in manual and (own is None
@@ -277,8 +287,8 @@ def assign_contacts(
                     if extra.any():
                         mask_of(other)[a:b] |= extra
                         idx = np.flatnonzero(extra)
-                        reason = f"auto; {other} on frames {a + idx[0]}-{a + idx[-1]} of it"
-            contacts.append(Contact(r.plate.number, side, first, last, window, reason))
+                        shared = (other, a + int(idx[0]), a + int(idx[-1]))
+            contacts.append(Contact(r.plate.number, side, first, last, window, reason, shared))
     return contacts, per_side
 
 
