@@ -232,7 +232,8 @@ def compute_kinetics(
                        w_pelvis, forward)
     names = [side + name for side in "LR" for name in KINETIC_OUTPUTS + KINETIC_POWERS]
     outputs = {k: outputs[k] if k in outputs else np.full((n, 3), np.nan) for k in names}
-    _check_lost_frames(where, trial, sides, contacts, reactions, outputs)
+    _check_lost_frames(where, trial, sides, contacts, reactions, outputs,
+                       {s: geo[s]["ajc"] for s in sides})
     for side in "LR":
         if side in sides and not per_side[side]:
             warnings.warn(KineticsWarning(
@@ -265,39 +266,85 @@ def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
 
 def _check_lost_frames(where: object, trial: Trial, sides: list[str],
                        contacts: list[Contact], reactions: list[PlateReaction],
-                       outputs: dict[str, NDArray[np.float64]]) -> None:
-    """Frames of a valid contact whose ground reaction is there but whose joint kinetics
-    are not: warn naming the bones missing on which frames (or the derivatives' need of
-    neighbouring frames); raise when no joint kinetics exist on any frame of any contact.
+                       outputs: dict[str, NDArray[np.float64]],
+                       ajc: Mapping[str, NDArray[np.float64]] | None = None) -> None:
+    """Frames of a foot's plate window (its ground reaction is there) whose joint kinetics
+    are not: warn naming the bones missing on which frames, or the derivatives' need of
+    neighbouring frames (at the trial's ends, or at a gap of the bones); and frames of a
+    strike the foot was given whose force is not the foot's (its ankle centre off the
+    plate there) and whose joint kinetics are empty: warn naming the ankle's distance
+    past the plate's edge. Raise when no joint kinetics exist on any frame of any window.
 
     Raises
     ------
     NoKineticsError
-        Every frame of every valid contact is without joint kinetics.
+        Every frame of every valid contact's window is without joint kinetics.
     """
+    from .assign import ANKLE_HEIGHT, outside_distance
+
     first = trial.first_frame
+    n = trial.n_frames
     by_plate = {r.plate.number: r for r in reactions}
     any_loaded = False
     any_kinetics = False
     lost_lines: list[str] = []
+    off_lines: list[str] = []
+    # the derivatives need this many frames with every bone either side (docs/kinetics.md:
+    # Nexus's kinetics start at the fifth frame)
+    reach = 4
     for side in sides:
         mine = [c for c in contacts if c.side == side]
         if not mine:
             continue
-        loaded = np.zeros(trial.n_frames, dtype=bool)
+        leg = "left" if side == "L" else "right"
+        have = np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1)
+        window = np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1)
+        other = "R" if side == "L" else "L"
+        theirs = np.isfinite(outputs[other + "GroundReactionForce"]).all(axis=1)
+        # strike frames the foot was given whose force is not the foot's: with the ankle
+        # centre missing they are lost frames (the bones named below), else it is off
+        # the plate
+        missing = np.zeros(n, dtype=bool)
         for c in mine:
             r = by_plate.get(c.plate)
+            if r is None or ajc is None or side not in ajc:
+                continue
             seg = slice(c.first, c.last + 1)
-            ok = np.ones(c.last + 1 - c.first, dtype=bool)
-            if r is not None:  # saturated or unrecorded samples: warned about already
-                ok = ~r.saturated[seg] & np.isfinite(r.force[seg]).all(axis=1)
-            loaded[seg] |= ok
-        if not loaded.any():
+            off = np.zeros(n, dtype=bool)
+            with np.errstate(invalid="ignore"):
+                off[seg] = (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0) & (
+                    ~r.saturated[seg])
+            off &= ~window & ~theirs & ~have
+            gap = off & np.isnan(ajc[side]).any(axis=1)
+            missing |= gap
+            off &= ~gap
+            if not off.any():
+                continue
+            idx = np.flatnonzero(off)
+            past = outside_distance(ajc[side][idx], r.plate.corners)
+            surface = float(np.mean(r.plate.corners[:, 2]))
+            high = ajc[side][idx, 2] - surface
+            why = []
+            fin = past[np.isfinite(past)]
+            if fin.size and fin.max() > 0:
+                why.append(f"its ankle joint centre is past the plate's edge by up to "
+                           f"{float(fin.max()):.1f} mm")
+            with np.errstate(invalid="ignore"):
+                if (high >= ANKLE_HEIGHT).any():
+                    why.append(f"its ankle joint centre is {ANKLE_HEIGHT:.0f} mm or more "
+                               "above the plate")
+            off_lines.append(
+                f"the {leg} foot is given plate {c.plate}'s strike of frames "
+                f"{c.first + first}-{c.last + first} but not its force on frame(s) "
+                f"{_frame_ranges(idx, first)}: "
+                f"{' and '.join(why) or 'the foot is not over the plate'} there (a "
+                "frame's force is the foot's only while its ankle centre is over the plate, "
+                "as Nexus decides); its ground reaction and joint kinetics are empty there")
+        if not (window | missing).any():
             continue
         any_loaded = True
-        have = np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1)
-        any_kinetics |= bool((have & loaded).any())
-        lost = np.flatnonzero(loaded & ~have)
+        any_kinetics |= bool((have & window).any())
+        lost = np.flatnonzero((window | missing) & ~have)
         if lost.size == 0:
             continue
         gone = []
@@ -308,22 +355,41 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
             bad = np.flatnonzero(np.isnan(np.asarray(arr)[lost]).any(axis=1))
             if bad.size:
                 gone.append((side + b, lost[bad]))
-        leg = "left" if side == "L" else "right"
         plates = sorted({c.plate for c in mine})
         head = (f"the {leg} foot's contact on plate(s) {plates} has no joint "
                 f"kinetics on frame(s) {_frame_ranges(lost, first)}")
+        named = (np.unique(np.concatenate([f for _, f in gone])) if gone
+                 else np.zeros(0, dtype=np.int64))
+        rest = np.setdiff1d(lost, named)
+        causes = []
         if gone:
-            frames = np.unique(np.concatenate([f for _, f in gone]))
-            names = ", ".join(n for n, _ in gone)
-            cause = (f": bones {names} missing on frames {_frame_ranges(frames, first)}"
-                     + (" (the others: the derivatives of the segments' motion need "
-                        "neighbouring frames, which gaps and the trial's ends lack)"
-                        if frames.size < lost.size else ""))
-        else:
-            cause = (": the derivatives of the segments' motion need neighbouring frames "
-                     f"with every bone, which the trial's ends lack (it has {trial.n_frames} "
-                     "frame(s))")
-        lost_lines.append(head + cause)
+            names = ", ".join(nm for nm, _ in gone)
+            causes.append(f"bones {names} missing on frames {_frame_ranges(named, first)}")
+        if rest.size:
+            ends = rest[(rest < reach) | (rest >= n - reach)]
+            inner = np.setdiff1d(rest, ends)
+            if ends.size:
+                causes.append(
+                    f"frames {_frame_ranges(ends, first)} lie within {reach} frames of the "
+                    f"trial's ends (it has {n} frame(s)), and the derivatives of the "
+                    "segments' motion need neighbouring frames with every bone")
+            if inner.size:
+                near = []
+                for b in _BONES:
+                    arr = trial.markers.get(side + b)
+                    if arr is None:
+                        continue
+                    nan = np.isnan(np.asarray(arr)).any(axis=1)
+                    lo = np.maximum(inner - reach, 0)
+                    hi = np.minimum(inner + reach, n - 1)
+                    cum = np.concatenate([[0], np.cumsum(nan)])
+                    if (cum[hi + 1] - cum[lo] > 0).any():
+                        near.append(side + b)
+                causes.append(
+                    f"frames {_frame_ranges(inner, first)}: the derivatives of the segments' "
+                    f"motion need {reach} neighbouring frames with every bone either side"
+                    + (f", and bones {', '.join(near)} have a gap there" if near else ""))
+        lost_lines.append(head + ": " + "; ".join(causes))
     if any_loaded and not any_kinetics:
         raise NoKineticsError(
             f"{where}: " + "; ".join(lost_lines) + "; nothing to compute: give a trial "
@@ -331,6 +397,8 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
     for line in lost_lines:
         warnings.warn(KineticsWarning(f"{where}: {line}; those frames are left empty"),
                       stacklevel=3)
+    for line in off_lines:
+        warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=3)
 
 
 def _check_missing_samples(where: object, reactions: list[PlateReaction],

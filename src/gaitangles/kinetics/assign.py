@@ -36,6 +36,7 @@ __all__ = [
     "parse_plates",
     "assign_contacts",
     "inside_plate",
+    "outside_distance",
     "runs",
 ]
 
@@ -126,6 +127,26 @@ def inside_plate(points: NDArray[np.float64], corners: NDArray[np.float64],
                 ok[i : i + 4096] &= d[i : i + 4096] @ normal <= margin
     ok &= np.isfinite(p).all(axis=1)
     return ok
+
+
+def outside_distance(points: NDArray[np.float64],
+                     corners: NDArray[np.float64]) -> NDArray[np.float64]:
+    """How far points lie past the plate's edge, seen from above (lab x-y), mm, shape
+    (n,): the largest signed distance to the four edge lines, outward positive (a point
+    inside is negative: minus its distance to the nearest edge). NaN points give NaN."""
+    p = np.asarray(points, dtype=np.float64)[:, :2]
+    c = np.asarray(corners, dtype=np.float64)[:, :2]
+    centre = c.mean(axis=0)
+    out = np.full(p.shape[0], -np.inf)
+    for k in range(4):
+        a, b = c[k], c[(k + 1) % 4]
+        edge = b - a
+        normal = np.array([edge[1], -edge[0]]) / np.linalg.norm(edge)
+        if (centre - a) @ normal > 0:
+            normal = -normal  # outward
+        out = np.maximum(out, (p - a) @ normal)
+    out[~np.isfinite(p).all(axis=1)] = np.nan
+    return out
 
 
 def parse_plates(spec: str) -> dict[int, str | None]:
