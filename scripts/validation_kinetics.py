@@ -60,14 +60,17 @@ FILES: tuple[tuple[str, str | None, str], ...] = (
     ("openma-data/plugingait/PiGKad_Motion.c3d", None, ""),
     ("openma-data/plugingait/PiGKad_Motion_FootFlat.c3d", None, ""),
     ("openma-data/plugingait/PiGKadMed_Motion.c3d", None, ""),
-    ("openma-data/plugingait/PiGKadMed_Motion2.c3d", "4=-,5=-",
-     "Nexus used no force from plates 4 and 5 (the left foot on plate 4 while the right "
-     "strikes plate 5 next to it); our automatic rule takes both, the reason Nexus rejected "
-     "them is not reproduced, so they are set by hand"),
+    ("openma-data/plugingait/PiGKadMed_Motion2.c3d", None, ""),
     ("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d", None, ""),
     ("pyCGM/Test_Files/Movement_trial.c3d", "2=-,3=-",
-     "stairs: Nexus used plates 1 and 4 only (the middle treads 2 and 3 rejected); the "
-     "reason is not reproduced, so they are set by hand"),
+     "stairs (four treads 195 mm apart, walked down): Nexus used plates 1 (floor) and 4 "
+     "(top) and rejected the middle treads 2 and 3. Measured on the four strikes, nothing "
+     "in the file separates them: on each a foot marker is over the plate on every loaded "
+     "frame (the rule that rejects PiGKadMed_Motion2's plates 4 and 5), the toe marker "
+     "overhangs the tread's edge by 28-72 mm on kept and rejected treads alike, the other "
+     "foot passes over the plate 118-180 mm above it on all four, and the centre of pressure "
+     "stays between heel and toe (0.29-0.89 of their distance) on all four; so plates 2 and 3 are set by hand "
+     "(automatically they go to the foot on them)"),
     ("biomechZoo/HC002D/Straight/HC002D06.c3d", None, ""),
     ("biomechZoo/HC030A/Straight/HC030A05.c3d", None, ""),
     ("biomechZoo/HC039A/Straight/HC039A17.c3d", None, ""),
@@ -208,7 +211,7 @@ def pair_rows(data: Path, bones: list[dict[str, Any]] | None = None) -> list[dic
             bare = td.without(list(pairs.VIRTUAL), outputs=True)
             model = apply_model(bare, subj)
             result = compute_kinetics(model, plates=plates)
-        worst, interior, where, vicon_only = _figures(model, result, reference)
+        worst, interior, where, vicon_only, ours_only = _figures(model, result, reference)
         centre, axes = _bone_differences(td.markers, model.markers)
         row = {
             "file": rel,
@@ -218,6 +221,7 @@ def pair_rows(data: Path, bones: list[dict[str, Any]] | None = None) -> list[dic
             "interior": interior,
             "where": where,
             "vicon_only": vicon_only,
+            "ours_only": ours_only,
             "bones_mm": centre,
             "bones_deg": axes,
         }
@@ -258,6 +262,7 @@ def _figures(trial: Any, result: Any, reference: dict[str, Any]) -> tuple[dict, 
     interior: dict[str, float | None] = {}
     where: dict[str, str] = {}
     vicon_only = 0
+    ours_only = 0
     for fam in FAMILIES:
         best: float | None = None
         best_in: float | None = None
@@ -271,6 +276,8 @@ def _figures(trial: Any, result: Any, reference: dict[str, Any]) -> tuple[dict, 
                 a, b = ours[:, k], ref[:, k]
                 both = np.isfinite(a) & np.isfinite(b)
                 vicon_only += int((np.isfinite(b) & ~np.isfinite(a)).sum())
+                if fam != "NormalisedGRF":  # Nexus 1.4 stores it off the plates too
+                    ours_only += int((np.isfinite(a) & ~np.isfinite(b)).sum())
                 finite = b[np.isfinite(b)]
                 rng = float(finite.max() - finite.min()) if finite.size else 0.0
                 if not both.any() or rng <= RANGE_FLOOR:
@@ -288,7 +295,7 @@ def _figures(trial: Any, result: Any, reference: dict[str, Any]) -> tuple[dict, 
                     best_in = float(inner.max())
         worst[fam] = best
         interior[fam] = best_in
-    return worst, interior, where, vicon_only
+    return worst, interior, where, vicon_only, ours_only
 
 
 def _side_figure(result: Any, reference: dict[str, Any], name: str) -> float | None:
@@ -380,7 +387,7 @@ def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
         five = compute_kinetics(trial, plates=plates, acceleration="five-point")
         spline = compute_kinetics(trial, plates=plates, acceleration="quintic-spline")
     reference = vicon_kinetics(trial)
-    worst, interior, where, vicon_only = _figures(trial, result, reference)
+    worst, interior, where, vicon_only, ours_only = _figures(trial, result, reference)
     worst_five = _figures(trial, five, reference)[0]
     worst_spline = _figures(trial, spline, reference)[0]
     smoothing = {side: _foot_smoothing(trial, result, reference, side) for side in "LR"}
@@ -393,6 +400,7 @@ def row_for(data: Path, rel: str, plates: str | None) -> dict[str, Any]:
         "interior": interior,
         "where": where,
         "vicon_only": vicon_only,
+        "ours_only": ours_only,
         "worst_five": worst_five,
         "worst_spline": worst_spline,
         "ankle_force": {side: [_side_figure(r, reference, side + "AnkleForce")
@@ -522,7 +530,9 @@ def markdown(rows: list[dict[str, Any]], pairs: list[dict[str, Any]] | None = No
     for r in rows:
         text = "; ".join(([r["note"]] if r["note"] else []) + r["causes"]) or "at the goal"
         lines.append(f"- **{r['file']}** ({r['software'] or 'unknown software'}): {text}.")
-        lines.append(f"  Contacts: {'; '.join(r['contacts'])}.")
+        lines.append(f"  Contacts: {'; '.join(r['contacts'])}. Values on frames only one "
+                     f"side defines (all outputs and components): ours {r['ours_only']}, "
+                     f"Vicon's {r['vicon_only']}.")
     lines += ["", "## Files left out", ""]
     lines += [f"- {rel}: {why}." for rel, why in LEFT_OUT]
     if pairs is not None:

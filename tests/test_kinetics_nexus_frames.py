@@ -3,7 +3,10 @@ measured against the kinetics Nexus stored in the real files of ../shared/data."
 
 from __future__ import annotations
 
+import json
 import re
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -70,3 +73,165 @@ def test_lost_frames_name_the_ankle_off_the_plate() -> None:
     ours = np.isfinite(r.outputs["RAnkleMoment"]).all(axis=1)
     assert not ours[np.array([257, 262, 266]) - t.first_frame].any()
 
+
+
+# --- which plates Nexus keeps (issue 12 item 2, the reviewer's item 1) --------------------
+
+#: Every file of ../shared/data with force plates and Vicon's stored kinetics.
+KINETIC_FILES = [
+    "gaitalytics/test_small.c3d",
+    "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d",
+    "BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d",
+    "BTKData/PiG/PiG_Motion-FlatFoot-One.c3d",
+    "BTKData/PiG/PiG_Motion3_FF.c3d",
+    "BTKData/PiG/PiG_Motion3_FF_N18.c3d",
+    "BTKData/PiG/PiG_Motion3_noFF.c3d",
+    "BTKData/others/FunctionalWalk.c3d",
+    "openma-data/plugingait/PiGKad_Motion.c3d",
+    "openma-data/plugingait/PiGKad_Motion_FootFlat.c3d",
+    "openma-data/plugingait/PiGKadMed_Motion.c3d",
+    "openma-data/plugingait/PiGKadMed_Motion2.c3d",
+    "openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d",
+    pytest.param("pyCGM/Test_Files/Movement_trial.c3d", marks=pytest.mark.xfail(
+        strict=True, reason="stairs: Nexus rejected the middle treads (plates 2, 3); no rule "
+        "measured on the files separates them from plates 1 and 4 (docs/kinetics.md)")),
+    "biomechZoo/HC002D/Straight/HC002D06.c3d",
+    "biomechZoo/HC030A/Straight/HC030A05.c3d",
+    "biomechZoo/HC039A/Straight/HC039A17.c3d",
+    "biomechZoo/HC040A/Straight/HC040A14.c3d",
+    "biomechZoo/HC002D/Turn/HC002D25.c3d",
+    "biomechZoo/HC030A/Turn/HC030A22.c3d",
+    "biomechZoo/HC039A/Turn/HC039A31.c3d",
+    "biomechZoo/HC040A/Turn/HC040A40.c3d",
+]
+# (PlugInC3D.c3d and Vicon_analysis.c3d store kinetics but no Bodymass: their N/kg cannot
+# be turned back into the plates' N)
+
+
+def _nexus_used(t, reaction, lo: int, hi: int, mass: float) -> dict[str, int]:  # type: ignore[no-untyped-def]
+    """Frames ``lo..hi`` (0-based) on which Nexus's stored ground reaction of each side
+    is this plate's force (within 1 N)."""
+    ref = vicon_kinetics(t)
+    out = {}
+    f = reaction.force[lo : hi + 1]
+    for side in "LR":
+        g = ref.get(side + "GroundReactionForce")
+        if g is None:
+            out[side] = 0
+            continue
+        with np.errstate(invalid="ignore"):
+            d = np.linalg.norm(g[lo : hi + 1] * mass - f, axis=1)
+        out[side] = int(np.count_nonzero(d < 1.0))
+    return out
+
+
+@pytest.mark.parametrize("rel", KINETIC_FILES)
+def test_automatic_plates_are_those_nexus_kept(rel: str) -> None:
+    """Every strike the automatic rule gives a foot is one whose force Nexus stored for
+    that foot, and every strike it rejects is one Nexus used for no foot."""
+    t = read_trial(shared_file(rel), analogs=True)
+    mass = float(t.subject["Bodymass"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = compute_kinetics(t, body_mass=mass)
+    by_plate = {x.plate.number: x for x in r.reactions}
+    for c in r.contacts:
+        used = _nexus_used(t, by_plate[c.plate], c.first, c.last, mass)
+        if c.side is None:
+            assert max(used.values()) == 0, (c.describe(t.first_frame), used)
+        else:
+            ours = r.outputs[c.side + "GroundReactionForce"][c.first : c.last + 1] * mass
+            with np.errstate(invalid="ignore"):
+                mine = np.linalg.norm(ours - by_plate[c.plate].force[c.first : c.last + 1],
+                                      axis=1) < 1.0
+            n_ours = int(np.count_nonzero(mine))
+            assert n_ours > 0, c.describe(t.first_frame)
+            assert used[c.side] >= 0.8 * n_ours, (c.describe(t.first_frame), used, n_ours)
+
+
+def test_kadmed_motion2_plates_4_and_5_rejected() -> None:
+    """PiGKadMed_Motion2: the left toe loads plate 5 beside plate 4 (no foot marker over
+    plate 5 on frames 215-242), the right foot strikes plate 5 later: Nexus used neither
+    plate. Automatically, our kinetics now equal Nexus's (the right ankle moment was off by
+    3017 N.mm/kg, 2.5x its range)."""
+    rel = "openma-data/plugingait/PiGKadMed_Motion2.c3d"
+    t = read_trial(shared_file(rel), analogs=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = compute_kinetics(t)
+    sides = {c.plate: c.side for c in r.contacts}
+    assert sides == {1: "R", 2: "L", 3: "R", 4: None, 5: None}
+    why = {c.plate: c.reason for c in r.contacts}
+    assert "no foot marker over it" in why[5] and "TOE of the left foot" in why[5]
+    assert "also loads plate 5" in why[4]
+    ref = vicon_kinetics(t)
+    for name in ("RAnkleMoment", "LAnkleMoment", "RKneePower", "LHipMoment"):
+        a, b = r.outputs[name], ref[name]
+        both = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+        k = 2 if name.endswith("Power") else 0
+        rng = np.ptp(b[np.isfinite(b[:, k]), k])
+        assert np.abs(a[both, k] - b[both, k]).max() < 1e-2 * rng, name
+
+
+def test_marginal_plate_decision_is_warned() -> None:
+    """FlatFoot-Hole: plate 2's first frames are loaded by the right foot whose toe marker
+    is 14 mm inside the edge (no other marker over it): kept, as Nexus keeps it, with a
+    warning naming the plate, the frames and the cause."""
+    from gaitangles.kinetics import KineticsWarning
+
+    t = read_trial(shared_file("BTKData/PiG/PiG_Motion-FlatFoot-Hole.c3d"), analogs=True)
+    with pytest.warns(KineticsWarning) as caught:
+        r = compute_kinetics(t)
+    lines = [str(w.message) for w in caught if "marginal" in str(w.message)]
+    assert len(lines) == 1, lines
+    assert "plate 2 frames 282-283" in lines[0] and "RTOE" in lines[0]
+    assert "14 mm inside" in lines[0]
+    assert {c.plate: c.side for c in r.contacts} == {1: "L", 2: "L"}
+
+
+# --- the frames Nexus leaves empty (issue 12 item 4, the reviewer's item 2) ----------------
+
+#: The frames where we have joint kinetics and Nexus none, measured: one frame each before
+#: a plate window whose strike Nexus's own events put a frame earlier (docs/kinetics.md).
+OURS_ONLY = {"openma-data/plugingait/PiGKadMed_Motion2.c3d": {"R": [166]},
+             "biomechZoo/HC002D/Turn/HC002D25.c3d": {"R": [206]}}
+
+
+@pytest.mark.parametrize("rel", [f for f in KINETIC_FILES if isinstance(f, str)])
+def test_joint_kinetics_only_where_nexus_has_them(rel: str) -> None:
+    """Stances on no valid plate are empty, as Nexus leaves them: on the biomechZoo walks
+    whose events no longer cover every stance (HC030A05's right stance 407-469, HC030A22,
+    HC002D06, HC002D25) too. No joint output of ours has a value on a frame where Nexus
+    stores none, but the two frames of OURS_ONLY."""
+    t = read_trial(shared_file(rel), analogs=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = compute_kinetics(t)
+    ref = vicon_kinetics(t)
+    for side in "LR":
+        name = side + "AnkleMoment"
+        if name not in ref:
+            continue
+        ours = np.isfinite(r.outputs[name]).all(axis=1)
+        theirs = np.isfinite(ref[name]).all(axis=1)
+        extra = (np.flatnonzero(ours & ~theirs) + t.first_frame).tolist()
+        assert extra == OURS_ONLY.get(rel, {}).get(side, []), (side, extra[:20])
+        for other in ("KneeMoment", "HipPower", "AnkleForce"):
+            assert np.array_equal(np.isfinite(r.outputs[side + other]).all(axis=1), ours)
+
+
+def test_compare_json_counts_frames_only_one_side_has() -> None:
+    """compare --json: ``n_ours_only`` / ``n_vicon_only`` beside the pinned max_abs, rms, n.
+    HC030A05's right stance 407-469 off the plates held 63 frames of ours only."""
+    p = subprocess.run([sys.executable, "-m", "gaitangles", "compare",
+                        str(shared_file("biomechZoo/HC030A/Straight/HC030A05.c3d")), "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    e = d["RAnkleMoment"]["X"]
+    assert {"max_abs", "rms", "n", "n_ours_only", "n_vicon_only"} <= set(e)
+    assert e["n_ours_only"] == 0
+    assert e["n_vicon_only"] > 0  # the detected stance is widened by 0.08 s at each end
+    total = e["n"] + e["n_vicon_only"]
+    assert total == int(np.isfinite(vicon_kinetics(read_trial(shared_file(
+        "biomechZoo/HC030A/Straight/HC030A05.c3d")))["RAnkleMoment"][:, 0]).sum())

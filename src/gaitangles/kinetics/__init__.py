@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import (
+    GaitAnglesError,
     GaitAnglesWarning,
     InvalidFileError,
     MissingMarkerError,
@@ -23,7 +24,7 @@ from ..errors import (
     NoKineticsError,
     PlateSpecError,
 )
-from ..trial import Trial
+from ..trial import Event, Trial
 from .assign import Contact, assign_contacts, parse_plates
 from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
 from .forceplate import PlateReaction, plate_reactions
@@ -223,17 +224,31 @@ def compute_kinetics(
             f"{where}: no valid foot contact on any force plate ({detail}); assign the "
             "plates by hand with plates='1=L,2=R'"
         )
+    for c in contacts:
+        for line in c.cautions(trial.first_frame):
+            warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=2)
     outputs: dict[str, NDArray[np.float64]] = {}
     # the pelvis's angular velocity and the progression direction serve both sides
     w_pelvis = _pelvis_omega(trial, trial.rate)
     forward = progression_direction(trial)
+    detected = _detected_events(trial)
     for side in sides:
         _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration,
-                       w_pelvis, forward)
+                       w_pelvis, forward, detected)
     names = [side + name for side in "LR" for name in KINETIC_OUTPUTS + KINETIC_POWERS]
     outputs = {k: outputs[k] if k in outputs else np.full((n, 3), np.nan) for k in names}
     _check_lost_frames(where, trial, sides, contacts, reactions, outputs,
                        {s: geo[s]["ajc"] for s in sides})
+    for side in sides:
+        grf = np.asarray(np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1))
+        gone = np.flatnonzero(_detected_stances(trial, side, grf, detected))
+        if gone.size:
+            warnings.warn(KineticsWarning(
+                f"{where}: the {'left' if side == 'L' else 'right'} foot's joint kinetics are "
+                f"left empty on frame(s) {_frame_ranges(gone, trial.first_frame)}: a stance "
+                "on no force plate (its ground reaction unknown) that the file's events do "
+                "not cover, detected from the markers and widened by "
+                f"{DETECTED_MARGIN:g} s at each end"), stacklevel=2)
     for side in "LR":
         if side in sides and not per_side[side]:
             warnings.warn(KineticsWarning(
@@ -440,6 +455,7 @@ def _side_kinetics(
     acceleration: str = "gcv-spline",
     w_pelvis: NDArray[np.float64] | None = None,
     forward: NDArray[np.float64] | None = None,
+    detected: tuple[Event, ...] | None = None,
 ) -> None:
     n = trial.n_frames
     force = np.zeros((n, 3))
@@ -472,7 +488,7 @@ def _side_kinetics(
                                     -(mk + np.cross(g["kjc"], fk)), acceleration)
     if w_pelvis is None:
         w_pelvis = _pelvis_omega(trial, rate)
-    unknown = _stance_without_plate(trial, side, defined)
+    unknown = _stance_without_plate(trial, side, defined, detected)
 
     def put(name: str, value: NDArray[np.float64], mask: NDArray[np.bool_]) -> None:
         v = np.array(value, dtype=np.float64)
@@ -498,28 +514,100 @@ def _side_kinetics(
         put(name, p, unknown)
 
 
-def _stance_without_plate(trial: Trial, side: str,
-                          defined: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Frames whose ground reaction is unknown: in a stance of ``side`` (after a foot
-    strike, up to and including the next foot off) where no plate window gives the
-    foot's force. Nexus leaves the joint kinetics of those frames empty; swing, plate
-    frames, and a stance the file does not bracket with a strike and a foot off are
-    computed."""
+#: How far a stance detected from the markers is widened at each end, s: the detected
+#: strikes and foot offs fall within 7 frames (100 Hz) of those Nexus left empty on the
+#: biomechZoo walks whose files lost the events (HC002D06, HC030A05, HC002D25, HC030A22).
+DETECTED_MARGIN: float = 0.08
+
+
+def _detected_events(trial: Trial) -> tuple[Event, ...]:
+    """Foot events detected from the markers (:func:`gaitangles.events.detect_events`),
+    quietly: empty when they cannot be (markers missing, no walking)."""
+    from ..events import detect_events
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return detect_events(trial)
+    except (GaitAnglesError, ValueError, KeyError):
+        return ()
+
+
+def _stances(trial: Trial, side: str, events: tuple[Event, ...] | list[Event],
+             ) -> list[tuple[int, int]]:
+    """(foot strike, next foot off) as 0-based frames, both inside the trial."""
     n = trial.n_frames
     context = "Left" if side == "L" else "Right"
-    strikes = sorted(e.frame - trial.first_frame for e in trial.events
+    strikes = sorted(e.frame - trial.first_frame for e in events
                      if e.context == context and e.label == "Foot Strike")
-    offs = sorted(e.frame - trial.first_frame for e in trial.events
+    offs = sorted(e.frame - trial.first_frame for e in events
                   if e.context == context and e.label == "Foot Off")
-    stance = np.zeros(n, dtype=bool)
+    out = []
     for fs in strikes:
         later = [fo for fo in offs if fo > fs]
         if not 0 <= fs < n or not later or later[0] >= n:
-            continue  # a stance the file does not bracket: Nexus computes it
-        lo, hi = max(fs + 1, 0), min(later[0], n - 1)
-        if hi >= lo:
-            stance[lo : hi + 1] = True
+            continue  # a stance the events do not bracket inside the trial
+        out.append((fs, later[0]))
+    return out
+
+
+def _stance_without_plate(trial: Trial, side: str, defined: NDArray[np.bool_],
+                          detected: tuple[Event, ...] | None = None,
+                          ) -> NDArray[np.bool_]:
+    """Frames whose ground reaction is unknown: in a stance of ``side`` where no plate
+    window gives the foot's force. Nexus leaves the joint kinetics of those frames empty.
+
+    A stance runs from a foot strike to the next foot off. On a stance with a plate window
+    the strike's frame is computed and the frames up to the window are empty (as Nexus
+    does on every such stance of ../shared/data but PiGKadMed_Motion2's right strike at
+    frame 166, and HC002D25's at 207, whose frame before Nexus leaves empty too). On a
+    stance off the plates the strike's frame is empty too: Nexus leaves it empty on 5 of
+    the 19 such stances of ../shared/data and computes it on the others, PiG_Motion3_FF and
+    _FF_N18 differing with the same event times, so no rule of the file decides; it is
+    left empty rather than computed on a foot assumed off the ground.
+
+    The stances are the file's events where they reach; before the side's first event and
+    after its last, the stances detected from the
+    markers (Zeni et al., :func:`gaitangles.events.detect_events`), widened by
+    :data:`DETECTED_MARGIN` at each end, that no plate window touches (Nexus had events
+    there that the biomechZoo files no longer hold: HC030A05 frames 407-469). A stance
+    neither brackets inside the trial is computed, as Nexus does."""
+    n = trial.n_frames
+    stance = np.zeros(n, dtype=bool)
+    own = [e for e in trial.events if e.context == ("Left" if side == "L" else "Right")
+           and e.label in ("Foot Strike", "Foot Off")]
+    for fs, fo in _stances(trial, side, own):
+        # a stance on a plate: from the frame after the strike (Nexus computes the
+        # strike's frame there); on none: from the strike's frame
+        on_plate = bool(defined[fs : fo + 1].any())
+        stance[fs + on_plate : fo + 1] = True
+    stance |= _detected_stances(trial, side, defined, detected)
     return stance & ~defined
+
+
+def _detected_stances(trial: Trial, side: str, defined: NDArray[np.bool_],
+                      detected: tuple[Event, ...] | None = None) -> NDArray[np.bool_]:
+    """The part of :func:`_stance_without_plate` that comes from the stances detected
+    from the markers (outside the reach of the file's events, on no plate)."""
+    n = trial.n_frames
+    out = np.zeros(n, dtype=bool)
+    frames = [e.frame - trial.first_frame for e in trial.events
+              if e.context == ("Left" if side == "L" else "Right")
+              and e.label in ("Foot Strike", "Foot Off")]
+    lo, hi = (min(frames), max(frames)) if frames else (n, -1)
+    if frames and lo <= 0 and hi >= n - 1:
+        return out  # the file's events reach over the whole trial
+    if detected is None:
+        detected = _detected_events(trial)
+    pad = int(round(DETECTED_MARGIN * trial.rate))
+    for fs, fo in _stances(trial, side, detected):
+        if lo <= fo and fs <= hi:
+            continue  # where the file's events reach, they decide
+        a, b = max(fs - pad, 0), min(fo + pad, n - 1)
+        if defined[a : b + 1].any():
+            continue  # a stance on a plate
+        out[a : b + 1] = True
+    return out & ~defined
 
 
 def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:

@@ -30,6 +30,8 @@ from .forceplate import PlateReaction
 
 __all__ = [
     "ANKLE_HEIGHT",
+    "FOOT_MARKERS",
+    "FOOT_REACH",
     "Contact",
     "STRIKE_FORCE",
     "CONTACT_FORCE",
@@ -48,6 +50,17 @@ CONTACT_FORCE: float = 5.0
 #: the plate, mm (Movement_trial's stair plates: Nexus starts the contact when the ankle
 #: comes down to 293-295 mm above the plate and not at 303-307 mm).
 ANKLE_HEIGHT: float = 300.0
+#: The foot markers whose position over a plate says a foot stands on it (with the ankle
+#: joint centre).
+FOOT_MARKERS: tuple[str, ...] = ("HEE", "TOE", "ANK")
+#: How far past its markers a foot reaches, mm: the toes beyond the TOE marker, the
+#: foot's sides beyond the heel and ankle markers. A plate loaded while no foot marker is
+#: over it is loaded by a foot whose nearest marker is within this of it (PiGKadMed_Motion2
+#: plate 5: the left toe marker 24-31 mm off it; the nearest marker of a plate loaded by
+#: no foot, gait-pig-nz plate 3, is 265 mm off).
+FOOT_REACH: float = 60.0
+#: A decision within this of its threshold (mm) is marginal and warned about.
+MARGINAL: float = 15.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +83,9 @@ class Contact:
     shared : tuple
         ``(other side, first, last)``, 0-based frames, when the other foot takes some of
         the strike's frames (the frames only its ankle covers); else empty.
+    marginal : tuple of (int, int, str)
+        Where the decision is marginal: ``(first, last, cause)``, 0-based frames and what
+        a few millimetres would change (:meth:`cautions` prints them).
     """
 
     plate: int
@@ -79,6 +95,13 @@ class Contact:
     window: tuple[int, int] | tuple[()]
     reason: str
     shared: tuple[str, int, int] | tuple[()] = ()
+    marginal: tuple[tuple[int, int, str], ...] = ()
+
+    def cautions(self, first_frame: int = 1) -> list[str]:
+        """The marginal decisions, capture frame numbers:
+        ``plate 2 frames 282-316: ... (the decision is marginal)``."""
+        return [f"plate {self.plate} frames {a + first_frame}-{b + first_frame}: {why}"
+                for a, b, why in self.marginal]
 
     def describe(self, first_frame: int = 1) -> str:
         """One line, capture frame numbers: ``plate 2 frames 94-162: L (auto)``, or
@@ -217,6 +240,100 @@ def _spans(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
 
 
+def _nearest_foot(markers: Mapping[str, NDArray[np.float64]],
+                  ajc: Mapping[str, NDArray[np.float64]], corners: NDArray[np.float64],
+                  lo: int, hi: int) -> tuple[NDArray[np.float64], NDArray[np.str_],
+                                             NDArray[np.str_]]:
+    """On frames ``lo..hi - 1``: the smallest distance past the plate's edge of any foot
+    marker (:data:`FOOT_MARKERS` and the ankle joint centre) less than
+    :data:`ANKLE_HEIGHT` above the plate (negative: inside), which marker, which side."""
+    surface = float(np.mean(np.asarray(corners)[:, 2]))
+    best = np.full(hi - lo, np.inf)
+    name = np.full(hi - lo, "", dtype="<U8")
+    side = np.full(hi - lo, "", dtype="<U1")
+    for s in ("L", "R"):
+        points = [(s + m, markers.get(s + m)) for m in FOOT_MARKERS]
+        points.append((s + "AJC", ajc.get(s)))
+        for label, p in points:
+            if p is None:
+                continue
+            q = np.asarray(p, dtype=np.float64)[lo:hi]
+            d = outside_distance(q, corners)
+            with np.errstate(invalid="ignore"):
+                d = np.where(q[:, 2] - surface < ANKLE_HEIGHT, d, np.inf)
+            d = np.nan_to_num(d, nan=np.inf)
+            closer = d < best
+            best = np.where(closer, d, best)
+            name = np.where(closer, label, name)
+            side = np.where(closer, s, side)
+    return best, name, side
+
+
+def _partial_feet(
+    reactions: Sequence[PlateReaction],
+    markers: Mapping[str, NDArray[np.float64]],
+    ajc: Mapping[str, NDArray[np.float64]],
+) -> tuple[dict[tuple[int, int], str], list[tuple[str, int, int, int, str]],
+           dict[tuple[int, int], list[tuple[int, int, str]]]]:
+    """Strikes loaded while no foot stands on the plate: a foot partly on it.
+
+    A frame of a strike (vertical force above :data:`STRIKE_FORCE`) on which no foot
+    marker (heel, toe, ankle, ankle centre; less than :data:`ANKLE_HEIGHT` above it) is
+    over the plate is loaded by a foot that stands beside it: the strike is invalid (Nexus
+    rejects PiGKadMed_Motion2's plate 5; on every other strike of ../shared/data a foot
+    marker is over the plate on every loaded frame). The foot whose marker is nearest, when
+    within :data:`FOOT_REACH`, stands on another plate at the same time: that contact holds
+    only part of its load (Nexus rejects plate 4 there too).
+
+    Returns
+    -------
+    rejected : dict ``{(plate, first): reason}``
+    spill : list of ``(side, plate, first, last, marker)``
+        A foot loading ``plate`` from beside it on frames ``first..last`` (0-based).
+    marginal : dict ``{(plate, first): [(first, last, cause)]}``
+    """
+    rejected: dict[tuple[int, int], str] = {}
+    spill: list[tuple[str, int, int, int, str]] = []
+    marginal: dict[tuple[int, int], list[tuple[int, int, str]]] = {}
+    for r in reactions:
+        vertical = np.nan_to_num(r.force[:, 2])
+        for first, last in runs(vertical > STRIKE_FORCE):
+            best, name, side = _nearest_foot(markers, ajc, r.plate.corners, first, last + 1)
+            off = np.flatnonzero(best > 0)
+            key = (r.plate.number, first)
+            if off.size:
+                k = off[int(np.argmax(best[off]))]
+                a, b = first + int(off[0]), first + int(off[-1])
+                far = float(best[k])
+                where = (f"{name[k][1:]} of the {'left' if side[k] == 'L' else 'right'} "
+                         f"foot, {far:.0f} mm off it" if np.isfinite(far) else "none")
+                rejected[key] = (f"loaded ({float(vertical[first + off].max()):.0f} N) on "
+                                 f"{off.size} frame(s) with no foot marker over it: a foot "
+                                 f"partly on the plate (nearest marker {where})")
+                near = best[off] <= FOOT_REACH
+                if near.any():
+                    j = off[near]
+                    culprit = side[j[int(np.argmax(best[j]))]]
+                    spill.append((str(culprit), r.plate.number, first + int(j[0]),
+                                  first + int(j[-1]), str(name[j[0]])))
+                if far <= MARGINAL:
+                    marginal.setdefault(key, []).append((a, b, (
+                        f"rejected because the nearest foot marker ({name[k]}) is {far:.0f} "
+                        f"mm off the plate; {MARGINAL:.0f} mm less and it would be kept "
+                        "(the decision is marginal)")))
+            else:
+                worst = int(np.argmax(best))
+                if best[worst] > -MARGINAL:
+                    edge = np.flatnonzero(best > -MARGINAL)
+                    marginal.setdefault(key, []).append((
+                        first + int(edge[0]), first + int(edge[-1]),
+                        f"the load is held by a foot whose nearest marker ({name[worst]}) is "
+                        f"only {-float(best[worst]):.0f} mm inside the plate's edge; "
+                        f"{MARGINAL:.0f} mm further out and the plate would be rejected (a "
+                        "foot partly on it; the decision is marginal)"))
+    return rejected, spill, marginal
+
+
 def assign_contacts(
     reactions: Sequence[PlateReaction],
     markers: Mapping[str, NDArray[np.float64]],
@@ -245,6 +362,7 @@ def assign_contacts(
         plates are first given to the foot.
     """
     manual = dict(manual or {})
+    partial, spill, marginal = _partial_feet(reactions, markers, ajc)
     contacts: list[Contact] = []
     per_side: dict[str, list[tuple[PlateReaction, NDArray[np.bool_]]]] = {"L": [], "R": []}
     for r in reactions:
@@ -274,6 +392,8 @@ def assign_contacts(
             if r.plate.number in manual:
                 side = manual[r.plate.number]
                 reason = "manual" if side else "set invalid by hand"
+            elif (r.plate.number, first) in partial:
+                side, reason = None, partial[(r.plate.number, first)]
             else:
                 at_peak = [s for s, m in over.items() if m[peak]]
                 if len(at_peak) == 1:
@@ -282,6 +402,15 @@ def assign_contacts(
                     side, reason = max(counts, key=lambda k: counts[k]), "auto"
                 else:
                     side, reason = None, "no foot over the plate"
+                cross = [x for x in spill if x[0] == side and x[1] != r.plate.number
+                         and x[2] <= last and x[3] >= first]
+                if side is not None and cross:
+                    foot, other_plate, a, b, marker = cross[0]
+                    leg = "left" if foot == "L" else "right"
+                    side, reason = None, (
+                        f"the {leg} foot also loads plate {other_plate} (its {marker[1:]} "
+                        f"beside it) on {b + 1 - a} frame(s) of this contact: a cross-plate "
+                        "strike, this plate holds only part of the foot's load")
             window: tuple[int, int] | tuple[()] = ()
             shared: tuple[str, int, int] | tuple[()] = ()
             if side is not None:
@@ -309,7 +438,8 @@ def assign_contacts(
                         mask_of(other)[a:b] |= extra
                         idx = np.flatnonzero(extra)
                         shared = (other, a + int(idx[0]), a + int(idx[-1]))
-            contacts.append(Contact(r.plate.number, side, first, last, window, reason, shared))
+            contacts.append(Contact(r.plate.number, side, first, last, window, reason, shared,
+                                    tuple(marginal.get((r.plate.number, first), ()))))
     return contacts, per_side
 
 

@@ -32,8 +32,11 @@ def vicon_kinetics(trial: Trial) -> dict[str, NDArray[np.float64]]:
 def kinetic_differences(
     result: KineticsResult, reference: dict[str, NDArray[np.float64]]
 ) -> dict[str, dict[str, dict[str, Any]]]:
-    """``{"LKneeMoment": {"X": {"max_abs", "rms", "n", "range"}, ...}}`` over the frames
-    both define; powers give only ``Z``. ``range`` is Vicon's range over the trial."""
+    """``{"LKneeMoment": {"X": {"max_abs", "rms", "n", "range", "n_ours_only",
+    "n_vicon_only"}, ...}}`` over the frames both define; powers give only ``Z``.
+    ``range`` is Vicon's range over the trial; ``n_ours_only`` counts the frames where we
+    have a value and Vicon none, ``n_vicon_only`` the reverse (``vicon_only``, its older
+    name, is kept)."""
     out: dict[str, dict[str, dict[str, Any]]] = {}
     for name, ref in reference.items():
         ours = result.outputs.get(name)
@@ -48,14 +51,16 @@ def kinetic_differences(
             n = int(both.sum())
             finite = b[np.isfinite(b)]
             rng = float(finite.max() - finite.min()) if finite.size else None
+            ours_only = int((np.isfinite(a) & ~np.isfinite(b)).sum())
+            vicon_only = int((np.isfinite(b) & ~np.isfinite(a)).sum())
             if n:
                 d = np.abs(a[both] - b[both])
                 entry[comp] = {"max_abs": float(d.max()), "rms": float(np.sqrt(np.mean(d**2))),
-                               "n": n, "range": rng,
-                               "vicon_only": int((np.isfinite(b) & ~np.isfinite(a)).sum())}
+                               "n": n}
             else:
-                entry[comp] = {"max_abs": None, "rms": None, "n": 0, "range": rng,
-                               "vicon_only": int(np.isfinite(b).sum())}
+                entry[comp] = {"max_abs": None, "rms": None, "n": 0}
+            entry[comp].update({"range": rng, "n_ours_only": ours_only,
+                                "n_vicon_only": vicon_only, "vicon_only": vicon_only})
         out[name] = entry
     return out
 
