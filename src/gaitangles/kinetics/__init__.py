@@ -559,10 +559,10 @@ def _stance_without_plate(trial: Trial, side: str, defined: NDArray[np.bool_],
 
     A stance runs from a foot strike to the next foot off. On a stance with a plate window
     the strike's frame is computed and the frames up to the window are empty (as Nexus
-    does on every such stance of ../shared/data but PiGKadMed_Motion2's right strike at
-    frame 166, and HC002D25's at 207, whose frame before Nexus leaves empty too). On a
+    does on 38 of the 39 such stances of ../shared/data: not PiGKadMed_Motion2's right
+    strike at frame 166; and HC002D25's at 207, whose frame before Nexus leaves empty). On a
     stance off the plates the strike's frame is empty too: Nexus leaves it empty on 5 of
-    the 19 such stances of ../shared/data and computes it on the others, PiG_Motion3_FF and
+    the 21 such stances of ../shared/data and computes it on the others, PiG_Motion3_FF and
     _FF_N18 differing with the same event times, so no rule of the file decides; it is
     left empty rather than computed on a foot assumed off the ground.
 
