@@ -84,8 +84,8 @@ def test_ground_reaction_at_the_float32_floor_everywhere() -> None:
 def test_differentiation_findings() -> None:
     """The docs' claims about the three differentiations, on the stored figures: the
     default (gcv-spline) keeps the five files at the goal with the five-point differences
-    there and takes PiG_Motion4, HC040A40, FunctionalWalk, PiGKad_Motion and
-    PiG_Motion-FlatFoot-One (five-point: above the acceptance) to it; no file but
+    there and takes PiG_Motion4, FunctionalWalk, PiGKad_Motion and PiG_Motion-FlatFoot-One
+    (five-point: above the acceptance) and HC040A40 (five-point: within it) to it; no file but
     PiG_Motion-FlatFoot-Full is above the acceptance; the interpolating spline takes
     HC002D06 and HC030A05 above the goal; on the right foot of FlatFoot-Full the
     interpolating spline is the one at 1e-4 (the GCV's local minimum is not Nexus's)."""
@@ -99,11 +99,16 @@ def test_differentiation_findings() -> None:
         if worst(r, "worst_five") <= 1e-3:
             assert worst(r, "worst") <= 1e-3, r["file"]
     for rel in ("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d",
-                "biomechZoo/HC040A/Turn/HC040A40.c3d", "BTKData/others/FunctionalWalk.c3d",
+                "BTKData/others/FunctionalWalk.c3d",
                 "openma-data/plugingait/PiGKad_Motion.c3d",
                 "BTKData/PiG/PiG_Motion-FlatFoot-One.c3d"):
         assert worst(rows[rel], "worst_five") > 1e-2, rel
         assert worst(rows[rel], "worst") <= 1e-3, rel
+    # HC040A40 (no events): its stances off the plates, detected from the markers, are
+    # empty now and no longer compared; the five-point figure went from 1.0e-2 to 5.5e-3
+    rel = "biomechZoo/HC040A/Turn/HC040A40.c3d"
+    assert 1e-3 < worst(rows[rel], "worst_five") <= 1e-2, rel
+    assert worst(rows[rel], "worst") <= 1e-3, rel
     above = [f for f, r in rows.items() if worst(r, "worst") > 1e-2]
     assert above == ["BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"]
     for rel in ("biomechZoo/HC002D/Straight/HC002D06.c3d",
