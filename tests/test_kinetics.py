@@ -249,7 +249,7 @@ GRF_FILES = [
     ("BTKData/PiG/PiG_Motion3_FF.c3d", None),
     ("BTKData/others/FunctionalWalk.c3d", None),
     ("openma-data/plugingait/PiGKad_Motion.c3d", None),
-    ("openma-data/plugingait/PiGKadMed_Motion2.c3d", "4=-,5=-"),
+    ("openma-data/plugingait/PiGKadMed_Motion2.c3d", None),  # plates 4, 5 rejected (auto)
     ("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d", None),
     ("pyCGM/Test_Files/Movement_trial.c3d", "2=-,3=-"),
     ("biomechZoo/HC002D/Straight/HC002D06.c3d", None),

@@ -235,3 +235,28 @@ def test_compare_json_counts_frames_only_one_side_has() -> None:
     total = e["n"] + e["n_vicon_only"]
     assert total == int(np.isfinite(vicon_kinetics(read_trial(shared_file(
         "biomechZoo/HC030A/Straight/HC030A05.c3d")))["RAnkleMoment"][:, 0]).sum())
+
+
+def test_plates_at_different_heights_are_warned() -> None:
+    """Movement_trial (stairs): the automatic assignment keeps the middle treads Nexus
+    rejected (no rule found): a warning says so, naming the plates' heights; set by hand
+    for all of them, or on a level walkway, no warning."""
+    from gaitangles.kinetics import KineticsWarning
+
+    t = read_trial(shared_file("pyCGM/Test_Files/Movement_trial.c3d"), analogs=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        compute_kinetics(t)
+    lines = [str(w.message) for w in caught if issubclass(w.category, KineticsWarning)
+             and "different heights" in str(w.message)]
+    assert len(lines) == 1, lines
+    assert re.search(r"1: 0, 2: 195, 3: 389, 4: 584.*plate\(s\) \[1, 2, 3, 4\]", lines[0])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        compute_kinetics(t, plates="1=L,2=-,3=-,4=R")
+    assert not [w for w in caught if "different heights" in str(w.message)]
+    small = read_trial(shared_file("gaitalytics/test_small.c3d"), analogs=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        compute_kinetics(small)
+    assert not [w for w in caught if "different heights" in str(w.message)]

@@ -227,6 +227,7 @@ def compute_kinetics(
     for c in contacts:
         for line in c.cautions(trial.first_frame):
             warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=2)
+    _check_plate_heights(where, trial, contacts, plates or {})
     outputs: dict[str, NDArray[np.float64]] = {}
     # the pelvis's angular velocity and the progression direction serve both sides
     w_pelvis = _pelvis_omega(trial, trial.rate)
@@ -267,6 +268,32 @@ def compute_kinetics(
             "rail for 3+ samples): those frames are left empty"), stacklevel=2)
     return KineticsResult(outputs=outputs, contacts=contacts, reactions=reactions,
                           frames=trial.frames, times=trial.times)
+
+
+#: Plates whose surfaces differ in height by more than this (mm) are steps or stairs.
+STEP_HEIGHT: float = 50.0
+
+
+def _check_plate_heights(where: object, trial: Trial, contacts: list[Contact],
+                         manual: Mapping[int, str | None]) -> None:
+    """Warn when plates at different heights (stairs) were assigned automatically: the
+    one stair trial of ../shared/data (pyCGM Movement_trial, treads 195 mm apart) is the
+    one file whose plates the automatic rule does not choose as Nexus did (Nexus rejected
+    the middle treads; no measured rule says why)."""
+    heights = {fp.number: float(np.mean(np.asarray(fp.corners)[:, 2]))
+               for fp in trial.force_plates}
+    if not heights or max(heights.values()) - min(heights.values()) <= STEP_HEIGHT:
+        return
+    auto = sorted({c.plate for c in contacts if c.plate not in manual and c.side})
+    if not auto:
+        return
+    levels = ", ".join(f"{k}: {v:.0f}" for k, v in sorted(heights.items()))
+    warnings.warn(KineticsWarning(
+        f"{where}: the force plates stand at different heights (surface z, mm: {levels}; "
+        f"stairs or a step), and plate(s) {auto} were assigned automatically: on stairs "
+        "the assignment is not Nexus's (on the one stair trial measured Nexus rejected the "
+        "middle treads for a reason not found); check the contacts and set the plates by "
+        "hand with plates='2=-,3=-'"), stacklevel=3)
 
 
 def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
