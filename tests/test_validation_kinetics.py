@@ -92,13 +92,13 @@ def test_ground_reaction_at_the_float32_floor_everywhere() -> None:
 def test_differentiation_findings() -> None:
     """The docs' claims about the three differentiations, on the stored figures: the
     default (gcv-spline, GCVSPL's search) keeps the five files at the goal with the
-    five-point differences there and takes PiG_Motion4, HC040A40, FunctionalWalk,
-    PiGKad_Motion, PiG_Motion-FlatFoot-One and -Full (five-point: above the acceptance) to
-    it; no file is above the acceptance; the interpolating spline takes HC002D06 and
-    HC030A05 above the goal. On FlatFoot-Full, whose feet have two GCV minima each,
-    GCVSPL's walk takes the right foot to interpolation (the interpolating spline's
-    figure, below 1e-4) and the left to its local minimum (below 1e-4, where the
-    interpolating spline misses by 3.4e-2), as Nexus did."""
+    five-point differences there and takes PiG_Motion4, FunctionalWalk, PiGKad_Motion,
+    PiG_Motion-FlatFoot-One and -Full (five-point: above the acceptance) and HC040A40
+    (five-point: within it) to it; no file is above the acceptance; the interpolating
+    spline takes HC002D06 and HC030A05 above the goal. On FlatFoot-Full, whose feet have
+    two GCV minima each, GCVSPL's walk takes the right foot to interpolation (the
+    interpolating spline's figure, below 1e-4) and the left to its local minimum (below
+    1e-4, where the interpolating spline misses by 3.4e-2), as Nexus did."""
     rows = {r["file"]: r for r in
             json.loads((REPO / "docs" / "validation-kinetics.json").read_text())["files"]}
 
@@ -109,12 +109,17 @@ def test_differentiation_findings() -> None:
         if worst(r, "worst_five") <= 1e-3:
             assert worst(r, "worst") <= 1e-3, r["file"]
     for rel in ("openma-data/plugingait/PiG_Motion4_noFF_noHO.c3d",
-                "biomechZoo/HC040A/Turn/HC040A40.c3d", "BTKData/others/FunctionalWalk.c3d",
+                "BTKData/others/FunctionalWalk.c3d",
                 "openma-data/plugingait/PiGKad_Motion.c3d",
                 "BTKData/PiG/PiG_Motion-FlatFoot-One.c3d",
                 "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d"):
         assert worst(rows[rel], "worst_five") > 1e-2, rel
         assert worst(rows[rel], "worst") <= 1e-3, rel
+    # HC040A40 (no events): its stances off the plates, detected from the markers, are
+    # empty now and no longer compared; the five-point figure went from 1.0e-2 to 5.5e-3
+    rel = "biomechZoo/HC040A/Turn/HC040A40.c3d"
+    assert 1e-3 < worst(rows[rel], "worst_five") <= 1e-2, rel
+    assert worst(rows[rel], "worst") <= 1e-3, rel
     assert not [f for f, r in rows.items() if worst(r, "worst") > 1e-2]
     for rel in ("biomechZoo/HC002D/Straight/HC002D06.c3d",
                 "biomechZoo/HC030A/Straight/HC030A05.c3d"):

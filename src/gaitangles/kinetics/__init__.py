@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import (
+    GaitAnglesError,
     InvalidFileError,
     KineticsWarning,
     MissingMarkerError,
@@ -23,7 +24,7 @@ from ..errors import (
     NoKineticsError,
     PlateSpecError,
 )
-from ..trial import Trial
+from ..trial import Event, Trial
 from .assign import Contact, assign_contacts, parse_plates
 from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
 from .forceplate import PlateReaction, plate_reactions
@@ -237,16 +238,32 @@ def compute_kinetics(
             f"{where}: no valid foot contact on any force plate ({detail}); assign the "
             "plates by hand with plates='1=L,2=R'"
         )
+    for c in contacts:
+        for line in c.cautions(trial.first_frame):
+            warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=2)
+    _check_plate_heights(where, trial, contacts, plates or {})
     outputs: dict[str, NDArray[np.float64]] = {}
     # the pelvis's angular velocity and the progression direction serve both sides
     w_pelvis = _pelvis_omega(trial, trial.rate)
     forward = progression_direction(trial)
+    detected = _detected_events(trial)
     for side in sides:
         _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration,
-                       w_pelvis, forward)
+                       w_pelvis, forward, detected)
     names = [side + name for side in "LR" for name in KINETIC_OUTPUTS + KINETIC_POWERS]
     outputs = {k: outputs[k] if k in outputs else np.full((n, 3), np.nan) for k in names}
-    _check_lost_frames(where, trial, sides, contacts, reactions, outputs)
+    _check_lost_frames(where, trial, sides, contacts, reactions, outputs,
+                       {s: geo[s]["ajc"] for s in sides})
+    for side in sides:
+        grf = np.asarray(np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1))
+        gone = np.flatnonzero(_detected_stances(trial, side, grf, detected))
+        if gone.size:
+            warnings.warn(KineticsWarning(
+                f"{where}: the {'left' if side == 'L' else 'right'} foot's joint kinetics are "
+                f"left empty on frame(s) {_frame_ranges(gone, trial.first_frame)}: a stance "
+                "on no force plate (its ground reaction unknown) that the file's events do "
+                "not cover, detected from the markers and widened by "
+                f"{DETECTED_MARGIN:g} s at each end"), stacklevel=2)
     for side in "LR":
         if side in sides and not per_side[side]:
             warnings.warn(KineticsWarning(
@@ -270,6 +287,32 @@ def compute_kinetics(
                           frames=trial.frames, times=trial.times)
 
 
+#: Plates whose surfaces differ in height by more than this (mm) are steps or stairs.
+STEP_HEIGHT: float = 50.0
+
+
+def _check_plate_heights(where: object, trial: Trial, contacts: list[Contact],
+                         manual: Mapping[int, str | None]) -> None:
+    """Warn when plates at different heights (stairs) were assigned automatically: the
+    one stair trial of ../shared/data (pyCGM Movement_trial, treads 195 mm apart) is the
+    one file whose plates the automatic rule does not choose as Nexus did (Nexus rejected
+    the middle treads; no measured rule says why)."""
+    heights = {fp.number: float(np.mean(np.asarray(fp.corners)[:, 2]))
+               for fp in trial.force_plates}
+    if not heights or max(heights.values()) - min(heights.values()) <= STEP_HEIGHT:
+        return
+    auto = sorted({c.plate for c in contacts if c.plate not in manual and c.side})
+    if not auto:
+        return
+    levels = ", ".join(f"{k}: {v:.0f}" for k, v in sorted(heights.items()))
+    warnings.warn(KineticsWarning(
+        f"{where}: the force plates stand at different heights (surface z, mm: {levels}; "
+        f"stairs or a step), and plate(s) {auto} were assigned automatically: on stairs "
+        "the assignment is not Nexus's (on the one stair trial measured Nexus rejected the "
+        "middle treads for a reason not found); check the contacts and set the plates by "
+        "hand with plates='2=-,3=-'"), stacklevel=3)
+
+
 def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
     """``"292-300, 310"``: capture frame numbers of sorted 0-based indices, as runs."""
     if frames.size == 0:
@@ -282,39 +325,85 @@ def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
 
 def _check_lost_frames(where: object, trial: Trial, sides: list[str],
                        contacts: list[Contact], reactions: list[PlateReaction],
-                       outputs: dict[str, NDArray[np.float64]]) -> None:
-    """Frames of a valid contact whose ground reaction is there but whose joint kinetics
-    are not: warn naming the bones missing on which frames (or the derivatives' need of
-    neighbouring frames); raise when no joint kinetics exist on any frame of any contact.
+                       outputs: dict[str, NDArray[np.float64]],
+                       ajc: Mapping[str, NDArray[np.float64]] | None = None) -> None:
+    """Frames of a foot's plate window (its ground reaction is there) whose joint kinetics
+    are not: warn naming the bones missing on which frames, or the derivatives' need of
+    neighbouring frames (at the trial's ends, or at a gap of the bones); and frames of a
+    strike the foot was given whose force is not the foot's (its ankle centre off the
+    plate there) and whose joint kinetics are empty: warn naming the ankle's distance
+    past the plate's edge. Raise when no joint kinetics exist on any frame of any window.
 
     Raises
     ------
     NoKineticsError
-        Every frame of every valid contact is without joint kinetics.
+        Every frame of every valid contact's window is without joint kinetics.
     """
+    from .assign import ANKLE_HEIGHT, outside_distance
+
     first = trial.first_frame
+    n = trial.n_frames
     by_plate = {r.plate.number: r for r in reactions}
     any_loaded = False
     any_kinetics = False
     lost_lines: list[str] = []
+    off_lines: list[str] = []
+    # the derivatives need this many frames with every bone either side (docs/kinetics.md:
+    # Nexus's kinetics start at the fifth frame)
+    reach = 4
     for side in sides:
         mine = [c for c in contacts if c.side == side]
         if not mine:
             continue
-        loaded = np.zeros(trial.n_frames, dtype=bool)
+        leg = "left" if side == "L" else "right"
+        have = np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1)
+        window = np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1)
+        other = "R" if side == "L" else "L"
+        theirs = np.isfinite(outputs[other + "GroundReactionForce"]).all(axis=1)
+        # strike frames the foot was given whose force is not the foot's: with the ankle
+        # centre missing they are lost frames (the bones named below), else it is off
+        # the plate
+        missing = np.zeros(n, dtype=bool)
         for c in mine:
             r = by_plate.get(c.plate)
+            if r is None or ajc is None or side not in ajc:
+                continue
             seg = slice(c.first, c.last + 1)
-            ok = np.ones(c.last + 1 - c.first, dtype=bool)
-            if r is not None:  # saturated or unrecorded samples: warned about already
-                ok = ~r.saturated[seg] & np.isfinite(r.force[seg]).all(axis=1)
-            loaded[seg] |= ok
-        if not loaded.any():
+            off = np.zeros(n, dtype=bool)
+            with np.errstate(invalid="ignore"):
+                off[seg] = (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0) & (
+                    ~r.saturated[seg])
+            off &= ~window & ~theirs & ~have
+            gap = off & np.isnan(ajc[side]).any(axis=1)
+            missing |= gap
+            off &= ~gap
+            if not off.any():
+                continue
+            idx = np.flatnonzero(off)
+            past = outside_distance(ajc[side][idx], r.plate.corners)
+            surface = float(np.mean(r.plate.corners[:, 2]))
+            high = ajc[side][idx, 2] - surface
+            why = []
+            fin = past[np.isfinite(past)]
+            if fin.size and fin.max() > 0:
+                why.append(f"its ankle joint centre is past the plate's edge by up to "
+                           f"{float(fin.max()):.1f} mm")
+            with np.errstate(invalid="ignore"):
+                if (high >= ANKLE_HEIGHT).any():
+                    why.append(f"its ankle joint centre is {ANKLE_HEIGHT:.0f} mm or more "
+                               "above the plate")
+            off_lines.append(
+                f"the {leg} foot is given plate {c.plate}'s strike of frames "
+                f"{c.first + first}-{c.last + first} but not its force on frame(s) "
+                f"{_frame_ranges(idx, first)}: "
+                f"{' and '.join(why) or 'the foot is not over the plate'} there (a "
+                "frame's force is the foot's only while its ankle centre is over the plate, "
+                "as Nexus decides); its ground reaction and joint kinetics are empty there")
+        if not (window | missing).any():
             continue
         any_loaded = True
-        have = np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1)
-        any_kinetics |= bool((have & loaded).any())
-        lost = np.flatnonzero(loaded & ~have)
+        any_kinetics |= bool((have & window).any())
+        lost = np.flatnonzero((window | missing) & ~have)
         if lost.size == 0:
             continue
         gone = []
@@ -325,22 +414,41 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
             bad = np.flatnonzero(np.isnan(np.asarray(arr)[lost]).any(axis=1))
             if bad.size:
                 gone.append((side + b, lost[bad]))
-        leg = "left" if side == "L" else "right"
         plates = sorted({c.plate for c in mine})
         head = (f"the {leg} foot's contact on plate(s) {plates} has no joint "
                 f"kinetics on frame(s) {_frame_ranges(lost, first)}")
+        named = (np.unique(np.concatenate([f for _, f in gone])) if gone
+                 else np.zeros(0, dtype=np.int64))
+        rest = np.setdiff1d(lost, named)
+        causes = []
         if gone:
-            frames = np.unique(np.concatenate([f for _, f in gone]))
-            names = ", ".join(n for n, _ in gone)
-            cause = (f": bones {names} missing on frames {_frame_ranges(frames, first)}"
-                     + (" (the others: the derivatives of the segments' motion need "
-                        "neighbouring frames, which gaps and the trial's ends lack)"
-                        if frames.size < lost.size else ""))
-        else:
-            cause = (": the derivatives of the segments' motion need neighbouring frames "
-                     f"with every bone, which the trial's ends lack (it has {trial.n_frames} "
-                     "frame(s))")
-        lost_lines.append(head + cause)
+            names = ", ".join(nm for nm, _ in gone)
+            causes.append(f"bones {names} missing on frames {_frame_ranges(named, first)}")
+        if rest.size:
+            ends = rest[(rest < reach) | (rest >= n - reach)]
+            inner = np.setdiff1d(rest, ends)
+            if ends.size:
+                causes.append(
+                    f"frames {_frame_ranges(ends, first)} lie within {reach} frames of the "
+                    f"trial's ends (it has {n} frame(s)), and the derivatives of the "
+                    "segments' motion need neighbouring frames with every bone")
+            if inner.size:
+                near = []
+                for b in _BONES:
+                    arr = trial.markers.get(side + b)
+                    if arr is None:
+                        continue
+                    nan = np.isnan(np.asarray(arr)).any(axis=1)
+                    lo = np.maximum(inner - reach, 0)
+                    hi = np.minimum(inner + reach, n - 1)
+                    cum = np.concatenate([[0], np.cumsum(nan)])
+                    if (cum[hi + 1] - cum[lo] > 0).any():
+                        near.append(side + b)
+                causes.append(
+                    f"frames {_frame_ranges(inner, first)}: the derivatives of the segments' "
+                    f"motion need {reach} neighbouring frames with every bone either side"
+                    + (f", and bones {', '.join(near)} have a gap there" if near else ""))
+        lost_lines.append(head + ": " + "; ".join(causes))
     if any_loaded and not any_kinetics:
         raise NoKineticsError(
             f"{where}: " + "; ".join(lost_lines) + "; nothing to compute: give a trial "
@@ -348,6 +456,8 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
     for line in lost_lines:
         warnings.warn(KineticsWarning(f"{where}: {line}; those frames are left empty"),
                       stacklevel=3)
+    for line in off_lines:
+        warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=3)
 
 
 def _check_missing_samples(where: object, reactions: list[PlateReaction],
@@ -389,6 +499,7 @@ def _side_kinetics(
     acceleration: str = "gcv-spline",
     w_pelvis: NDArray[np.float64] | None = None,
     forward: NDArray[np.float64] | None = None,
+    detected: tuple[Event, ...] | None = None,
 ) -> None:
     n = trial.n_frames
     force = np.zeros((n, 3))
@@ -421,7 +532,7 @@ def _side_kinetics(
                                     -(mk + np.cross(g["kjc"], fk)), acceleration)
     if w_pelvis is None:
         w_pelvis = _pelvis_omega(trial, rate)
-    unknown = _stance_without_plate(trial, side, defined)
+    unknown = _stance_without_plate(trial, side, defined, detected)
 
     def put(name: str, value: NDArray[np.float64], mask: NDArray[np.bool_]) -> None:
         v = np.array(value, dtype=np.float64)
@@ -447,28 +558,100 @@ def _side_kinetics(
         put(name, p, unknown)
 
 
-def _stance_without_plate(trial: Trial, side: str,
-                          defined: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Frames whose ground reaction is unknown: in a stance of ``side`` (after a foot
-    strike, up to and including the next foot off) where no plate window gives the
-    foot's force. Nexus leaves the joint kinetics of those frames empty; swing, plate
-    frames, and a stance the file does not bracket with a strike and a foot off are
-    computed."""
+#: How far a stance detected from the markers is widened at each end, s: the detected
+#: strikes and foot offs fall within 7 frames (100 Hz) of those Nexus left empty on the
+#: biomechZoo walks whose files lost the events (HC002D06, HC030A05, HC002D25, HC030A22).
+DETECTED_MARGIN: float = 0.08
+
+
+def _detected_events(trial: Trial) -> tuple[Event, ...]:
+    """Foot events detected from the markers (:func:`gaitangles.events.detect_events`),
+    quietly: empty when they cannot be (markers missing, no walking)."""
+    from ..events import detect_events
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return detect_events(trial)
+    except (GaitAnglesError, ValueError, KeyError):
+        return ()
+
+
+def _stances(trial: Trial, side: str, events: tuple[Event, ...] | list[Event],
+             ) -> list[tuple[int, int]]:
+    """(foot strike, next foot off) as 0-based frames, both inside the trial."""
     n = trial.n_frames
     context = "Left" if side == "L" else "Right"
-    strikes = sorted(e.frame - trial.first_frame for e in trial.events
+    strikes = sorted(e.frame - trial.first_frame for e in events
                      if e.context == context and e.label == "Foot Strike")
-    offs = sorted(e.frame - trial.first_frame for e in trial.events
+    offs = sorted(e.frame - trial.first_frame for e in events
                   if e.context == context and e.label == "Foot Off")
-    stance = np.zeros(n, dtype=bool)
+    out = []
     for fs in strikes:
         later = [fo for fo in offs if fo > fs]
         if not 0 <= fs < n or not later or later[0] >= n:
-            continue  # a stance the file does not bracket: Nexus computes it
-        lo, hi = max(fs + 1, 0), min(later[0], n - 1)
-        if hi >= lo:
-            stance[lo : hi + 1] = True
+            continue  # a stance the events do not bracket inside the trial
+        out.append((fs, later[0]))
+    return out
+
+
+def _stance_without_plate(trial: Trial, side: str, defined: NDArray[np.bool_],
+                          detected: tuple[Event, ...] | None = None,
+                          ) -> NDArray[np.bool_]:
+    """Frames whose ground reaction is unknown: in a stance of ``side`` where no plate
+    window gives the foot's force. Nexus leaves the joint kinetics of those frames empty.
+
+    A stance runs from a foot strike to the next foot off. On a stance with a plate window
+    the strike's frame is computed and the frames up to the window are empty (as Nexus
+    does on 38 of the 39 such stances of ../shared/data: not PiGKadMed_Motion2's right
+    strike at frame 166; and HC002D25's at 207, whose frame before Nexus leaves empty). On a
+    stance off the plates the strike's frame is empty too: Nexus leaves it empty on 5 of
+    the 21 such stances of ../shared/data and computes it on the others, PiG_Motion3_FF and
+    _FF_N18 differing with the same event times, so no rule of the file decides; it is
+    left empty rather than computed on a foot assumed off the ground.
+
+    The stances are the file's events where they reach; before the side's first event and
+    after its last, the stances detected from the
+    markers (Zeni et al., :func:`gaitangles.events.detect_events`), widened by
+    :data:`DETECTED_MARGIN` at each end, that no plate window touches (Nexus had events
+    there that the biomechZoo files no longer hold: HC030A05 frames 407-469). A stance
+    neither brackets inside the trial is computed, as Nexus does."""
+    n = trial.n_frames
+    stance = np.zeros(n, dtype=bool)
+    own = [e for e in trial.events if e.context == ("Left" if side == "L" else "Right")
+           and e.label in ("Foot Strike", "Foot Off")]
+    for fs, fo in _stances(trial, side, own):
+        # a stance on a plate: from the frame after the strike (Nexus computes the
+        # strike's frame there); on none: from the strike's frame
+        on_plate = bool(defined[fs : fo + 1].any())
+        stance[fs + on_plate : fo + 1] = True
+    stance |= _detected_stances(trial, side, defined, detected)
     return stance & ~defined
+
+
+def _detected_stances(trial: Trial, side: str, defined: NDArray[np.bool_],
+                      detected: tuple[Event, ...] | None = None) -> NDArray[np.bool_]:
+    """The part of :func:`_stance_without_plate` that comes from the stances detected
+    from the markers (outside the reach of the file's events, on no plate)."""
+    n = trial.n_frames
+    out = np.zeros(n, dtype=bool)
+    frames = [e.frame - trial.first_frame for e in trial.events
+              if e.context == ("Left" if side == "L" else "Right")
+              and e.label in ("Foot Strike", "Foot Off")]
+    lo, hi = (min(frames), max(frames)) if frames else (n, -1)
+    if frames and lo <= 0 and hi >= n - 1:
+        return out  # the file's events reach over the whole trial
+    if detected is None:
+        detected = _detected_events(trial)
+    pad = int(round(DETECTED_MARGIN * trial.rate))
+    for fs, fo in _stances(trial, side, detected):
+        if lo <= fo and fs <= hi:
+            continue  # where the file's events reach, they decide
+        a, b = max(fs - pad, 0), min(fo + pad, n - 1)
+        if defined[a : b + 1].any():
+            continue  # a stance on a plate
+        out[a : b + 1] = True
+    return out & ~defined
 
 
 def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
