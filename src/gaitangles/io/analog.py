@@ -437,16 +437,24 @@ def plateau_samples(values: NDArray[Any], rate: float) -> NDArray[np.bool_]:
         span = hi[j] - lo[j]
         if not np.isfinite(span) or span <= 0:
             continue
-        def med(_j: int = j) -> float:  # only for a channel holding a long run
-            return float(np.nanmedian(x[:, _j]))
+        median: float | None = None
         for ext in (hi[j], lo[j]):
-            at = x[:, j] == ext
-            if np.count_nonzero(at) < min_run or abs(ext - med()) <= 0.1 * span:
+            idx = np.flatnonzero(x[:, j] == ext)
+            if idx.size < min_run:
                 continue
-            edges = np.flatnonzero(np.diff(np.r_[0, at.astype(np.int8), 0]))
-            for a, b in zip(edges[::2], edges[1::2], strict=True):
-                if b - a >= min_run:
-                    out[a:b, j] = True
+            # runs of consecutive samples at the extreme, the long ones only
+            breaks = np.flatnonzero(np.diff(idx) != 1)
+            first = np.r_[0, breaks + 1]
+            last = np.r_[breaks, idx.size - 1]
+            long = last - first + 1 >= min_run
+            if not long.any():
+                continue
+            if median is None:  # only for a channel that holds a long run
+                median = float(np.nanmedian(x[:, j]))
+            if abs(ext - median) <= 0.1 * span:
+                continue
+            for a, b in zip(idx[first[long]], idx[last[long]], strict=True):
+                out[a : b + 1, j] = True
     return out
 
 
