@@ -42,7 +42,8 @@ if TYPE_CHECKING:
 __all__ = ["analyse", "prepare", "Results", "Prepared", "Model", "MODELS", "needs_model",
            "has_physical_markers", "any_physical_marker", "virtual_only_error",
            "resolve_model_subject", "prepared_trial", "gap_causes", "gap_message", "BONES",
-           "filter_labels"]
+           "filter_labels", "resolve_body_mass", "choose_body_mass", "BodyMass",
+           "BODY_MASS_TOLERANCE"]
 
 #: What ``model`` may be: ``"auto"`` (the trial's Nexus bones when it has them, else the
 #: Plug-in Gait model), ``"bones"`` (never the model), ``"plugingait"`` (always the model).
@@ -360,6 +361,164 @@ def _sources(out: Mapping[str, float], values: Mapping[str, float], subject_file
     return sources
 
 
+# --------------------------------------------------------------------------- body mass
+#: Two body masses closer than this (kg) agree (float32 PROCESSING values, rounded MP files).
+BODY_MASS_TOLERANCE = 0.1
+
+
+@dataclass(frozen=True)
+class BodyMass:
+    """The kinetics' body mass and where it came from (:func:`resolve_body_mass`).
+
+    Attributes
+    ----------
+    kg : float or None
+        The mass used, kg; None when no source gives one (``required=False``).
+    source : str
+        The source of ``kg`` in the words of the parameters (``"body_mass=70"``,
+        ``"the trial's PROCESSING:Bodymass"``, ``"mp='S.mp'"``...); empty when none.
+    candidates : tuple of (str, float)
+        Every source that gives a mass, in precedence order (the first is used).
+    """
+
+    kg: float | None
+    source: str = ""
+    candidates: tuple[tuple[str, float], ...] = ()
+
+
+def _mass(value: object) -> float | None:
+    """A body mass in kg, or None for "not set" (absent, zero, negative, not finite)."""
+    try:
+        kg = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return None
+    return kg if np.isfinite(kg) and kg > 0 else None
+
+
+def choose_body_mass(where: str, candidates: Iterable[tuple[str, object]], *,
+                     required: bool = True, asked: str = "") -> BodyMass:
+    """The first valid mass of ``candidates`` (``(source, value)`` in precedence order),
+    warning when another source disagrees by more than :data:`BODY_MASS_TOLERANCE`.
+
+    The rule of :func:`resolve_body_mass`, for a caller with sources of its own
+    (``batch``'s sessions).
+
+    Raises
+    ------
+    MissingParameterError
+        ``required`` and no candidate gives a mass (> 0, finite); ``asked`` names the
+        sources that were looked in.
+
+    Warns
+    -----
+    BodyMassWarning
+        Two sources disagree: both values and the one used are named.
+    """
+    found = tuple((src, kg) for src, v in candidates if (kg := _mass(v)) is not None)
+    if not found:
+        if not required:
+            return BodyMass(None)
+        from .errors import MissingParameterError
+
+        raise MissingParameterError(
+            f"{where}: no body mass ({asked or 'no source gives one'}); give it with "
+            "body_mass=KG (or subject={'Bodymass': KG}, or an MP/VSK/subject file "
+            "holding Bodymass)")
+    src, kg = found[0]
+    off = [(s, v) for s, v in found[1:] if abs(v - kg) > BODY_MASS_TOLERANCE]
+    if off:
+        from .errors import BodyMassWarning
+
+        others = "; ".join(f"{s} gives {v:.6g} kg" for s, v in off)
+        warnings.warn(BodyMassWarning(
+            f"{where}: the body mass sources disagree: {kg:.6g} kg from {src} is used, "
+            f"{others} (precedence: body_mass=, subject={{'Bodymass': KG}}, the trial's "
+            "PROCESSING, subject_file=/vsk=/mp=, the static's PROCESSING)"), stacklevel=3)
+    return BodyMass(kg, src, found)
+
+
+def resolve_body_mass(
+    trial: Trial,
+    *,
+    body_mass: float | None = None,
+    subject: SubjectArg = None,
+    subject_file: PathLike | Mapping[str, float] | None = None,
+    vsk: PathLike | Mapping[str, float] | None = None,
+    mp: PathLike | Mapping[str, float] | None = None,
+    static: Trial | PathLike | None = None,
+    subject_prefix: str | None = None,
+    required: bool = True,
+    **_model: Any,
+) -> BodyMass:
+    """The body mass of the kinetics (kg), one rule whatever the model does.
+
+    Precedence, highest first: ``body_mass``, ``subject``'s ``Bodymass``, the trial's own
+    PROCESSING:Bodymass (what Nexus used for the kinetics it stored), the subject files
+    (``subject_file``, ``vsk``, ``mp``'s ``$Bodymass``, in that order), the static's
+    PROCESSING:Bodymass. A zero, negative or non-finite value means "not set". The model
+    choice plays no part: ``mp=`` gives the mass with the trial's bones too.
+
+    Parameters
+    ----------
+    trial : Trial
+        The dynamic trial as read (its ``subject`` is its PROCESSING; not the trial
+        :func:`prepare` returns, whose subject holds the resolved model values).
+    body_mass : float, optional
+        kg.
+    subject, subject_file, vsk, mp, static, subject_prefix
+        As :func:`prepare` (a static path is read for its PROCESSING group).
+    required : bool
+        Raise when no source gives a mass (else ``BodyMass(None)``).
+    **_model
+        Other keywords of :func:`prepare` (``model``...), ignored: the mass does not
+        depend on them.
+
+    Returns
+    -------
+    BodyMass
+
+    Raises
+    ------
+    MissingParameterError
+        ``required`` and no source gives a mass.
+    InvalidFileError
+        A subject file given cannot be read.
+
+    Warns
+    -----
+    BodyMassWarning
+        Two sources disagree by more than 0.1 kg (both values and the one used named).
+    """
+    from .subject import _load, read_mp, read_subject_file, read_vsk
+
+    where = str(trial.source or trial.name)
+    values, subject_file = _split_subject(subject, subject_file)
+
+    def named(what: str, src: object) -> str:
+        return f"{what}='{src}'" if isinstance(src, str | os.PathLike) else f"{what}= (values)"
+
+    cands: list[tuple[str, object]] = []
+    if body_mass is not None:
+        cands.append((f"body_mass={float(body_mass):g}", body_mass))
+    if "Bodymass" in values:
+        cands.append((f"subject={{'Bodymass': {values['Bodymass']:g}}}", values["Bodymass"]))
+    cands.append(("the trial's PROCESSING:Bodymass", trial.subject.get("Bodymass")))
+    for what, src, reader in (("subject_file", subject_file, read_subject_file),
+                              ("vsk", vsk, read_vsk), ("mp", mp, read_mp)):
+        if src is not None:
+            cands.append((named(what, src), _load(src, reader).get("Bodymass")))
+    if static is not None:
+        st = _read(static, subject_prefix if _is_c3d(static) else None)
+        cands.append((f"the static {Path(str(st.source or st.name)).name}'s "
+                       "PROCESSING:Bodymass", st.subject.get("Bodymass")))
+    got = trial.subject.get("Bodymass")
+    asked = [f"PROCESSING:Bodymass is {'absent' if got is None else got}"]
+    asked += [f"{what}= gives none" for what, src in (
+        ("subject", values or None), ("subject_file", subject_file), ("vsk", vsk), ("mp", mp),
+        ("static", static)) if src is not None]
+    return choose_body_mass(where, cands, required=required, asked=", ".join(asked))
+
+
 # --------------------------------------------------------------------------- prepare
 def _read(path: Trial | PathLike, subject_prefix: str | None = None) -> Trial:
     if isinstance(path, Trial):
@@ -482,8 +641,9 @@ def prepare(
             warnings.warn(
                 GaitAnglesWarning(
                     f"{trial.source or trial.name}: {', '.join(g + '=' for g in given)} "
-                    "ignored: the trial holds Nexus's virtual markers, which are used; pass "
-                    "model='plugingait' to compute them from the physical markers instead"
+                    "ignored by the model: the trial holds Nexus's virtual markers, which "
+                    "are used; pass model='plugingait' to compute them from the physical "
+                    "markers instead (a Bodymass they give still serves the kinetics)"
                 ),
                 stacklevel=2,
             )

@@ -570,6 +570,7 @@ def _compute_chunk(
     span: tuple[int, int, int] | None = None  # a piece: start, stop, frames of the trial
     # 1. read every trial (and, for the seed, check its markers)
     read: list[tuple[str, str, Any, tuple[str, ...]]] = []
+    masses: dict[str, float | None] = {}  # the kinetics' body mass of each trial read
     for i, (path, name) in enumerate(chunk):
         at(i)
         if hook:
@@ -590,6 +591,8 @@ def _compute_chunk(
                                   every_label=session is not None)
                 if fill_gaps is not None or filter_spec is not None:
                     trial = _preprocess(trial, fill_gaps, filter_spec, kinetics)
+                if kinetics:  # before the session's subject replaces the PROCESSING
+                    masses[name] = _body_mass(trial, body_mass, session)
                 if session is not None:  # the library call of every command (--model)
                     from .analysis import prepare
 
@@ -621,7 +624,7 @@ def _compute_chunk(
                     from .gait_params import trial_parameters_table
 
                     param_tables.append({**trial_parameters_table(trial, name), "trial": name})
-                kin = _kinetics_table(trial, name, body_mass) if kinetics else None
+                kin = _kinetics_table(trial, name, masses.get(name)) if kinetics else None
             except Exception as exc:
                 outcomes[name] = _failed(name, path, exc)
                 continue
@@ -709,18 +712,43 @@ def kinetics_columns() -> list[str]:
     return ["trial", "frame", "time", *KINETICS.frame_columns()]
 
 
+def _body_mass(trial: Any, body_mass: float | None,
+               session: tuple[dict[str, float], str] | None) -> float | None:
+    """The kinetics' body mass of a trial as read (kg; None: no source gives one), by the
+    rule of :func:`gaitangles.analysis.resolve_body_mass`: ``body_mass``, the trial's
+    PROCESSING:Bodymass, then its session's subject (VSK and static), with a warning when
+    two disagree."""
+    from .analysis import choose_body_mass
+
+    cands: list[tuple[str, object]] = []
+    if body_mass is not None:
+        cands.append((f"body_mass={float(body_mass):g}", body_mass))
+    cands.append(("the trial's PROCESSING:Bodymass", trial.subject.get("Bodymass")))
+    if session is not None:
+        cands.append((f"the session's subject (static {session[1]}, VSK)",
+                      session[0].get("Bodymass")))
+    return choose_body_mass(str(trial.source or trial.name), cands, required=False).kg
+
+
 def _kinetics_table(trial: Any, name: str,
                     body_mass: float | None = None) -> dict[str, Any] | None:
     """One trial's rows of ``DATASET_DIR/kinetics``, or None (with a warning, which goes
-    into its outcome) when it has no kinetics: no force plates, no valid contact, no
-    Bodymass or bones. Its angles are kept: that is no failure of the trial.
-    ``body_mass`` (kg) replaces the file's Bodymass."""
-    from .errors import GaitAnglesError
-    from .kinetics import KineticsWarning, compute_kinetics
+    into its outcome) when the file has nothing to compute them from: no force plates
+    (a static, a CSV) or no valid foot contact on any plate (its angles are kept; nothing
+    a run of the batch can change: the single-file ``kinetics`` command assigns plates
+    by hand). Any other failure (no body mass, damaged analog channels, no bones) raises:
+    the trial fails, with its row in ``errors.csv``, and is computed again on resume.
+    ``body_mass`` (kg): the mass to use (:func:`_body_mass`)."""
+    from .kinetics import (
+        KineticsWarning,
+        NoContactError,
+        NoForcePlatesError,
+        compute_kinetics,
+    )
 
     try:
         result = compute_kinetics(trial, body_mass=body_mass)
-    except GaitAnglesError as exc:
+    except (NoForcePlatesError, NoContactError) as exc:
         warnings.warn(KineticsWarning(f"no kinetics rows: {_one_line(exc)}"), stacklevel=2)
         return None
     table: dict[str, Any] = {"trial": name, "frame": np.asarray(trial.frames),

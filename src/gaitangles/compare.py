@@ -20,6 +20,8 @@ __all__ = [
     "difference_stats",
     "compare_trial",
     "compare_with_notes",
+    "output_unit",
+    "KINETIC_UNITS",
     "units_scale",
 ]
 
@@ -237,23 +239,39 @@ def compare_trial(
     return result
 
 
+#: The unit of each kinetic output's differences (Nexus's units), by the end of its name.
+KINETIC_UNITS: tuple[tuple[str, str], ...] = (
+    ("NormalisedGRF", "%BW"), ("GroundReactionForce", "N/kg"), ("Force", "N/kg"),
+    ("Moment", "N.mm/kg"), ("Power", "W/kg"),
+)
+
+
+def output_unit(label: str) -> str:
+    """The unit of an output's differences: ``deg`` for the angles, Nexus's units for the
+    kinetics (``LNormalisedGRF`` %BW, ``LKneeForce`` N/kg, ``LKneeMoment`` N.mm/kg,
+    ``LKneePower`` W/kg)."""
+    return next((unit for end, unit in KINETIC_UNITS if label.endswith(end)), "deg")
+
+
 def format_comparison(result: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
     """A plain-text table of :func:`compare_trial`'s result.
 
     Parameters
     ----------
     result : mapping
-        As returned by :func:`compare_trial`.
+        As returned by :func:`compare_trial` (kinetic outputs too).
 
     Returns
     -------
     str
-        One line per output and component: frames, max abs and RMS difference.
+        One line per output and component: frames, max abs and RMS difference, and their
+        unit (:func:`output_unit`: deg, N/kg, %BW, N.mm/kg, W/kg).
     """
-    lines = [f"{'output':<22}{'comp':<6}{'frames':>7}{'max abs (deg)':>15}{'rms (deg)':>13}"]
+    lines = [f"{'output':<22}{'comp':<6}{'frames':>7}{'max abs':>15}{'rms':>13}  unit"]
     for label, comps in result.items():
+        unit = output_unit(label)
         for comp, s in comps.items():
             ma = "-" if s["max_abs"] is None else f"{s['max_abs']:.3e}"
             rms = "-" if s["rms"] is None else f"{s['rms']:.3e}"
-            lines.append(f"{label:<22}{comp:<6}{s['n']:>7}{ma:>15}{rms:>13}")
+            lines.append(f"{label:<22}{comp:<6}{s['n']:>7}{ma:>15}{rms:>13}  {unit}")
     return "\n".join(lines)

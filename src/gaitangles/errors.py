@@ -36,6 +36,7 @@ __all__ = [
     "StoredOutputsWarning",
     "DegenerateGeometryWarning",
     "DefaultParameterWarning",
+    "BodyMassWarning",
     "NoGaitWarning",
     "CycleWarning",
     "UnitsWarning",
@@ -192,6 +193,11 @@ class DegenerateGeometryWarning(GaitAnglesWarning):
 
 class StoredOutputsWarning(GaitAnglesWarning):
     """The outputs stored in a file are not what they seem (not Plug-in Gait's, rescaled)."""
+
+
+class BodyMassWarning(GaitAnglesWarning):
+    """Two sources of the kinetics' body mass disagree by more than 0.1 kg (the message
+    names both values and the one used)."""
 
 
 class DefaultParameterWarning(GaitAnglesWarning):

@@ -114,8 +114,9 @@ def kinematics_data(
     plates : str or mapping, optional
         The plate assignment of every trial (:func:`gaitangles.kinetics.compute_kinetics`).
     body_mass : float, optional
-        With ``kinetics``: the body mass in kg of every trial, instead of each file's
-        PROCESSING:Bodymass.
+        With ``kinetics``: the body mass in kg of every trial; default each trial's
+        by :func:`gaitangles.analysis.resolve_body_mass` (its PROCESSING:Bodymass, then
+        ``model``'s subject files and static).
 
     Returns
     -------
@@ -174,6 +175,7 @@ def kinematics_data(
             warnings.warn(GapWarning(f"left out of the report: {why}"), stacklevel=2)
             continue
         given = angles[k] if angles is not None else None
+        as_read = trial
         if given is None:
             if prepare is not None:
                 trial = prepare(trial)
@@ -184,7 +186,13 @@ def kinematics_data(
             given = compute_angles(trial, definition)
         table = cycle_table(trial, given, cycles)
         if kinetics:
-            _add_kinetics(table, trial, cycles, plates, body_mass)
+            from .analysis import resolve_body_mass
+
+            # one rule for the mass whatever the model does: the trial's own PROCESSING
+            # before the subject files and the static's (resolve_body_mass)
+            kg = resolve_body_mass(as_read, body_mass=body_mass, required=False,
+                                   **(model or {})).kg
+            _add_kinetics(table, trial, cycles, plates, kg)
         params = None
         if gait_params:
             from .errors import GaitAnglesError, GaitParameterWarning

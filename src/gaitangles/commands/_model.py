@@ -18,6 +18,7 @@ from ..analysis import BONES, any_physical_marker, has_physical_markers, virtual
 from ..trial import Trial
 
 __all__ = ["add_model_options", "model_kwargs", "prepare_trial", "model_subject", "static_prefix",
+           "body_mass_of",
            "needs_model", "has_physical_markers", "any_physical_marker", "virtual_only_error",
            "BONES"]
 
@@ -104,3 +105,20 @@ def static_prefix(args: argparse.Namespace) -> dict[str, Any]:
     if prefix is not None and static is not None and Path(static).suffix.lower() == ".c3d":
         return {"subject_prefix": prefix}
     return {}
+
+
+def body_mass_of(trial: Trial, args: argparse.Namespace, static: Trial | None = None
+                 ) -> float | None:
+    """The kinetics' body mass (kg) from the command's flags and files
+    (:func:`gaitangles.analysis.resolve_body_mass`: ``--body-mass``, ``--subject
+    Bodymass=``, the trial's PROCESSING, ``--subject-file`` / ``--vsk`` / ``--mp``, the
+    static's PROCESSING), whatever ``--model`` is; None when no source gives one (the
+    kinetics then say so). ``trial``: the trial as read; ``static``: the static already
+    read (else ``--static`` is read for its PROCESSING)."""
+    from ..analysis import resolve_body_mass
+
+    kw = model_kwargs(args)
+    if static is not None:
+        kw["static"] = static
+    return resolve_body_mass(trial, body_mass=getattr(args, "body_mass", None),
+                             required=False, **kw, **static_prefix(args)).kg

@@ -241,12 +241,44 @@ def body_mass_kg(text: str) -> float:
     return kg
 
 
-def add_body_mass(p: argparse.ArgumentParser, *, with_kinetics: bool = False) -> None:
+def add_body_mass(p: argparse._ActionsContainer, *, with_kinetics: bool = False,
+                  subject_files: bool = True) -> None:
     """``--body-mass KG`` (the kinetics' ``body_mass``; ``with_kinetics``: only with
-    ``--kinetics``, checked by :func:`check_body_mass`)."""
+    ``--kinetics``, checked by :func:`check_body_mass`; ``subject_files``: the command has
+    the model options, whose files may give the mass too)."""
+    default = ("default: --subject Bodymass=, the trial's PROCESSING:Bodymass, then "
+               "--subject-file/--vsk/--mp, then the static's PROCESSING, whatever --model; "
+               "a warning when two differ; docs/kinetics.md" if subject_files
+               else "default: the file's PROCESSING:Bodymass")
     p.add_argument("--body-mass", type=body_mass_kg, default=None, metavar="KG",
                    help=("with --kinetics: " if with_kinetics else "")
-                   + "body mass in kg (default: the file's PROCESSING:Bodymass)")
+                   + f"body mass in kg ({default})")
+
+
+def add_plates(p: argparse._ActionsContainer, *, with_kinetics: bool = False) -> None:
+    """``--plates SPEC``: the kinetics' ``plates`` (``with_kinetics``: only with
+    ``--kinetics``, checked by :func:`plates_arg`)."""
+    p.add_argument(
+        "--plates", default=None, metavar="SPEC",
+        help=("with --kinetics: " if with_kinetics else "")
+        + "assign plates by hand: 1=L,2=R,3=- (- = invalid); plates not named are "
+        "assigned automatically (the foot whose ankle is over the plate)")
+
+
+def plates_arg(args: argparse.Namespace, command: str) -> dict[int, str | None] | None:
+    """``--plates`` parsed (None when not given); a malformed spec, or ``--plates`` without
+    the ``--kinetics`` the command asks for, is a usage error (exit 2)."""
+    spec = getattr(args, "plates", None)
+    if spec is None:
+        return None
+    if hasattr(args, "kinetics") and not args.kinetics:
+        raise UsageError(f"gaitangles {command}: --plates needs --kinetics")
+    from ..kinetics import parse_plates
+
+    try:
+        return parse_plates(spec)
+    except ValueError as exc:
+        raise UsageError(f"--plates: {exc}") from None
 
 
 def check_body_mass(args: argparse.Namespace, command: str) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -37,8 +38,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
                    "(DATASET_DIR/gait_params: trial, side, cycle, parameter, value, unit)")
     p.add_argument("--kinetics", action="store_true",
                    help="also write the kinetics (DATASET_DIR/kinetics: trial, frame, time and "
-                   "the columns of 'gaitangles kinetics'); a trial without force plates has "
-                   "no rows there and a warning")
+                   "the columns of 'gaitangles kinetics'); a trial without force plates or "
+                   "without a valid foot contact has no rows there and a warning (assign its "
+                   "plates with 'gaitangles kinetics FILE --plates'); one whose kinetics fail "
+                   "otherwise (no body mass, damaged channels) fails, in errors.csv, and is "
+                   "computed again on the next run")
     add_body_mass(p, with_kinetics=True)
     p.add_argument("--scheduler", default=None, metavar="ADDRESS|local",
                    help="run on a Dask cluster (tcp://host:8786) or a local Dask cluster "
@@ -126,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     for o in result.outcomes:  # cycles left out, trials without kinetics: said per trial
         for w in o.warnings:
             if CYCLES_LEFT_OUT in w or (args.kinetics and w.startswith("no kinetics rows")):
-                line = flag_words(" ".join(w.split()))
+                line = batch_words(" ".join(w.split()), o.path)
                 print(f"gaitangles: warning: {o.trial}: {line}" if not w.startswith(o.trial)
                       else f"gaitangles: warning: {line}", file=sys.stderr)
     from ..pipeline import TORSION_NOTE
@@ -150,11 +154,22 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"gaitangles: error: {len(failed)} file(s) failed, listed in "
             f"{result.out_dir / 'errors.csv'} (first: {first.error_type}: "
-            f"{flag_words(first.message)})",
+            f"{batch_words(first.message, first.path)})",
             file=sys.stderr,
         )
         return 1
     return 0
+
+
+_PLATES = re.compile(r"(?<![\w.\-'\"])plates='([^']*)'")
+
+
+def batch_words(text: str, path: object) -> str:
+    """A library message in batch's words: :func:`flag_words`, and a plate assignment
+    (``plates='1=L,2=R'``, a flag batch has not: one spec cannot fit an archive) named as
+    the single-file command that takes it, ``gaitangles kinetics PATH --plates 1=L,2=R``."""
+    return flag_words(_PLATES.sub(lambda m: f"gaitangles kinetics {path} --plates {m.group(1)}",
+                                  text))
 
 
 def _errors_in_flag_words(path: Path) -> None:
@@ -175,7 +190,7 @@ def _errors_in_flag_words(path: Path) -> None:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(rows[0])
     for row in rows[1:]:
-        w.writerow([*row[:-1], flag_words(row[-1])] if row else row)
+        w.writerow([*row[:-1], batch_words(row[-1], row[0])] if row else row)
     new = buf.getvalue()
     if new == text:
         return

@@ -1,4 +1,4 @@
-"""``gaitangles compare INPUT [--definition seed|nexus] [--json]``."""
+"""``gaitangles compare INPUT [--definition D] [--json] [--body-mass KG] [--plates SPEC]``."""
 
 from __future__ import annotations
 
@@ -11,7 +11,16 @@ from ..compare import compare_with_notes, format_comparison
 from ..errors import StoredOutputsWarning
 from ..io import read_trial
 from ..trial import Trial
-from ._shared import add_definition, add_input, resolve_input, subject_kwargs
+from ._shared import (
+    add_body_mass,
+    add_definition,
+    add_input,
+    add_plates,
+    flag_words,
+    plates_arg,
+    resolve_input,
+    subject_kwargs,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -25,11 +34,15 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
         "Gait's, or were scaled with the markers by a units rewrite (then compared scaled "
         "back). --json adds the key 'notes' (a list of sentences). "
         "Kinetic outputs Vicon stored (LGroundReactionForce ... RHipPower) are compared "
-        "too when the file has force plates and a body mass.",
+        "too (in their units: N/kg, %% body weight, N.mm/kg, W/kg); when they cannot be "
+        "(no body mass, no force plates, no contact) a note says why and the fix.",
     )
     add_input(p)
     add_definition(p)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    g = p.add_argument_group("kinetics (the stored kinetic outputs)")
+    add_body_mass(g, subject_files=False)
+    add_plates(g)
     return p
 
 
@@ -43,9 +56,19 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:  # the cause, on stderr, in both modes
         warnings.warn(StoredOutputsWarning(note), stacklevel=1)
     params, params_note = _gait_params(trial)
-    from ..kinetics.reference import compare_kinetics
+    from ..analysis import resolve_body_mass
+    from ..kinetics.reference import compare_kinetics_with_notes
 
-    result.update(compare_kinetics(trial))  # the kinetic outputs the file stores
+    # the kinetic outputs the file stores; why not, when they cannot be computed (a note,
+    # warned on stderr like the angles'); the kinetics' own warnings pass through
+    plates = plates_arg(args, "compare")
+    mass = resolve_body_mass(trial, body_mass=args.body_mass, required=False).kg
+    kin, kin_notes = compare_kinetics_with_notes(trial, plates=plates, body_mass=mass)
+    result.update(kin)
+    kin_notes = [flag_words(n) for n in kin_notes]
+    for note in kin_notes:
+        warnings.warn(StoredOutputsWarning(note), stacklevel=1)
+    notes = [*notes, *kin_notes]
     if args.json:
         out: dict[str, Any] = {**result, "notes": notes}
         if params:

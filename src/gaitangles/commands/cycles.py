@@ -12,14 +12,16 @@ from ..errors import EventError, GapWarning
 from ..events import check_events, gait_events
 from ..io import read_trial
 from ..io.writers import write_table
-from ._model import add_model_options, model_kwargs, static_prefix
+from ._model import add_model_options, body_mass_of, model_kwargs, static_prefix
 from ._shared import (
     add_body_mass,
     add_definition,
     add_input,
+    add_plates,
     check_body_mass,
     check_files,
     check_output_suffix,
+    plates_arg,
     resolve_input,
     subject_kwargs,
 )
@@ -68,8 +70,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
     p.add_argument("--kinetics", action="store_true",
                    help="add the kinetic columns of 'gaitangles kinetics' (without the side "
                    "prefix: GroundReactionForceX ... HipPower) normalised over each cycle")
-    p.add_argument("--plates", default=None, metavar="SPEC",
-                   help="with --kinetics: assign plates by hand, 1=L,2=R,3=- (see kinetics)")
+    add_plates(p, with_kinetics=True)
     add_body_mass(p, with_kinetics=True)
     return p
 
@@ -77,6 +78,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
 def run(args: argparse.Namespace) -> int:
     path = resolve_input(args, "cycles")
     check_body_mass(args, "cycles")
+    plates = plates_arg(args, "cycles")
     allowed = (".csv", ".parquet")
     check_output_suffix(args.output, allowed)
     spath = summary_path(args.output, args.summary)
@@ -95,11 +97,12 @@ def run(args: argparse.Namespace) -> int:
         )
     res = analyse(trial, args.definition, gap_warning=False, **model_kwargs(args),
                   **static_prefix(args))
+    body_mass = (body_mass_of(trial, args, res.static)  # the trial as read: its PROCESSING
+                 if getattr(args, "kinetics", False) else None)
     trial = res.trial
     table = cycle_table(trial, res.angles, cycles)
     if getattr(args, "kinetics", False):
-        add_kinetic_columns(table, trial, cycles, args.plates,
-                            body_mass=getattr(args, "body_mass", None))
+        add_kinetic_columns(table, trial, cycles, plates, body_mass=body_mass)
     flags = zip(table["side"], table["cycle"], table["gaps"], strict=True)
     gappy = sorted({f"{s}{c}" for s, c, g in flags if g})
     if gappy:

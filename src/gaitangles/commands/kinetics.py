@@ -10,14 +10,15 @@ import numpy as np
 
 from ..io import read_trial
 from ..io.writers import TABLE_SUFFIXES, write_table
-from ._model import add_model_options, prepare_trial
+from ._model import add_model_options, body_mass_of, model_kwargs, static_prefix
 from ._preprocess import add_fill_options, add_force_filter_option, force_filter, preprocess
 from ._shared import (
-    UsageError,
     add_body_mass,
     add_input,
+    add_plates,
     check_files,
     check_output_suffix,
+    plates_arg,
     resolve_input,
     subject_kwargs,
 )
@@ -37,11 +38,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
     p.add_argument("-o", "--output", type=Path, default=None,
                    help="output table, .csv or .parquet, or .mot (OpenSim storage, "
                    "inDegrees=no, Nexus's units); CSV to stdout when omitted")
-    p.add_argument(
-        "--plates", default=None, metavar="SPEC",
-        help="assign plates by hand: 1=L,2=R,3=- (- = invalid); plates not named are "
-        "assigned automatically (the foot whose ankle is over the plate)",
-    )
+    add_plates(p)
     add_body_mass(p)
     add_model_options(p)
     add_fill_options(p)
@@ -50,25 +47,24 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..kinetics import compute_kinetics, kinetic_columns, parse_plates
+    from ..kinetics import compute_kinetics, kinetic_columns
 
     path = resolve_input(args, "kinetics")
     check_output_suffix(args.output, TABLE_SUFFIXES + (".mot",))
     check_files(args, [("-o", args.output),
                        ("--fill-report", getattr(args, "fill_report", None))])
-    plates = None
-    if args.plates is not None:
-        try:
-            plates = parse_plates(args.plates)
-        except ValueError as exc:
-            raise UsageError(f"--plates: {exc}") from None
+    plates = plates_arg(args, "kinetics")
     c3d = path.suffix.lower() == ".c3d"  # a CSV has no plates: compute_kinetics says so
     trial = preprocess(read_trial(path, analogs=c3d, **subject_kwargs(args, path)), args,
                        warn_bones=True)[1]
     trial = force_filter(trial, args)
-    trial = prepare_trial(trial, args)
+    from ..analysis import prepare
+
+    prep = prepare(trial, **model_kwargs(args), **static_prefix(args))
+    body_mass = body_mass_of(trial, args, prep.static)  # the rule whatever --model is
+    trial = prep.trial
     try:
-        result = compute_kinetics(trial, plates=plates, body_mass=args.body_mass)
+        result = compute_kinetics(trial, plates=plates, body_mass=body_mass)
     except KeyError as exc:  # the library names parameters; the CLI adds the flags
         raise type(exc)(_flag_hints(str(exc))) from None
     for c in result.contacts:

@@ -13,9 +13,11 @@ from ._shared import (
     UsageError,
     add_body_mass,
     add_definition,
+    add_plates,
     check_body_mass,
     check_files,
     check_output_suffix,
+    plates_arg,
 )
 from .cycles import add_event_options
 
@@ -63,8 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
                    help="add the kinetics page: hip, knee, ankle moments and powers, vertical "
                    "and fore-aft ground reaction (PDF page 2, HTML second section, PNG "
                    "<output>_kinetics.png); see docs/kinetics.md")
-    p.add_argument("--plates", default=None, metavar="SPEC",
-                   help="with --kinetics: assign plates by hand, 1=L,2=R,3=- (every trial)")
+    add_plates(p, with_kinetics=True)
     add_body_mass(p, with_kinetics=True)
     add_event_options(p)
     add_definition(p, default="nexus")
@@ -102,16 +103,7 @@ def run(args: argparse.Namespace) -> int:
         )
     check_output_suffix(args.output, REPORT_SUFFIXES)
     check_body_mass(args, "report")
-    if args.plates is not None and not args.kinetics:
-        raise UsageError("gaitangles report: --plates needs --kinetics")
-    plates = None
-    if args.plates is not None:
-        from ..kinetics import parse_plates
-
-        try:
-            plates = parse_plates(args.plates)
-        except ValueError as exc:
-            raise UsageError(f"--plates: {exc}") from None
+    plates = plates_arg(args, "report")  # every trial's
     kpng = (kinetics_png_path(args.output)
             if args.kinetics and args.output.suffix.lower() == ".png" else None)
     check_files(args, [("-o", args.output), ("-o (kinetics page)", kpng)])

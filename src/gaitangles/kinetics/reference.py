@@ -10,7 +10,8 @@ from numpy.typing import NDArray
 from ..trial import Trial
 from . import KINETIC_OUTPUTS, KINETIC_POWERS, KineticsResult
 
-__all__ = ["vicon_kinetics", "kinetic_differences"]
+__all__ = ["vicon_kinetics", "kinetic_differences", "compare_kinetics",
+           "compare_kinetics_with_notes"]
 
 
 def vicon_kinetics(trial: Trial) -> dict[str, NDArray[np.float64]]:
@@ -60,24 +61,59 @@ def kinetic_differences(
     return out
 
 
-def compare_kinetics(trial: Trial) -> dict[str, dict[str, dict[str, Any]]]:
-    """Our kinetics against every kinetic output Vicon stored in ``trial``.
+def compare_kinetics(trial: Trial, *, plates: Any = None, body_mass: float | None = None
+                     ) -> dict[str, dict[str, dict[str, Any]]]:
+    """Our kinetics against every kinetic output Vicon stored in ``trial``; ``{}`` when
+    it stores none or they cannot be computed (:func:`compare_kinetics_with_notes` says
+    why)."""
+    return compare_kinetics_with_notes(trial, plates=plates, body_mass=body_mass)[0]
 
-    Returns ``{}`` when the file stores no kinetics or kinetics cannot be computed (no
-    plates, no body mass, no bones, no contact): comparing them is then not possible.
+
+def compare_kinetics_with_notes(
+    trial: Trial, *, plates: Any = None, body_mass: float | None = None
+) -> tuple[dict[str, dict[str, dict[str, Any]]], list[str]]:
+    """Our kinetics against every kinetic output Vicon stored in ``trial``, and the notes
+    saying why they are not compared when they cannot be.
+
+    Parameters
+    ----------
+    trial : Trial
+        Read with its analogs (``read_trial(path, analogs=True)``).
+    plates, body_mass
+        As :func:`gaitangles.kinetics.compute_kinetics` (kg; default PROCESSING:Bodymass).
+
+    Returns
+    -------
+    (differences, notes)
+        ``{"LKneeMoment": {"X": {"max_abs", "rms", "n", ...}}}`` for every stored output
+        (:func:`kinetic_differences`; powers with their Z), and a list of sentences:
+        empty when compared (or nothing stored), else one naming the stored outputs left
+        out, the cause (no body mass, no force plates, no contact...) and its fix. The
+        kinetics' warnings are not caught: they reach the caller as the angles' do.
+
+    Raises
+    ------
+    PlateSpecError
+        ``plates`` names a plate the file has not (the caller's mistake, not the file's).
     """
-    import warnings
-
-    from ..errors import GaitAnglesError
+    from ..errors import GaitAnglesError, PlateSpecError
     from . import compute_kinetics
 
     reference = vicon_kinetics(trial)
     if not reference:
-        return {}
+        given = [k for k, v in (("body_mass", body_mass), ("plates", plates)) if v is not None]
+        return {}, ([f"{' and '.join(k + '=' for k in given)} not used: the file stores no "
+                     "kinetic outputs (LKneeMoment...) to compare with"] if given else [])
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            result = compute_kinetics(trial)
-    except GaitAnglesError:
-        return {}
-    return kinetic_differences(result, reference)
+        result = compute_kinetics(trial, plates=plates, body_mass=body_mass)
+    except PlateSpecError:
+        raise
+    except GaitAnglesError as exc:
+        where = str(trial.source or trial.name)
+        names = sorted(reference)
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        why = " ".join(str(exc).split())
+        why = why[len(where) + 2:] if why.startswith(f"{where}: ") else why
+        return {}, [f"{where}: the kinetic outputs the file stores ({shown}) are not "
+                    f"compared: {why}"]
+    return kinetic_differences(result, reference), []
