@@ -423,14 +423,19 @@ def summary_table(table: Mapping[str, NDArray[np.generic]]) -> dict[str, NDArray
         ``side``, ``percent``, ``n_cycles`` (cycles of that side), then for each angle
         column ``<Angle>_mean`` and ``<Angle>_sd`` (degrees; sample SD, ddof=1, over the
         cycles that have a value there; NaN with fewer than 2), then ``foot_off_mean`` and
-        ``foot_off_sd`` (% of the cycle, the same on every row of a side).
+        ``foot_off_sd`` (% of the cycle, the same on every row of a side). A kinetic
+        column (``cycles --kinetics``: a cycle off the plates has none on its stance) also
+        gets ``<Column>_n``: the cycles its mean and SD at that percent come from.
     """
     side = np.asarray(table["side"]).astype(str)
     angles = [k for k in table if k not in _META]
+    kinetic = set(KINETICS.cycle_columns())
     out: dict[str, list[NDArray[np.generic]]] = {"side": [], "percent": [], "n_cycles": []}
     for nm in angles:
         out[f"{nm}_mean"] = []
         out[f"{nm}_sd"] = []
+        if nm in kinetic:
+            out[f"{nm}_n"] = []
     out["foot_off_mean"] = []
     out["foot_off_sd"] = []
     pct = np.asarray(table["percent"])
@@ -445,9 +450,11 @@ def summary_table(table: Mapping[str, NDArray[np.generic]]) -> dict[str, NDArray
         out["n_cycles"].append(np.full(N_POINTS, n, dtype=np.int64))
         for nm in angles:
             x = np.asarray(table[nm], dtype=np.float64)[rows][order].reshape(N_POINTS, n)
-            m, sd, _ = _nanmean_sd(x, axis=1)
+            m, sd, count = _nanmean_sd(x, axis=1)
             out[f"{nm}_mean"].append(m)
             out[f"{nm}_sd"].append(sd)
+            if nm in kinetic:
+                out[f"{nm}_n"].append(count.astype(np.int64))
         fo = np.asarray(table["foot_off"], dtype=np.float64)[rows][order].reshape(N_POINTS, n)[0]
         m, sd, _ = _nanmean_sd(fo[None, :], axis=1)
         out["foot_off_mean"].append(np.full(N_POINTS, m[0]))

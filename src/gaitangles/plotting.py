@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = ["SIDE_COLOURS", "PANELS", "KINETIC_PANELS", "FORE_AFT_GRF", "add_fore_aft",
-           "plot_kinematics", "plot_kinetics",
+           "plot_kinematics", "plot_kinetics", "cycles_on_plate",
            "read_normative", "page_rows", "plot_map", "draw_spatiotemporal", "MAP_LABELS"]
 
 #: Vicon's convention: left red, right green.
@@ -201,6 +201,8 @@ def plot_kinematics(
     column_heads: Sequence[str] = PLANES,
     footer: str = "Left red, right green (Vicon's colours). "
                   "Angles in degrees; the sign shown on each axis is positive.",
+    n_cycles: Mapping[str, int] | None = None,
+    cycle_words: str = "",
 ) -> Figure:
     """Draw the standard kinematics page (or, with other ``panels``, the kinetics page).
 
@@ -230,7 +232,12 @@ def plot_kinematics(
     column_heads : sequence of str
         The words above the columns (planes).
     footer : str
-        The line at the bottom right of the page.
+        The line at the bottom right of the page (wrapped to the page's width).
+    n_cycles : mapping of str to int, optional
+        The legend's cycle count per side (default the summary's ``n_cycles``: every
+        cycle of the side); the kinetics page counts the cycles on a plate.
+    cycle_words : str
+        Words after the legend's count (``" on a plate"``).
 
     Returns
     -------
@@ -247,8 +254,9 @@ def plot_kinematics(
     sides = [s for s in ("L", "R") if (np.asarray(summ["side"]) == s).any()]
     band = 3.3 if (axes is None and (spatiotemporal or scores is not None)) else 0.0
     head = 1.65 if (not notes or in_panel) else 1.9
-    if axes is None:
-        fig, ax = _new_page(len(rows), ncols, head, band)
+    if axes is None:  # a footer of two lines gets the room of its second
+        fig, ax = _new_page(len(rows), ncols, head, band,
+                            0.12 * (len(_footer_lines(footer)) - 1))
     else:
         ax = np.asarray(axes, dtype=object).reshape(len(rows), ncols)
         fig = ax[0, 0].figure
@@ -264,10 +272,12 @@ def plot_kinematics(
     _column_heads(ax, [grid[r] for r in rows], column_heads[:ncols])
     if axes is None:  # the page around the panels: heading, legend, notes, band, footer
         _heading(fig, title, _trials_line(table) if subtitle is None else subtitle)
-        n_cycles = {s: int(np.asarray(summ["n_cycles"])[np.asarray(summ["side"]) == s][0])
-                    for s in sides}
-        _legend(fig, [s for s in sides if s in drawn] or sides, n_cycles,
-                normative is not None, head)
+        counts = {s: int(np.asarray(summ["n_cycles"])[np.asarray(summ["side"]) == s][0])
+                  for s in sides}
+        if n_cycles is not None:
+            counts.update({s: int(n_cycles.get(s, 0)) for s in sides})
+        _legend(fig, [s for s in sides if s in drawn] or sides, counts,
+                normative is not None, head, cycle_words)
         if notes and in_panel:
             empty = ax[-1, [p is None for p in grid[rows[-1]]].index(True)]
             _notes_in_panel(fig, empty, notes)
@@ -275,20 +285,38 @@ def plot_kinematics(
             _notes_in_heading(fig, notes)
         if band:
             _draw_band(fig, fig.get_figheight(), band, spatiotemporal, scores)
-        fig.text(0.985, 0.15 / fig.get_figheight(), footer, fontsize=6.5, ha="right",
-                 color="#555555")
+        _footer(fig, footer)
     return fig
 
 
-def _new_page(n_rows: int, ncols: int, head: float, band: float) -> tuple[Figure, Any]:
+#: Characters of the footer's font (6.5 pt) on one line of the page's width (measured:
+#: the kinetics footer, 190 characters, overran the left edge on one line).
+FOOTER_WIDTH = 150
+
+
+def _footer_lines(footer: str) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap(footer, FOOTER_WIDTH) or [""]
+
+
+def _footer(fig: Figure, footer: str) -> None:
+    """The footer at the bottom right, wrapped on words into lines that fit the page."""
+    fig.text(0.985, 0.06 / fig.get_figheight(), "\n".join(_footer_lines(footer)),
+             fontsize=6.5, ha="right", va="bottom", color="#555555", linespacing=1.3)
+
+
+def _new_page(n_rows: int, ncols: int, head: float, band: float, foot: float = 0.0
+              ) -> tuple[Figure, Any]:
     """An A4-wide figure with a grid of panels: ``head`` inches above them (heading,
-    legend), ``band`` below (spatiotemporal table and MAP); returns it and the Axes."""
+    legend), ``band`` below (spatiotemporal table and MAP), ``foot`` more inches for a
+    footer of several lines; returns it and the Axes."""
     from matplotlib.figure import Figure
 
-    height = 0.75 + head + 1.95 * n_rows + band
+    height = 0.75 + head + 1.95 * n_rows + band + foot
     fig = Figure(figsize=(8.27, height), dpi=100)
     gs = fig.add_gridspec(n_rows, ncols, left=0.085, right=0.985, top=1.0 - head / height,
-                          bottom=(0.55 + band) / height, hspace=0.55, wspace=0.33)
+                          bottom=(0.55 + band + foot) / height, hspace=0.55, wspace=0.33)
     ax = np.array([[fig.add_subplot(gs[r, c]) for c in range(ncols)] for r in range(n_rows)])
     return fig, ax
 
@@ -372,7 +400,7 @@ def _heading(fig: Figure, title: str | None, subtitle: str | None) -> None:
 
 
 def _legend(fig: Figure, sides: Sequence[str], n_cycles: Mapping[str, int],
-            normative: bool, head: float) -> None:
+            normative: bool, head: float, cycle_words: str = "") -> None:
     """One legend row under the heading: sides and cycle counts, SD, foot off, norms."""
     from matplotlib.legend_handler import HandlerTuple
     from matplotlib.lines import Line2D
@@ -381,7 +409,7 @@ def _legend(fig: Figure, sides: Sequence[str], n_cycles: Mapping[str, int],
     side_name = {"L": "Left (red)", "R": "Right (green)"}
     handles: list[Any] = [Line2D([], [], color=SIDE_COLOURS[s], lw=2) for s in sides]
     labels = [f"{side_name[s]}, {n_cycles[s]} cycle{'s' if n_cycles[s] != 1 else ''}"
-              for s in sides]
+              f"{cycle_words}" for s in sides]
     handles.append(tuple(Patch(color=SIDE_COLOURS[s], alpha=0.25, lw=0) for s in sides))
     labels.append("mean \u00b1 1 SD")
     handles.append(Line2D([], [], color="#444444", lw=1))
@@ -459,7 +487,33 @@ def plot_kinetics(table: Mapping[str, Any], *,
         table, title=title, notes=notes, panels=KINETIC_PANELS, column_heads=KINETIC_HEADS,
         footer="Left red, right green (Vicon's colours). Internal moments N.mm/kg, powers "
         "W/kg, GRF % body weight (fore-aft along the walking direction); the sign shown on "
-        "each axis is positive.")
+        "each axis is positive.", n_cycles=cycles_on_plate(table), cycle_words=" on a plate")
+
+
+def cycles_on_plate(table: Mapping[str, Any]) -> dict[str, int]:
+    """Per side, the cycles whose stance is on a force plate: the vertical ground
+    reaction (``GroundReactionForceZ``) has a value on at least half of the stance's
+    points (0 % to the cycle's foot off). A cycle whose plate holds only the end of the
+    previous step's contact (a sample or two) does not count."""
+    side = np.asarray(table["side"]).astype(str)
+    if "GroundReactionForceZ" not in table:
+        return {s: 0 for s in "LR"}
+    grf = np.isfinite(np.asarray(table["GroundReactionForceZ"], dtype=float))
+    pct = np.asarray(table["percent"], dtype=float)
+    fo = np.asarray(table["foot_off"], dtype=float)
+    stance = pct <= np.where(np.isfinite(fo), fo, 60.0)  # Nexus's usual 60 % without one
+    trial = (np.asarray(table["trial"]).astype(str) if "trial" in table
+             else np.full(side.shape, ""))
+    cyc = np.asarray(table["cycle"])
+    out = {}
+    for s in "LR":
+        n = 0
+        for key in dict.fromkeys(zip(trial[side == s].tolist(), cyc[side == s].tolist(),
+                                     strict=True)):
+            rows = (side == s) & (trial == key[0]) & (cyc == key[1]) & stance
+            n += int(rows.any() and grf[rows].mean() >= 0.5)
+        out[s] = n
+    return out
 
 
 def _trials_line(table: Mapping[str, Any]) -> str:
