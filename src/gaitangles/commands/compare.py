@@ -34,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
         "Gait's, or were scaled with the markers by a units rewrite (then compared scaled "
         "back). --json adds the key 'notes' (a list of sentences). "
         "Kinetic outputs Vicon stored (LGroundReactionForce ... RHipPower) are compared "
-        "too (in their units: N/kg, %% body weight, N.mm/kg, W/kg); when they cannot be "
+        "too (in their units: N/kg, % body weight, N.mm/kg, W/kg); when they cannot be "
         "(no body mass, no force plates, no contact) a note says why and the fix.",
     )
     add_input(p)
