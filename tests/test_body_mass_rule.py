@@ -176,6 +176,22 @@ def test_batch_kinetics_failure_is_an_error_and_retried(tmp_path: Path) -> None:
     assert pd.read_csv(out / "errors.csv").empty
 
 
+@pytest.mark.reference
+def test_batch_says_when_the_masses_disagree(tmp_path: Path) -> None:
+    """``batch --kinetics --body-mass 70`` on test_small (PROCESSING:Bodymass 63.6): the
+    flag's mass is used and stderr names both (the warning stayed in the outcome)."""
+    import pandas as pd
+
+    f = shared_file("gaitalytics/test_small.c3d")
+    p = _run("batch", f, "-o", tmp_path / "ds", "--kinetics", "--body-mass", 70,
+             "--no-progress", "--workers", 1)
+    assert p.returncode == 0, p.stderr
+    line = next(ln for ln in p.stderr.splitlines() if "body mass sources disagree" in ln)
+    assert "70 kg from --body-mass 70 is used" in line and "63.6 kg" in line, line
+    kin = pd.read_parquet(tmp_path / "ds" / "kinetics")
+    assert np.isfinite(kin["LKneeMomentX"]).sum() > 100
+
+
 def test_batch_names_the_single_file_command_for_plates() -> None:
     """batch has no --plates: its message for a trial without a valid contact names the
     command that takes one, ``gaitangles kinetics FILE --plates 1=L,2=R``."""

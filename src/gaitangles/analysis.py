@@ -364,6 +364,8 @@ def _sources(out: Mapping[str, float], values: Mapping[str, float], subject_file
 # --------------------------------------------------------------------------- body mass
 #: Two body masses closer than this (kg) agree (float32 PROCESSING values, rounded MP files).
 BODY_MASS_TOLERANCE = 0.1
+#: The words of the :class:`~gaitangles.errors.BodyMassWarning` (``batch`` prints it per trial).
+BODY_MASS_DISAGREE = "the body mass sources disagree"
 
 
 @dataclass(frozen=True)
@@ -431,7 +433,7 @@ def choose_body_mass(where: str, candidates: Iterable[tuple[str, object]], *,
 
         others = "; ".join(f"{s} gives {v:.6g} kg" for s, v in off)
         warnings.warn(BodyMassWarning(
-            f"{where}: the body mass sources disagree: {kg:.6g} kg from {src} is used, "
+            f"{where}: {BODY_MASS_DISAGREE}: {kg:.6g} kg from {src} is used, "
             f"{others} (precedence: body_mass=, subject={{'Bodymass': KG}}, the trial's "
             "PROCESSING, subject_file=/vsk=/mp=, the static's PROCESSING)"), stacklevel=3)
     return BodyMass(kg, src, found)

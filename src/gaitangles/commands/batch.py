@@ -125,11 +125,14 @@ def run(args: argparse.Namespace) -> int:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
     _errors_in_flag_words(Path(result.out_dir) / "errors.csv")
+    from ..analysis import BODY_MASS_DISAGREE
     from ..cycles import CYCLES_LEFT_OUT
 
-    for o in result.outcomes:  # cycles left out, trials without kinetics: said per trial
+    # cycles left out, trials without kinetics, body masses that disagree: said per trial
+    for o in result.outcomes:
         for w in o.warnings:
-            if CYCLES_LEFT_OUT in w or (args.kinetics and w.startswith("no kinetics rows")):
+            if CYCLES_LEFT_OUT in w or (args.kinetics and (
+                    w.startswith("no kinetics rows") or BODY_MASS_DISAGREE in w)):
                 line = batch_words(" ".join(w.split()), o.path)
                 print(f"gaitangles: warning: {o.trial}: {line}" if not w.startswith(o.trial)
                       else f"gaitangles: warning: {line}", file=sys.stderr)
