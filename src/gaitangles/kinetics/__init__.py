@@ -369,17 +369,18 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
             if r is None or ajc is None or side not in ajc:
                 continue
             seg = slice(c.first, c.last + 1)
-            off = np.zeros(n, dtype=bool)
+            # the strike's own frames only (a whole-trial mask per strike made this
+            # quadratic in the trial's length)
             with np.errstate(invalid="ignore"):
-                off[seg] = (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0) & (
+                off = (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0) & (
                     ~r.saturated[seg])
-            off &= ~window & ~theirs & ~have
-            gap = off & np.isnan(ajc[side]).any(axis=1)
-            missing |= gap
+            off &= ~window[seg] & ~theirs[seg] & ~have[seg]
+            gap = off & np.isnan(ajc[side][seg]).any(axis=1)
+            missing[seg] |= gap
             off &= ~gap
             if not off.any():
                 continue
-            idx = np.flatnonzero(off)
+            idx = np.flatnonzero(off) + c.first
             past = outside_distance(ajc[side][idx], r.plate.corners)
             surface = float(np.mean(r.plate.corners[:, 2]))
             high = ajc[side][idx, 2] - surface

@@ -297,8 +297,16 @@ def _partial_feet(
     marginal: dict[tuple[int, int], list[tuple[int, int, str]]] = {}
     for r in reactions:
         vertical = np.nan_to_num(r.force[:, 2])
-        for first, last in runs(vertical > STRIKE_FORCE):
-            best, name, side = _nearest_foot(markers, ajc, r.plate.corners, first, last + 1)
+        strikes = runs(vertical > STRIKE_FORCE)
+        if not strikes:
+            continue
+        # element-wise over frames: the whole trial once per plate, then each strike's
+        # slice (the same values as per strike; one call per strike cost 2.7 ms each)
+        lo, hi = strikes[0][0], strikes[-1][1] + 1
+        best_all, name_all, side_all = _nearest_foot(markers, ajc, r.plate.corners, lo, hi)
+        for first, last in strikes:
+            cut = slice(first - lo, last + 1 - lo)
+            best, name, side = best_all[cut], name_all[cut], side_all[cut]
             off = np.flatnonzero(best > 0)
             key = (r.plate.number, first)
             if off.size:

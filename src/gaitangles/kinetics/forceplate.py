@@ -491,7 +491,6 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     fz = np.abs(f[:, 2])
     with np.errstate(invalid="ignore"):
         loaded = fz > 10.0 * threshold
-    loaded &= ~plateau_samples(ch, 0.0).any(axis=1)
     if np.count_nonzero(loaded) < 5:
         return 1000.0 if labelled_nm else 1.0
     lever = np.hypot(m[loaded, 0], m[loaded, 1]) / fz[loaded]
