@@ -290,3 +290,31 @@ def test_the_cli_says_it_in_one_line(tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and "not level in the lab" in lines[0], run.stderr
     assert "Traceback" not in run.stderr
+
+
+def test_batch_kinetics_prints_each_trials_kinetic_warnings(tmp_path):
+    """batch --kinetics printed only 'no kinetics rows' and body-mass disagreements: a
+    saturated plate or a plate left out went into the dataset without a word."""
+    import subprocess
+    import sys
+
+    def clip(c):  # type: ignore[no-untyped-def]
+        ch = np.asarray(c["parameters"]["FORCE_PLATFORM"]["CHANNEL"]["value"])
+        an = c["data"]["analogs"]
+        i = int(ch[2, 0]) - 1
+        an[0, i, :] = np.maximum(an[0, i, :], 0.7 * an[0, i, :].min())
+        c["data"]["analogs"] = an
+
+    def type5(c):  # type: ignore[no-untyped-def]
+        c["parameters"]["FORCE_PLATFORM"]["TYPE"]["value"] = [5, 2, 2, 2]
+
+    folder = tmp_path / "in"
+    folder.mkdir()
+    _rewrite(folder, "clipped.c3d", clip)
+    _rewrite(folder, "type5.c3d", type5)
+    run = subprocess.run([sys.executable, "-m", "gaitangles", "batch", str(folder), "-o",
+                          str(tmp_path / "out"), "--kinetics", "--no-progress"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "clipped.c3d" in run.stderr and "force plate 1 saturates on frames" in run.stderr
+    assert "type5.c3d" in run.stderr and "force plate 1 is left out (TYPE 5" in run.stderr

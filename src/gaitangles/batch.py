@@ -56,6 +56,7 @@ from .errors import (
     DatasetMismatchError,
     GaitAnglesError,
     GapWarning,
+    KineticsWarning,
     MissingDependencyError,
     OutputWriteError,
     SchedulerUnreachableError,
@@ -114,7 +115,9 @@ class TrialOutcome:
     ``status`` is ``"ok"`` or ``"failed"``; ``n_frames`` the rows written, ``n_gap_frames``
     those where some of the 18 angles is NaN (missing markers); for a failure
     ``error_type`` and a one-line ``message``; ``warnings`` the warning messages raised
-    while computing it.
+    while computing it; ``kinetic_warnings`` those of them that are the kinetics' own
+    (``KineticsWarning``: plates left out, saturation, frames left empty, stairs), which
+    ``gaitangles batch --kinetics`` prints per trial.
     """
 
     trial: str
@@ -126,6 +129,7 @@ class TrialOutcome:
     error_type: str = ""
     message: str = ""
     warnings: tuple[str, ...] = ()
+    kinetic_warnings: tuple[str, ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -648,7 +652,8 @@ def _compute_chunk(
     together = (d.compute_many([t for _, _, t, _ in read])
                 if d.compute_many is not None and len(read) > 1 else None)
     table_columns = (frame_columns(definition), cycle_columns(definition) if cycles else [])
-    done_trials: list[tuple[str, str, dict[str, Any], int, tuple[str, ...]]] = []
+    done_trials: list[tuple[str, str, dict[str, Any], int, tuple[str, ...],
+                            tuple[str, ...]]] = []
     for i, (path, name, trial, notes) in enumerate(read):
         at(index[name])
         with warnings.catch_warnings(record=True) as caught:
@@ -684,13 +689,16 @@ def _compute_chunk(
         done_trials.append((
             name, path, frames,
             len(set(zip(cyc["side"], cyc["cycle"], strict=True))) if cyc else 0,
-            tuple(dict.fromkeys(notes + tuple(str(w.message) for w in caught)))))
+            tuple(dict.fromkeys(notes + tuple(str(w.message) for w in caught))),
+            tuple(dict.fromkeys(str(w.message) for w in caught
+                                if issubclass(w.category, KineticsWarning)))))
     at(-1)
     # the trials' gap counts in one pass over the chunk's rows
-    for (name, path, frames, n_cycles, notes), n_gap in zip(
+    for (name, path, frames, n_cycles, notes, kin_notes), n_gap in zip(
             done_trials, _gap_frames([t[2] for t in done_trials]), strict=True):
         outcomes[name] = TrialOutcome(name, path, "ok", n_frames=len(frames["frame"]),
-                                      n_gap_frames=n_gap, n_cycles=n_cycles, warnings=notes)
+                                      n_gap_frames=n_gap, n_cycles=n_cycles, warnings=notes,
+                                      kinetic_warnings=kin_notes)
     done = [t["trial"] for t in frame_tables]
     staged: list[tuple[str, str]] = []
     ranged = {META_RANGE: json.dumps(dict(zip(("start", "stop", "frames"), span,

@@ -129,9 +129,12 @@ def run(args: argparse.Namespace) -> int:
     from ..cycles import CYCLES_LEFT_OUT
 
     # cycles left out, trials without kinetics, body masses that disagree: said per trial
+    # and, with --kinetics, every warning of the trial's kinetics (plates left out,
+    # saturation, frames left empty, stairs): a dataset's numbers must not hide them
     for o in result.outcomes:
+        kinetic = set(o.kinetic_warnings) if args.kinetics else set()
         for w in o.warnings:
-            if CYCLES_LEFT_OUT in w or (args.kinetics and (
+            if CYCLES_LEFT_OUT in w or w in kinetic or (args.kinetics and (
                     w.startswith("no kinetics rows") or BODY_MASS_DISAGREE in w)):
                 line = batch_words(" ".join(w.split()), o.path)
                 print(f"gaitangles: warning: {o.trial}: {line}" if not w.startswith(o.trial)

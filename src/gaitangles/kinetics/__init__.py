@@ -356,10 +356,10 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
         if not mine:
             continue
         leg = "left" if side == "L" else "right"
-        have = np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1)
-        window = np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1)
+        have = np.asarray(np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1))
+        window = np.asarray(np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1))
         other = "R" if side == "L" else "L"
-        theirs = np.isfinite(outputs[other + "GroundReactionForce"]).all(axis=1)
+        theirs = np.asarray(np.isfinite(outputs[other + "GroundReactionForce"]).all(axis=1))
         # strike frames the foot was given whose force is not the foot's: with the ankle
         # centre missing they are lost frames (the bones named below), else it is off
         # the plate
@@ -372,8 +372,9 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
             # the strike's own frames only (a whole-trial mask per strike made this
             # quadratic in the trial's length)
             with np.errstate(invalid="ignore"):
-                off = (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0) & (
-                    ~r.saturated[seg])
+                off: NDArray[np.bool_] = np.asarray(
+                    (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0)
+                    & ~r.saturated[seg], dtype=bool)
             off &= ~window[seg] & ~theirs[seg] & ~have[seg]
             gap = off & np.isnan(ajc[side][seg]).any(axis=1)
             missing[seg] |= gap
