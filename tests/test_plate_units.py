@@ -318,3 +318,18 @@ def test_batch_kinetics_prints_each_trials_kinetic_warnings(tmp_path):
     assert run.returncode == 0, run.stderr
     assert "clipped.c3d" in run.stderr and "force plate 1 saturates on frames" in run.stderr
     assert "type5.c3d" in run.stderr and "force plate 1 is left out (TYPE 5" in run.stderr
+
+
+@pytest.mark.parametrize("value", [-3.0, 0.0, float("nan")])
+def test_a_subject_body_mass_that_is_not_one_is_refused(value):
+    """--subject Bodymass=-3 was silently replaced by the file's 63.6 kg (second review)."""
+    from gaitangles.analysis import resolve_body_mass
+    from gaitangles.errors import MissingParameterError
+
+    t = ga.read_trial(shared_file(SMALL))
+    with pytest.raises(MissingParameterError, match=r"is not a body mass; give a number"):
+        resolve_body_mass(t, subject={"Bodymass": value})
+    from gaitangles.errors import BodyMassWarning
+
+    with pytest.warns(BodyMassWarning, match="the body mass sources disagree"):
+        assert resolve_body_mass(t, subject={"Bodymass": 60.0}).kg == 60.0

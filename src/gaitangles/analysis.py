@@ -503,7 +503,14 @@ def resolve_body_mass(
     if body_mass is not None:
         cands.append((f"body_mass={float(body_mass):g}", body_mass))
     if "Bodymass" in values:
-        cands.append((f"subject={{'Bodymass': {values['Bodymass']:g}}}", values["Bodymass"]))
+        given = float(values["Bodymass"])
+        from .errors import MissingParameterError
+
+        if not (np.isfinite(given) and given > 0):  # asked for, so not "not set"
+            raise MissingParameterError(
+                f"{where}: subject={{'Bodymass': {given:g}}} is not a body mass; give a "
+                "number of kg > 0, or leave it out to take the trial's PROCESSING:Bodymass")
+        cands.append((f"subject={{'Bodymass': {given:g}}}", values["Bodymass"]))
     cands.append(("the trial's PROCESSING:Bodymass", trial.subject.get("Bodymass")))
     for what, src, reader in (("subject_file", subject_file, read_subject_file),
                               ("vsk", vsk, read_vsk), ("mp", mp, read_mp)):
