@@ -47,11 +47,15 @@ def test_batch_kinetics_table(tmp_path: Path) -> None:
             a = rows[col].to_numpy(dtype=float)
             b = ref[col].to_numpy(dtype=float)
             np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=col)
-            # the same computation, but not always the same bits: numpy's reductions round
-            # by the buffers' memory alignment, and the GCV search's comparisons of values
-            # equal to the last bit can then step differently: 8e-11 seen once in five runs
-            # (batch's worker process against this one); any other computation is far off
-            np.testing.assert_allclose(a, b, rtol=1e-9, atol=0, equal_nan=True, err_msg=col)
+            # the same computation, but not always the same bits across processes: the
+            # GCV search stops within its tolerance (1e-6 relative in p, GCVSPL's), and a
+            # last-bit difference in GCV (numpy's reductions round by the buffers' memory
+            # alignment; BLAS threads) can stop it at another point of that width, which
+            # moves the outputs by up to ~1e-6 of their range; any other computation is
+            # far off
+            span = float(np.nanmax(b) - np.nanmin(b)) if np.isfinite(b).any() else 0.0
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-6 * span + 1e-12,
+                                       equal_nan=True, err_msg=col)
     # resuming skips every trial; a dataset made without kinetics is refused
     again = run_batch([src], out, workers=1, kinetics=True)
     assert again.skipped == 3

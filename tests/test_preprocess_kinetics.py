@@ -177,7 +177,12 @@ def test_kinetics_mot_read_back_by_an_independent_parser(tmp_path: Path) -> None
     for col in kinetic_columns():
         got = df[col].to_numpy(dtype=float)
         np.testing.assert_array_equal(np.isnan(got), np.isnan(ref[col]), err_msg=col)
-        np.testing.assert_allclose(got, ref[col], atol=1e-6, err_msg=col)  # %.6f cells
+        # %.6f cells, and the CLI's process against this one: the GCV search stops within
+        # its tolerance, which can move an output by ~1e-6 of its range between processes
+        # (tests/test_batch_kinetics.py)
+        span = float(np.nanmax(ref[col]) - np.nanmin(ref[col])) if np.isfinite(
+            ref[col]).any() else 0.0
+        np.testing.assert_allclose(got, ref[col], atol=1e-6 + 1e-6 * span, err_msg=col)
 
 
 def test_kinetics_mot_with_opensim_when_installed(tmp_path: Path, monkeypatch) -> None:
