@@ -383,6 +383,12 @@ def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
     tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])  # < half a count up to 19-bit converters
     known = np.isfinite(lim).all(axis=1)
     with np.errstate(invalid="ignore"):
+        # a channel whose samples all stay inside its rails holds no clipped sample: one
+        # minimum and one maximum per channel settle most trials without the runs
+        inside = ~known | ((x.min(axis=0) > lim[:, 0] + tol)
+                           & (x.max(axis=0) < lim[:, 1] - tol))
+        if inside.all():
+            return out
         rails = ((x <= (lim[:, 0] + tol)) & known, (x >= (lim[:, 1] - tol)) & known)
     for at in rails:  # a run stays at one rail
         if not at.any():

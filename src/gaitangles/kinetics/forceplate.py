@@ -28,8 +28,7 @@ from ..errors import InvalidFileError, KineticsWarning
 from ..io.analog import (
     CHANNELS_PER_TYPE,
     ForcePlate,
-    clipped_samples,
-    plateau_samples,
+    saturated_samples,
 )
 
 __all__ = [
@@ -228,27 +227,11 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
 
 def _saturated(ch: Array, limits: Array | None, spf: int,
                n_frames: int, analog_rate: float = 0.0) -> NDArray[np.bool_]:
-    """Frames holding a clipped sample (:func:`gaitangles.io.analog.saturated_samples`).
-
-    A channel's samples all inside its rails by more than the rail rule's tolerance hold
-    no sample clipped at a rail: a minimum and a maximum per channel (one pass each,
-    contiguous on a column-major ``ch``) settle most trials without that rule's
-    comparisons and runs; the plateau rule has its own early exit.
-    """
+    """Frames holding a clipped sample (:func:`gaitangles.io.analog.saturated_samples`)."""
     out = np.zeros(n_frames, dtype=bool)
     if ch.shape[0] < 3:
         return out
-    at_rail = limits is not None
-    if at_rail:
-        lim = np.asarray(limits, dtype=np.float64)
-        tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])  # clipped_samples's own tolerance
-        with np.errstate(invalid="ignore"):
-            inside = ~np.isfinite(lim).all(axis=1) | (
-                (ch.min(axis=0) > lim[:, 0] + tol) & (ch.max(axis=0) < lim[:, 1] - tol))
-        at_rail = not inside.all()
-    clip = plateau_samples(ch, analog_rate).any(axis=1)
-    if at_rail:
-        clip |= clipped_samples(ch, limits).any(axis=1)
+    clip = saturated_samples(ch, limits, analog_rate).any(axis=1)
     if clip.any():
         # every frame whose averaging window (:func:`frame_means`: the samples within
         # spf // 2 of its first sample) holds a clipped sample
