@@ -161,3 +161,28 @@ def test_initial_state_continues_the_recursion() -> None:
                                    rtol=1e-14, atol=1e-15)
     rest = lfilter([1.0], a, x[200:], axis=0, zi=zi)[0]
     np.testing.assert_allclose(rest, whole[200:], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [16, 17, 40, 2000, 10_001])
+def test_spline_at_samples_equals_the_sparse_design_product(n: int, monkeypatch) -> None:
+    """The stencil product (interior 5-tap convolution, dense ends) is ``B @ coef`` to
+    rounding: 1e-15 of the coefficients' size (measured 2e-17 - 6e-17), from the least
+    length it applies to (forced down to 16 here) to 10^4 samples."""
+    from gaitangles.preprocess import woltring
+
+    monkeypatch.setattr(woltring, "STENCIL_N", 16)
+    b = woltring.smoothing_matrices(n)[0]
+    coef = np.random.default_rng(n).normal(size=(n + 4, 3)) * 1000.0
+    ours = woltring.spline_at_samples(coef)
+    assert ours.shape == (n, 3)
+    assert np.max(np.abs(ours - b @ coef)) <= 1e-15 * np.max(np.abs(coef))
+
+
+def test_spline_at_samples_short_is_the_sparse_product() -> None:
+    """Below STENCIL_N samples the sparse product itself (bit for bit)."""
+    from gaitangles.preprocess import woltring
+
+    n = woltring.STENCIL_N - 1
+    b = woltring.smoothing_matrices(n)[0]
+    coef = np.random.default_rng(3).normal(size=(n + 4, 2))
+    assert np.array_equal(woltring.spline_at_samples(coef), b @ coef)

@@ -305,13 +305,15 @@ def _gcv_evaluator(y: Array, fast_from: int | None = None):  # type: ignore[no-u
     Returns ``(gcv, trace)``: ``gcv(logp)`` gives ``(GCV(p), coefficients (n + 4, k))``,
     ``trace(logp)`` the influence trace ``tr A(p)`` (memoised). ``B^T y`` is formed
     once; each evaluation is one :func:`~gaitangles.preprocess.woltring.solve_penalised`
-    (``fast_from`` its threshold, default its own) and the residual ``y - B c``.
+    (``fast_from`` its threshold, default its own) and the residual ``y - B c``
+    (:func:`~gaitangles.preprocess.woltring.spline_at_samples`).
     """
     from ..preprocess.woltring import (
         FAST_SOLVE_N,
         influence_trace,
         smoothing_matrices,
         solve_penalised,
+        spline_at_samples,
     )
 
     y = np.asarray(y, dtype=np.float64)
@@ -328,7 +330,7 @@ def _gcv_evaluator(y: Array, fast_from: int | None = None):  # type: ignore[no-u
 
     def gcv(logp: float) -> tuple[float, Array]:
         coef = solve_penalised(c, g, 10.0**logp, bty, fast_from=threshold)
-        s = np.asarray(b @ coef)  # type: ignore[operator]
+        s = spline_at_samples(coef)
         dof = 1.0 - trace(logp) / n
         return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2, coef
 

@@ -29,7 +29,8 @@ import functools
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["smoothing_matrices", "solve_penalised", "smooth", "mse_criterion", "woltring_mse"]
+__all__ = ["smoothing_matrices", "solve_penalised", "spline_at_samples", "smooth",
+           "mse_criterion", "woltring_mse"]
 
 DEGREE = 5
 HALF_ORDER = 3
@@ -92,6 +93,77 @@ def smoothing_matrices(n: int) -> tuple[object, NDArray[np.float64], NDArray[np.
     g = d.T @ g2 @ d
     c = b.T @ b
     return b, _upper_band(c, nb), _upper_band(g, nb)
+
+
+#: The least number of samples whose design product :func:`spline_at_samples` forms by
+#: its interior stencil (below it, the sparse product).
+STENCIL_N = 2000
+_END_ROWS = DEGREE - 1  # rows at each end whose B-splines are not the interior's
+
+
+@functools.lru_cache(maxsize=64)
+def _design_stencil(n: int) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                     NDArray[np.float64]]:
+    """The rows of ``B`` (:func:`smoothing_matrices`) as an interior stencil and two ends.
+
+    Rows ``4 .. n - 5`` of ``B`` hold the same five values, at columns ``i .. i + 4`` (the
+    quintic B-splines at integer knots, ``(1, 26, 66, 26, 1) / 120``, as scipy evaluates
+    them); the first and last four rows reach the multiple end knots. Returns ``taps``
+    (5,), ``head`` (4, 8) = ``B[:4, :8]`` and ``tail`` (4, 8) = ``B[-4:, -8:]``. Raises
+    ``ValueError`` when an interior row differs from the stencil (then the sparse
+    product is the one to use).
+    """
+    b = smoothing_matrices(n)[0]
+    nb = n + DEGREE - 1
+    w = 2 * _END_ROWS
+    inner = b[_END_ROWS:n - _END_ROWS].tocoo()  # type: ignore[index]
+    order = np.lexsort((inner.col, inner.row))
+    order = order[inner.data[order] != 0.0]  # the design matrix stores six per row
+    rows, cols, vals = inner.row[order], inner.col[order], inner.data[order]
+    taps = vals[:DEGREE].copy()
+    m = n - 2 * _END_ROWS
+    if not (len(vals) == m * DEGREE
+            and np.array_equal(vals.reshape(m, DEGREE), np.broadcast_to(taps, (m, DEGREE)))
+            and np.array_equal(cols.reshape(m, DEGREE) - rows.reshape(m, DEGREE)[:, :1],
+                               np.broadcast_to(_END_ROWS + np.arange(DEGREE), (m, DEGREE)))
+            and np.array_equal(taps, taps[::-1])):
+        raise ValueError(f"the design matrix of {n} samples is not a stencil inside")
+    head = np.asarray(b[:_END_ROWS, :w].toarray())  # type: ignore[index]
+    tail = np.asarray(b[n - _END_ROWS:, nb - w:].toarray())  # type: ignore[index]
+    return taps, head, tail
+
+
+def spline_at_samples(coef: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``B @ coef``: the spline of B-spline coefficients ``coef`` at its ``n`` samples.
+
+    From :data:`STENCIL_N` samples on, the interior rows are one 5-tap convolution per
+    column (:func:`numpy.convolve`) and the four rows at each end small dense products
+    (:func:`_design_stencil`); equal to the sparse product to rounding (1e-16 of the
+    coefficients' size; tests/test_gcv_eval.py), in a third of its time on 1e5 samples (below
+    2000 samples scipy's sparse product, whose fixed cost is then smaller, is used).
+
+    Parameters
+    ----------
+    coef : ndarray, shape (n + 4, k)
+
+    Returns
+    -------
+    ndarray, shape (n, k)
+    """
+    coef = np.asarray(coef, dtype=np.float64)
+    nb = coef.shape[0]
+    n = nb - DEGREE + 1
+    if n < STENCIL_N:
+        return np.asarray(smoothing_matrices(n)[0] @ coef)  # type: ignore[operator]
+    taps, head, tail = _design_stencil(n)
+    w = 2 * _END_ROWS
+    out = np.empty((n, coef.shape[1]))
+    out[:_END_ROWS] = head @ coef[:w]
+    out[n - _END_ROWS:] = tail @ coef[nb - w:]
+    cols = coef.T
+    for j in range(coef.shape[1]):
+        out[_END_ROWS:n - _END_ROWS, j] = np.convolve(cols[j, _END_ROWS:n], taps, "valid")
+    return out
 
 
 def _upper_band(m, nb: int) -> NDArray[np.float64]:  # type: ignore[no-untyped-def]
