@@ -235,3 +235,17 @@ def test_readable_path_equals_blocked_kernel_on_real_files(where: str) -> None:
     path = (data_file("gaitalytics/test_small.c3d") if where == "example"
             else shared_file("pyCGM/Test_Files/Movement_trial.c3d"))
     _assert_paths_agree(dict(ga.read_trial(path).markers))
+
+
+def test_norm_and_cross_are_numpys_to_the_last_bit() -> None:
+    """geometry.norm and geometry.cross (column by column, the kinetics' hot path) give
+    numpy.linalg.norm(axis=1)'s and numpy.cross's figures bit for bit, NaN included."""
+    from gaitangles.geometry import cross, norm
+
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(1000, 3)) * 400.0
+    b = rng.normal(size=(1000, 3)) * 3.0
+    a[5] = np.nan
+    assert np.array_equal(norm(a), np.linalg.norm(a, axis=1), equal_nan=True)
+    assert np.array_equal(cross(a, b), np.cross(a, b), equal_nan=True)
+    assert cross(a, b).flags.c_contiguous

@@ -37,6 +37,8 @@ from collections.abc import Callable, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import cross, norm
+
 __all__ = [
     "DEMPSTER",
     "GRAVITY",
@@ -459,7 +461,7 @@ def segment_frame(markers: Mapping[str, Array], bone: str) -> Array:
     for k in "ALP":
         v = np.asarray(markers[bone + k], dtype=np.float64) - o
         with np.errstate(invalid="ignore", divide="ignore"):
-            cols.append(v / np.linalg.norm(v, axis=1, keepdims=True))
+            cols.append(v / norm(v)[:, None])
     return np.stack(cols, axis=2)
 
 
@@ -474,7 +476,7 @@ def foot_length(markers: Mapping[str, Array], side: str, marker_diameter: float)
     """
     heel_toe = np.asarray(markers[f"{side}HEE"], dtype=np.float64) - np.asarray(
         markers[f"{side}TOE"], dtype=np.float64)
-    d = np.linalg.norm(heel_toe, axis=1)
+    d = norm(heel_toe)
     with np.errstate(invalid="ignore"):
         value = float(np.nanmean(d)) - marker_diameter / 2.0 if np.isfinite(d).any() \
             else float("nan")
@@ -505,12 +507,12 @@ def leg_geometry(markers: Mapping[str, Array], side: str,
     rs = segment_frame(markers, f"{s}TI")
     rt = segment_frame(markers, f"{s}FE")
     if foot_scale is None:
-        l_foot = np.linalg.norm(np.asarray(markers[f"{s}FOP"]) - np.asarray(markers[f"{s}FOO"]),
-                                axis=1)
+        l_foot = norm(np.asarray(markers[f"{s}FOP"], dtype=np.float64)
+                      - np.asarray(markers[f"{s}FOO"], dtype=np.float64))
     else:
         l_foot = np.asarray(foot_scale, dtype=np.float64)
-    l_shank = np.linalg.norm(kjc - ajc, axis=1)
-    l_thigh = np.linalg.norm(hjc - kjc, axis=1)
+    l_shank = norm(kjc - ajc)
+    l_thigh = norm(hjc - kjc)
     fc = DEMPSTER["foot"][1]
     sc = DEMPSTER["shank"][1]
     tc = DEMPSTER["thigh"][1]
@@ -586,16 +588,16 @@ def solve_segment(
     omega = angular_velocity_pig(R, rate, 2)
     alpha = central_derivative(omega, rate, 2)
     lever2 = (np.asarray(length) * gyration / 1000.0) ** 2 + (
-        np.linalg.norm(proximal - com, axis=1) / 1000.0) ** 2
+        norm(proximal - com) / 1000.0) ** 2
     z = R[:, :, 2]
     # I v = m r^2 (v - z (z . v)): a rod about x and y, nothing about z
     def inertia(v: Array) -> Array:
         return (mass * lever2)[:, None] * (v - z * np.einsum("ni,ni->n", z, v)[:, None])
 
-    dh = (inertia(alpha) + np.cross(omega, inertia(omega))) * 1000.0  # N.mm
+    dh = (inertia(alpha) + cross(omega, inertia(omega))) * 1000.0  # N.mm
     # moment of the distal load about the centre of mass
-    m_dist_com = m_dist_origin - np.cross(com, f_dist)
-    moment = dh - np.cross(proximal - com, force) - m_dist_com
+    m_dist_com = m_dist_origin - cross(com, f_dist)
+    moment = dh - cross(proximal - com, force) - m_dist_com
     return force, moment, omega
 
 
