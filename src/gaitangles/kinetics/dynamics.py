@@ -443,12 +443,13 @@ def angular_velocity_pig(R: Array, rate: float, step: int = 2) -> Array:
     s = int(step)
     if n < 2 * s + 1:
         return out
-    x, y, z = R[:, :, 0], R[:, :, 1], R[:, :, 2]
-    local = np.stack([
-        np.einsum("ni,ni->n", y[2 * s :], z[: -2 * s]),
-        np.einsum("ni,ni->n", z[2 * s :], x[: -2 * s]),
-        np.einsum("ni,ni->n", x[2 * s :], y[: -2 * s]),
-    ], axis=1) * (rate / (2.0 * s))
+    # the axes as contiguous (n, 3) copies: einsum is 3x slower on the strided columns
+    x, y, z = (np.ascontiguousarray(R[:, :, k]) for k in range(3))
+    local = np.empty((n - 2 * s, 3))
+    local[:, 0] = np.einsum("ni,ni->n", y[2 * s :], z[: -2 * s])
+    local[:, 1] = np.einsum("ni,ni->n", z[2 * s :], x[: -2 * s])
+    local[:, 2] = np.einsum("ni,ni->n", x[2 * s :], y[: -2 * s])
+    local *= rate / (2.0 * s)
     out[s:-s] = np.einsum("nij,nj->ni", R[s:-s], local)
     return out
 
@@ -589,10 +590,15 @@ def solve_segment(
     alpha = central_derivative(omega, rate, 2)
     lever2 = (np.asarray(length) * gyration / 1000.0) ** 2 + (
         norm(proximal - com) / 1000.0) ** 2
-    z = R[:, :, 2]
+    z = np.ascontiguousarray(R[:, :, 2])
+    scale = (mass * lever2)[:, None]
+
     # I v = m r^2 (v - z (z . v)): a rod about x and y, nothing about z
     def inertia(v: Array) -> Array:
-        return (mass * lever2)[:, None] * (v - z * np.einsum("ni,ni->n", z, v)[:, None])
+        out = z * np.einsum("ni,ni->n", z, v)[:, None]
+        np.subtract(v, out, out=out)
+        out *= scale
+        return out
 
     dh = (inertia(alpha) + cross(omega, inertia(omega))) * 1000.0  # N.mm
     # moment of the distal load about the centre of mass
@@ -612,4 +618,7 @@ def express(R: Array, v: Array, output: str) -> Array:
         A key of :data:`OUTPUT_AXES` (``"LKneeMoment"``).
     """
     local = np.einsum("nji,nj->ni", R, v)
-    return np.stack([sign * local[:, axis] for axis, sign in OUTPUT_AXES[output]], axis=1)
+    out = np.empty_like(local)
+    for k, (axis, sign) in enumerate(OUTPUT_AXES[output]):
+        np.multiply(local[:, axis], sign, out=out[:, k])
+    return out
