@@ -366,15 +366,21 @@ def _gcv_search(y: Array) -> tuple[float, Array]:
     ``gcv(logp)`` evaluates GCV (``B^T y`` once, one banded solve per ``p``);
     :func:`gcvspl_search` chooses ``p`` from its values; the coefficients of the chosen
     ``p`` are those of its GCV evaluation when it was the lowest seen, else a fresh
-    solve at that ``p`` (the same solve as :func:`_woltring_coefficients`).
+    solve at that ``p`` (the same solve as :func:`_woltring_coefficients`). Each ``p`` is
+    evaluated once: GCVSPL's walk, when it first halves ``p`` and then turns back up,
+    asks again for the ``p`` it turned at (3 % of the evaluations on the real files).
     """
     y = np.asarray(y, dtype=np.float64)
     n = len(y)
     evaluate, trace = _gcv_evaluator(y)
     solved: dict[float, tuple[float, Array]] = {}  # the lowest GCV seen: its coefficients
+    seen: dict[float, float] = {}  # a walk that turns back asks for a p it has evaluated
 
     def gcv(logp: float) -> float:
+        if logp in seen:
+            return seen[logp]
         out, coef = evaluate(logp)
+        seen[logp] = out
         if not solved or out <= next(iter(solved.values()))[0]:
             solved.clear()
             solved[logp] = (out, coef)
