@@ -339,8 +339,13 @@ def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
     # interior's first five)
     x = np.empty_like(r)
     x[t0:] = dtbtrs(u[:, h:], z[t0:], trans="N")[0]
-    x[t0 - 1:h - 1:-1] = lfilter([1.0], a, z[t0 - 1:h - 1:-1], axis=0,
-                                 zi=_initial_state(an, x[t0:t0 + DEGREE]))[0]
+    # backwards through the interior: the rows reversed as the flat block reversed (the
+    # columns then come reversed too, and each is filtered on its own), so the result is
+    # put back by one reversed flat copy, not a row-reversed one (8x slower for (n, 3))
+    k = r.shape[1]
+    back = lfilter([1.0], a, z[h:t0].reshape(-1)[::-1].reshape(-1, k), axis=0,
+                   zi=_initial_state(an, x[t0:t0 + DEGREE])[:, ::-1])[0]
+    x[h:t0].reshape(-1)[::-1] = back.reshape(-1)
     zh = z[:h].copy()
     # row h - 5 + t takes a[k] x[h - 5 + t + k] for h - 5 + t + k >= h, i.e. column
     # s = t + k - 5 of x[h : h + 5]: a[5 - t + s] for s <= t
