@@ -48,6 +48,7 @@ __all__ = [
     "clipped_samples",
     "plateau_samples",
     "saturated_samples",
+    "saturated_runs",
     "unread_plates",
 ]
 
@@ -353,6 +354,88 @@ def converter_limits(
     return rails
 
 
+def _extremes(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                               NDArray[np.bool_]]:
+    """Each column's largest and smallest value, NaN left out (``-inf`` and ``inf`` for a
+    column of NaN only), and which columns hold a NaN: one pass each for the maxima and
+    the minima (the NaN-propagating reductions, fast), the NaN-skipping ones only for the
+    columns that hold a NaN."""
+    hi = x.max(axis=0, initial=-np.inf)
+    lo = x.min(axis=0, initial=np.inf)
+    nan = np.isnan(hi) | np.isnan(lo)
+    for j in np.flatnonzero(nan):
+        hi[j] = np.nanmax(x[:, j], initial=-np.inf)
+        lo[j] = np.nanmin(x[:, j], initial=np.inf)
+    return hi, lo, nan
+
+
+def _mask_runs(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """``(channel, first, last)`` of each run of True samples in a (n, k) mask, shape
+    (m, 3), channel by channel."""
+    if not mask.any():
+        return np.zeros((0, 3), dtype=np.int64)
+    pad = np.zeros((1, mask.shape[1]), dtype=np.int8)
+    d = np.diff(np.concatenate([pad, mask.astype(np.int8), pad]), axis=0).T
+    ch, first = np.nonzero(d == 1)
+    _, end = np.nonzero(d == -1)
+    return np.stack([ch, first, end - 1], axis=1).astype(np.int64)
+
+
+def _runs_mask(runs: NDArray[np.int64], shape: tuple[int, ...]) -> NDArray[np.bool_]:
+    """The (n, k) mask of ``(channel, first, last)`` runs (which may overlap)."""
+    out = np.zeros(shape, dtype=bool)
+    if runs.shape[0] <= 64:
+        for j, a, b in runs.tolist():
+            out[a : b + 1, j] = True
+        return out
+    # many runs: +1 where each starts, -1 past its end, and a running sum
+    d = np.zeros((shape[0] + 1, shape[1]), dtype=np.int32)
+    np.add.at(d, (runs[:, 1], runs[:, 0]), 1)
+    np.add.at(d, (runs[:, 2] + 1, runs[:, 0]), -1)
+    out[:] = np.cumsum(d[:-1], axis=0) > 0
+    return out
+
+
+def _clipped_mask(x: NDArray[np.float64], limits: NDArray[Any] | None, min_run: int,
+                  extremes: tuple[NDArray[np.float64], NDArray[np.float64],
+                                  NDArray[np.bool_]] | None = None,
+                  ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """:func:`clipped_samples` of the channels that can hold a clipped sample: their
+    columns ``cols`` and the (n, len(cols)) mask (every other channel holds none);
+    ``extremes``: the columns' :func:`_extremes`, when already known."""
+    none = (np.zeros(0, dtype=np.int64), np.zeros((x.shape[0], 0), dtype=bool))
+    if limits is None or x.shape[0] < min_run:
+        return none
+    lim = np.asarray(limits, dtype=np.float64)
+    tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])  # < half a count up to 19-bit converters
+    known = np.isfinite(lim).all(axis=1)
+    if not known.any():
+        return none
+    hi, lo, nan = _extremes(x) if extremes is None else extremes
+    with np.errstate(invalid="ignore"):
+        # a channel whose samples all stay inside its rails holds no clipped sample: one
+        # minimum and one maximum per channel settle most trials without the runs (a
+        # channel holding a NaN is looked at sample by sample)
+        inside = ~known | ((lo > lim[:, 0] + tol) & (hi < lim[:, 1] - tol) & ~nan)
+    cols = np.flatnonzero(~inside)
+    if not cols.size:
+        return none
+    xs, ls, ts = x[:, cols], lim[cols], tol[cols]
+    with np.errstate(invalid="ignore"):
+        rails = (xs <= (ls[:, 0] + ts), xs >= (ls[:, 1] - ts))
+    out = np.zeros(xs.shape, dtype=bool)
+    for at in rails:  # a run stays at one rail
+        if not at.any():
+            continue
+        # a sample is clipped when some window of min_run samples holding it is all at it
+        c = np.concatenate([np.zeros((1, xs.shape[1]), dtype=np.int64),
+                            np.cumsum(at, axis=0, dtype=np.int64)])
+        full = (c[min_run:] - c[:-min_run]) == min_run  # windows starting at 0..n-min_run
+        for k in range(min_run):
+            out[k : k + full.shape[0]] |= full
+    return cols, out
+
+
 def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
                     min_run: int = 3) -> NDArray[np.bool_]:
     """Samples of a clipped converter: runs of ``min_run`` or more consecutive samples at
@@ -377,28 +460,9 @@ def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
     """
     x = np.asarray(values, dtype=np.float64)
     out = np.zeros(x.shape, dtype=bool)
-    if limits is None or x.shape[0] < min_run:
-        return out
-    lim = np.asarray(limits, dtype=np.float64)
-    tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])  # < half a count up to 19-bit converters
-    known = np.isfinite(lim).all(axis=1)
-    with np.errstate(invalid="ignore"):
-        # a channel whose samples all stay inside its rails holds no clipped sample: one
-        # minimum and one maximum per channel settle most trials without the runs
-        inside = ~known | ((x.min(axis=0) > lim[:, 0] + tol)
-                           & (x.max(axis=0) < lim[:, 1] - tol))
-        if inside.all():
-            return out
-        rails = ((x <= (lim[:, 0] + tol)) & known, (x >= (lim[:, 1] - tol)) & known)
-    for at in rails:  # a run stays at one rail
-        if not at.any():
-            continue
-        # a sample is clipped when some window of min_run samples holding it is all at it
-        c = np.concatenate([np.zeros((1, x.shape[1]), dtype=np.int64),
-                            np.cumsum(at, axis=0, dtype=np.int64)])
-        full = (c[min_run:] - c[:-min_run]) == min_run  # windows starting at 0..n-min_run
-        for k in range(min_run):
-            out[k : k + full.shape[0]] |= full
+    cols, mask = _clipped_mask(x, limits, min_run)
+    if cols.size:
+        out[:, cols] = mask
     return out
 
 
@@ -408,6 +472,60 @@ def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
 PLATEAU_MIN_SAMPLES = 10
 #: ... nor shorter than this many seconds.
 PLATEAU_MIN_S = 0.005
+
+
+def _at_extreme(col: NDArray[np.float64], ext: float, min_run: int) -> NDArray[np.int64]:
+    """Indices of the samples of ``col`` equal to ``ext`` that can belong to a run of
+    ``min_run`` or more such samples, in order, and maybe others.
+
+    Every run of ``min_run`` consecutive indices holds a multiple of ``min_run``: only
+    the samples within ``min_run - 1`` of a multiple of ``min_run`` at ``ext`` are
+    looked at (a tenth of the comparisons for the usual 10), and every long run lies
+    whole among them (shorter runs, left out or cut, are shorter than ``min_run``)."""
+    n = col.shape[0]
+    seeds = np.flatnonzero(col[::min_run] == ext) * min_run
+    if seeds.size * (2 * min_run - 1) > n // 4:  # the extreme is everywhere: all of it
+        return np.flatnonzero(col == ext)
+    if not seeds.size:
+        return seeds
+    near = (seeds[:, None] + np.arange(1 - min_run, min_run)[None, :]).ravel()
+    near = np.unique(near[(near >= 0) & (near < n)])
+    return near[col[near] == ext]
+
+
+def _plateau_runs(x: NDArray[np.float64], rate: float,
+                  extremes: tuple[NDArray[np.float64], NDArray[np.float64],
+                                  NDArray[np.bool_]] | None = None) -> NDArray[np.int64]:
+    """:func:`plateau_samples` as ``(channel, first, last)`` runs; ``extremes``: the
+    columns' :func:`_extremes`, when already known."""
+    found: list[tuple[int, int, int]] = []
+    min_run = max(PLATEAU_MIN_SAMPLES, int(np.ceil(PLATEAU_MIN_S * max(rate, 0.0))))
+    if x.shape[0] < min_run:
+        return np.zeros((0, 3), dtype=np.int64)
+    hi, lo, _ = _extremes(x) if extremes is None else extremes
+    for j in range(x.shape[1]):
+        span = hi[j] - lo[j]
+        if not np.isfinite(span) or span <= 0:
+            continue
+        median: float | None = None
+        for ext in (hi[j], lo[j]):
+            idx = _at_extreme(x[:, j], float(ext), min_run)
+            if idx.size < min_run:
+                continue
+            # runs of consecutive samples at the extreme, the long ones only
+            breaks = np.flatnonzero(np.diff(idx) != 1)
+            first = np.r_[0, breaks + 1]
+            last = np.r_[breaks, idx.size - 1]
+            long = last - first + 1 >= min_run
+            if not long.any():
+                continue
+            if median is None:  # only for a channel that holds a long run
+                median = float(np.nanmedian(x[:, j]))
+            if abs(ext - median) <= 0.1 * span:
+                continue
+            found += [(j, int(a), int(b)) for a, b in
+                      zip(idx[first[long]], idx[last[long]], strict=True)]
+    return np.array(found, dtype=np.int64).reshape(-1, 3)
 
 
 def plateau_samples(values: NDArray[Any], rate: float) -> NDArray[np.bool_]:
@@ -432,36 +550,24 @@ def plateau_samples(values: NDArray[Any], rate: float) -> NDArray[np.bool_]:
     ndarray of bool, shape (n_samples, n_channels)
     """
     x = np.asarray(values, dtype=np.float64)
-    out = np.zeros(x.shape, dtype=bool)
-    min_run = max(PLATEAU_MIN_SAMPLES, int(np.ceil(PLATEAU_MIN_S * max(rate, 0.0))))
-    if x.shape[0] < min_run:
-        return out
-    with np.errstate(invalid="ignore"):
-        hi = np.nanmax(x, axis=0, initial=-np.inf)
-        lo = np.nanmin(x, axis=0, initial=np.inf)
-    for j in range(x.shape[1]):
-        span = hi[j] - lo[j]
-        if not np.isfinite(span) or span <= 0:
-            continue
-        median: float | None = None
-        for ext in (hi[j], lo[j]):
-            idx = np.flatnonzero(x[:, j] == ext)
-            if idx.size < min_run:
-                continue
-            # runs of consecutive samples at the extreme, the long ones only
-            breaks = np.flatnonzero(np.diff(idx) != 1)
-            first = np.r_[0, breaks + 1]
-            last = np.r_[breaks, idx.size - 1]
-            long = last - first + 1 >= min_run
-            if not long.any():
-                continue
-            if median is None:  # only for a channel that holds a long run
-                median = float(np.nanmedian(x[:, j]))
-            if abs(ext - median) <= 0.1 * span:
-                continue
-            for a, b in zip(idx[first[long]], idx[last[long]], strict=True):
-                out[a : b + 1, j] = True
-    return out
+    return _runs_mask(_plateau_runs(x, rate), x.shape)
+
+
+def saturated_runs(values: NDArray[Any], limits: NDArray[Any] | None,
+                   rate: float) -> NDArray[np.int64]:
+    """:func:`saturated_samples` as runs: ``(channel, first, last)`` (0-based samples,
+    ``last`` included) of each run of clipped samples, shape (m, 3); a run at a rail and
+    a plateau may overlap. Each channel's maximum and minimum are taken once for both
+    rules, and no (n_samples, n_channels) mask is built unless a channel reaches a rail.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    if not x.size:
+        return np.zeros((0, 3), dtype=np.int64)
+    ext = _extremes(x)
+    cols, mask = _clipped_mask(x, limits, 3, ext)
+    clipped = _mask_runs(mask)
+    clipped[:, 0] = cols[clipped[:, 0]]
+    return np.concatenate([clipped, _plateau_runs(x, rate, ext)])
 
 
 def saturated_samples(values: NDArray[Any], limits: NDArray[Any] | None,
@@ -469,7 +575,8 @@ def saturated_samples(values: NDArray[Any], limits: NDArray[Any] | None,
     """The one saturation rule: a run at a stated converter rail
     (:func:`clipped_samples`) or a long run of one value at the channel's extreme
     (:func:`plateau_samples`)."""
-    return clipped_samples(values, limits) | plateau_samples(values, rate)
+    x = np.asarray(values, dtype=np.float64)
+    return _runs_mask(saturated_runs(x, limits, rate), x.shape)
 
 
 def analogs_from_ezc3d(ez: Any, params: Mapping[str, Mapping[str, Any]], n_frames: int,

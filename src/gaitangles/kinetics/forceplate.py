@@ -28,7 +28,7 @@ from ..errors import InvalidFileError, KineticsWarning
 from ..io.analog import (
     CHANNELS_PER_TYPE,
     ForcePlate,
-    saturated_samples,
+    saturated_runs,
 )
 
 __all__ = [
@@ -231,19 +231,21 @@ def _saturated(ch: Array, limits: Array | None, spf: int,
     out = np.zeros(n_frames, dtype=bool)
     if ch.shape[0] < 3:
         return out
-    clip = saturated_samples(ch, limits, analog_rate).any(axis=1)
-    if clip.any():
+    clip = saturated_runs(ch, limits, analog_rate)
+    if clip.shape[0]:
         # every frame whose averaging window (:func:`frame_means`: the samples within
-        # spf // 2 of its first sample) holds a clipped sample
+        # spf // 2 of its first sample) holds a clipped sample: a run of samples
+        # a..b reaches the frames from the first whose window ends at or after a to the
+        # last whose window starts at or before b
         step = max(int(spf), 1)
         half = step // 2
-        s = np.flatnonzero(clip)
-        first = -(-(s - half) // step)
-        last = (s + half) // step
-        for k in range(int((last - first).max()) + 1):
-            f = first + k
-            f = f[(f <= last) & (f >= 0) & (f < n_frames)]
-            out[f] = True
+        first = np.maximum(-(-(clip[:, 1] - half) // step), 0)
+        last = np.minimum((clip[:, 2] + half) // step, n_frames - 1)
+        keep = first <= last
+        edges = np.zeros(n_frames + 1, dtype=np.int64)
+        np.add.at(edges, first[keep], 1)
+        np.add.at(edges, last[keep] + 1, -1)
+        out = np.cumsum(edges[:-1]) > 0
     return out
 
 
