@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -354,19 +354,52 @@ def converter_limits(
     return rails
 
 
-def _extremes(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
-                                               NDArray[np.bool_]]:
+#: Samples per block of :class:`_Extremes` (the blocks' extremes cost about what the
+#: channels' do, and say where a channel's extreme can be).
+_BLOCK = 256
+
+
+class _Extremes(NamedTuple):
     """Each column's largest and smallest value, NaN left out (``-inf`` and ``inf`` for a
-    column of NaN only), and which columns hold a NaN: one pass each for the maxima and
-    the minima (the NaN-propagating reductions, fast), the NaN-skipping ones only for the
-    columns that hold a NaN."""
-    hi = x.max(axis=0, initial=-np.inf)
-    lo = x.min(axis=0, initial=np.inf)
-    nan = np.isnan(hi) | np.isnan(lo)
-    for j in np.flatnonzero(nan):
-        hi[j] = np.nanmax(x[:, j], initial=-np.inf)
-        lo[j] = np.nanmin(x[:, j], initial=np.inf)
-    return hi, lo, nan
+    column of NaN only), which columns hold a NaN, and the extremes of each block of
+    :data:`_BLOCK` samples (``bmax``, ``bmin``: (n // _BLOCK, k); NaN in a block holding
+    a NaN), so that the samples at a channel's extreme are looked for in the blocks that
+    reach it only (:meth:`at`)."""
+
+    hi: NDArray[np.float64]
+    lo: NDArray[np.float64]
+    nan: NDArray[np.bool_]
+    bmax: NDArray[np.float64]
+    bmin: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, x: NDArray[np.float64]) -> _Extremes:
+        nb = x.shape[0] // _BLOCK
+        blocks = x[: nb * _BLOCK].reshape(nb, _BLOCK, x.shape[1])  # a view
+        tail = x[nb * _BLOCK :]
+        bmax, bmin = blocks.max(axis=1), blocks.min(axis=1)
+        # the NaN-propagating reductions (fast); the NaN-skipping ones for the columns
+        # that hold a NaN only
+        hi = np.maximum(bmax.max(axis=0, initial=-np.inf), tail.max(axis=0, initial=-np.inf))
+        lo = np.minimum(bmin.min(axis=0, initial=np.inf), tail.min(axis=0, initial=np.inf))
+        nan = np.isnan(hi) | np.isnan(lo)
+        for j in np.flatnonzero(nan):
+            hi[j] = np.nanmax(x[:, j], initial=-np.inf)
+            lo[j] = np.nanmin(x[:, j], initial=np.inf)
+        return cls(hi, lo, nan, bmax, bmin)
+
+    def at(self, x: NDArray[np.float64], j: int, high: bool) -> NDArray[np.int64]:
+        """Indices of the samples of column ``j`` at its maximum (``high``) or minimum,
+        in order."""
+        ext = self.hi[j] if high else self.lo[j]
+        col = x[:, j]
+        if self.nan[j]:
+            return np.flatnonzero(col == ext)
+        nb = self.bmax.shape[0]
+        reach = np.flatnonzero((self.bmax if high else self.bmin)[:, j] == ext)
+        inner = col[: nb * _BLOCK].reshape(nb, _BLOCK)[reach] == ext
+        idx = (reach[:, None] * _BLOCK + np.arange(_BLOCK)[None, :])[inner]
+        return np.concatenate([idx, nb * _BLOCK + np.flatnonzero(col[nb * _BLOCK :] == ext)])
 
 
 def _mask_runs(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
@@ -397,12 +430,11 @@ def _runs_mask(runs: NDArray[np.int64], shape: tuple[int, ...]) -> NDArray[np.bo
 
 
 def _clipped_mask(x: NDArray[np.float64], limits: NDArray[Any] | None, min_run: int,
-                  extremes: tuple[NDArray[np.float64], NDArray[np.float64],
-                                  NDArray[np.bool_]] | None = None,
+                  extremes: _Extremes | None = None,
                   ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """:func:`clipped_samples` of the channels that can hold a clipped sample: their
     columns ``cols`` and the (n, len(cols)) mask (every other channel holds none);
-    ``extremes``: the columns' :func:`_extremes`, when already known."""
+    ``extremes``: the columns' :class:`_Extremes`, when already known."""
     none = (np.zeros(0, dtype=np.int64), np.zeros((x.shape[0], 0), dtype=bool))
     if limits is None or x.shape[0] < min_run:
         return none
@@ -411,7 +443,8 @@ def _clipped_mask(x: NDArray[np.float64], limits: NDArray[Any] | None, min_run: 
     known = np.isfinite(lim).all(axis=1)
     if not known.any():
         return none
-    hi, lo, nan = _extremes(x) if extremes is None else extremes
+    ex = _Extremes.of(x) if extremes is None else extremes
+    hi, lo, nan = ex.hi, ex.lo, ex.nan
     with np.errstate(invalid="ignore"):
         # a channel whose samples all stay inside its rails holds no clipped sample: one
         # minimum and one maximum per channel settle most trials without the runs (a
@@ -474,42 +507,23 @@ PLATEAU_MIN_SAMPLES = 10
 PLATEAU_MIN_S = 0.005
 
 
-def _at_extreme(col: NDArray[np.float64], ext: float, min_run: int) -> NDArray[np.int64]:
-    """Indices of the samples of ``col`` equal to ``ext`` that can belong to a run of
-    ``min_run`` or more such samples, in order, and maybe others.
-
-    Every run of ``min_run`` consecutive indices holds a multiple of ``min_run``: only
-    the samples within ``min_run - 1`` of a multiple of ``min_run`` at ``ext`` are
-    looked at (a tenth of the comparisons for the usual 10), and every long run lies
-    whole among them (shorter runs, left out or cut, are shorter than ``min_run``)."""
-    n = col.shape[0]
-    seeds = np.flatnonzero(col[::min_run] == ext) * min_run
-    if seeds.size * (2 * min_run - 1) > n // 4:  # the extreme is everywhere: all of it
-        return np.flatnonzero(col == ext)
-    if not seeds.size:
-        return seeds
-    near = (seeds[:, None] + np.arange(1 - min_run, min_run)[None, :]).ravel()
-    near = np.unique(near[(near >= 0) & (near < n)])
-    return near[col[near] == ext]
-
-
 def _plateau_runs(x: NDArray[np.float64], rate: float,
-                  extremes: tuple[NDArray[np.float64], NDArray[np.float64],
-                                  NDArray[np.bool_]] | None = None) -> NDArray[np.int64]:
+                  extremes: _Extremes | None = None) -> NDArray[np.int64]:
     """:func:`plateau_samples` as ``(channel, first, last)`` runs; ``extremes``: the
-    columns' :func:`_extremes`, when already known."""
+    columns' :class:`_Extremes`, when already known."""
     found: list[tuple[int, int, int]] = []
     min_run = max(PLATEAU_MIN_SAMPLES, int(np.ceil(PLATEAU_MIN_S * max(rate, 0.0))))
     if x.shape[0] < min_run:
         return np.zeros((0, 3), dtype=np.int64)
-    hi, lo, _ = _extremes(x) if extremes is None else extremes
+    ex = _Extremes.of(x) if extremes is None else extremes
+    hi, lo = ex.hi, ex.lo
     for j in range(x.shape[1]):
         span = hi[j] - lo[j]
         if not np.isfinite(span) or span <= 0:
             continue
         median: float | None = None
-        for ext in (hi[j], lo[j]):
-            idx = _at_extreme(x[:, j], float(ext), min_run)
+        for ext, high in ((hi[j], True), (lo[j], False)):
+            idx = ex.at(x, j, high)
             if idx.size < min_run:
                 continue
             # runs of consecutive samples at the extreme, the long ones only
@@ -563,7 +577,7 @@ def saturated_runs(values: NDArray[Any], limits: NDArray[Any] | None,
     x = np.asarray(values, dtype=np.float64)
     if not x.size:
         return np.zeros((0, 3), dtype=np.int64)
-    ext = _extremes(x)
+    ext = _Extremes.of(x)
     cols, mask = _clipped_mask(x, limits, 3, ext)
     clipped = _mask_runs(mask)
     clipped[:, 0] = cols[clipped[:, 0]]
