@@ -205,13 +205,37 @@ def parse_plates(spec: str) -> dict[int, str | None]:
     return out
 
 
+#: How far past the box of a plate's corners (lab x-y, mm) :func:`_near_box` looks: a
+#: point this far out is outside the (near-rectangular) plate by far more than any
+#: rounding of :func:`inside_plate`'s test.
+_BOX_MARGIN: float = 10.0
+
+
+def _near_box(points: NDArray[np.float64], corners: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Points within :data:`_BOX_MARGIN` of the box of the plate's corners, seen from
+    above (NaN points are not): a superset of the points over the plate, found with four
+    comparisons a point."""
+    c = np.asarray(corners, dtype=np.float64)[:, :2]
+    lo, hi = c.min(axis=0) - _BOX_MARGIN, c.max(axis=0) + _BOX_MARGIN
+    x, y = points[:, 0], points[:, 1]
+    with np.errstate(invalid="ignore"):
+        return np.asarray((x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]))
+
+
 def _over(ajc: NDArray[np.float64], corners: NDArray[np.float64]) -> NDArray[np.bool_]:
     """The ankle centre over the plate, seen from above, and less than
-    :data:`ANKLE_HEIGHT` above its surface."""
+    :data:`ANKLE_HEIGHT` above its surface.
+
+    :func:`inside_plate` is asked about the frames near the plate's box only
+    (:func:`_near_box`; its figures are those of the whole trial, frame for frame)."""
+    p = np.asarray(ajc, dtype=np.float64)
     surface = float(np.mean(np.asarray(corners)[:, 2]))
     with np.errstate(invalid="ignore"):
-        low = (ajc[:, 2] - surface) < ANKLE_HEIGHT
-    return inside_plate(ajc, corners) & low
+        low = (p[:, 2] - surface) < ANKLE_HEIGHT
+    near = np.flatnonzero(_near_box(p, corners) & low)
+    out = np.zeros(p.shape[0], dtype=bool)
+    out[near] = inside_plate(p[near], corners)
+    return out
 
 
 def _runs_touching(mask: NDArray[np.bool_], first: int, last: int,
@@ -240,33 +264,40 @@ def _spans(mask: NDArray[np.bool_]) -> tuple[NDArray[np.int64], NDArray[np.int64
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
 
 
+#: The distance of a foot marker too high above the plate (:func:`_nearest_foot`).
+_FAR: float = float(np.finfo(np.float64).max)
+
+
 def _nearest_foot(markers: Mapping[str, NDArray[np.float64]],
                   ajc: Mapping[str, NDArray[np.float64]], corners: NDArray[np.float64],
-                  lo: int, hi: int) -> tuple[NDArray[np.float64], NDArray[np.str_],
-                                             NDArray[np.str_]]:
-    """On frames ``lo..hi - 1``: the smallest distance past the plate's edge of any foot
-    marker (:data:`FOOT_MARKERS` and the ankle joint centre) less than
+                  frames: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.str_],
+                                                      NDArray[np.str_]]:
+    """On the given frames (0-based indices): the smallest distance past the plate's edge
+    of any foot marker (:data:`FOOT_MARKERS` and the ankle joint centre) less than
     :data:`ANKLE_HEIGHT` above the plate (negative: inside), which marker, which side."""
     surface = float(np.mean(np.asarray(corners)[:, 2]))
-    best = np.full(hi - lo, np.inf)
-    name = np.full(hi - lo, "", dtype="<U8")
-    side = np.full(hi - lo, "", dtype="<U1")
+    best = np.full(frames.size, np.inf)
+    which = np.full(frames.size, -1, dtype=np.int64)
+    labels: list[str] = []
     for s in ("L", "R"):
         points = [(s + m, markers.get(s + m)) for m in FOOT_MARKERS]
         points.append((s + "AJC", ajc.get(s)))
         for label, p in points:
             if p is None:
                 continue
-            q = np.asarray(p, dtype=np.float64)[lo:hi]
+            q = np.asarray(p, dtype=np.float64)[frames]
             d = outside_distance(q, corners)
+            # as ``np.nan_to_num(np.where(low, d, np.inf), nan=np.inf)`` has it: a
+            # marker without a position is infinitely far, one too high the largest float
+            d[np.isnan(d)] = np.inf
             with np.errstate(invalid="ignore"):
-                d = np.where(q[:, 2] - surface < ANKLE_HEIGHT, d, np.inf)
-            d = np.nan_to_num(d, nan=np.inf)
+                d[~(q[:, 2] - surface < ANKLE_HEIGHT)] = _FAR
             closer = d < best
-            best = np.where(closer, d, best)
-            name = np.where(closer, label, name)
-            side = np.where(closer, s, side)
-    return best, name, side
+            best[closer] = d[closer]
+            which[closer] = len(labels)
+            labels.append(label)
+    names = np.array([*labels, ""], dtype="<U8")[which]  # -1: the last, no marker
+    return best, names, np.array([n[:1] for n in [*labels, ""]], dtype="<U1")[which]
 
 
 def _partial_feet(
@@ -300,12 +331,17 @@ def _partial_feet(
         strikes = runs(vertical > STRIKE_FORCE)
         if not strikes:
             continue
-        # element-wise over frames: the whole trial once per plate, then each strike's
-        # slice (the same values as per strike; one call per strike cost 2.7 ms each)
-        lo, hi = strikes[0][0], strikes[-1][1] + 1
-        best_all, name_all, side_all = _nearest_foot(markers, ajc, r.plate.corners, lo, hi)
-        for first, last in strikes:
-            cut = slice(first - lo, last + 1 - lo)
+        # element-wise over frames: every strike's frames at once per plate, then each
+        # strike's piece (the same values as per strike; one call per strike cost 2.7 ms
+        # each)
+        spans = np.array(strikes, dtype=np.int64)
+        sizes = spans[:, 1] + 1 - spans[:, 0]
+        ends = np.cumsum(sizes)
+        frames = np.arange(int(ends[-1])) + np.repeat(spans[:, 0] - (ends - sizes), sizes)
+        best_all, name_all, side_all = _nearest_foot(markers, ajc, r.plate.corners, frames)
+        for (first, _), stop, size in zip(strikes, ends.tolist(), sizes.tolist(),
+                                          strict=True):
+            cut = slice(stop - size, stop)
             best, name, side = best_all[cut], name_all[cut], side_all[cut]
             off = np.flatnonzero(best > 0)
             key = (r.plate.number, first)
@@ -376,8 +412,17 @@ def assign_contacts(
     for r in reactions:
         n = r.force.shape[0]
         vertical = np.nan_to_num(r.force[:, 2])
-        loaded = np.linalg.norm(np.nan_to_num(r.force), axis=1) > CONTACT_FORCE
+        strike = vertical > STRIKE_FORCE
         over = {s: _over(ajc[s], r.plate.corners) for s in ("L", "R") if s in ajc}
+        # |force| above the contact threshold, on the frames where it is asked about (an
+        # ankle over the plate, or a strike): every use is under one of them
+        need = strike.copy()
+        for m in over.values():
+            need |= m
+        need_idx = np.flatnonzero(need)
+        loaded = np.zeros(n, dtype=bool)
+        loaded[need_idx] = np.linalg.norm(np.nan_to_num(r.force[need_idx]),
+                                          axis=1) > CONTACT_FORCE
         spans = {s: _spans(m) for s, m in over.items()}
         only = {s: over[s] & ~over["R" if s == "L" else "L"] for s in over
                 if ("R" if s == "L" else "L") in over}
@@ -393,7 +438,7 @@ def assign_contacts(
                 per_side[foot].append((r, masks[foot]))
             return masks[foot]
 
-        for first, last in runs(vertical > STRIKE_FORCE):
+        for first, last in runs(strike):
             peak = first + int(np.argmax(vertical[first : last + 1]))
             counts = {s: int(np.count_nonzero(m[first : last + 1])) for s, m in over.items()}
             side: str | None

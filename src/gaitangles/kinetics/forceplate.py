@@ -286,6 +286,7 @@ def ground_reaction(
     limits: Array | None = None,
     analog_rate: float = 0.0,
     moment_scale: float = 1.0,
+    channels: Array | None = None,
 ) -> PlateReaction:
     """One plate's ground reaction at the video frames, in lab coordinates.
 
@@ -310,17 +311,20 @@ def ground_reaction(
     moment_scale : float
         Factor that takes the moment channels (types 2 and 4) to N.mm
         (:func:`moment_scale`: 1000 for channels in N.m).
+    channels : ndarray, shape (n_samples, 6 or 8), optional
+        The plate's channels, already taken out of ``analogs`` (:func:`plate_reactions`
+        lays them out column-major once for :func:`moment_scale` and this); any memory
+        layout gives the same figures.
 
     Returns
     -------
     PlateReaction
     """
-    raw = _channels(plate, analogs)  # a view when the channels are consecutive
+    rows = _channels(plate, analogs)  # a view when the channels are consecutive
     # one pass over the (row-major, all-channel) analog block to lay the plate's channels
     # out column-major: every later pass over the samples is then contiguous (the
     # reductions are the same, sample for sample, so the figures do not change)
-    rows = raw
-    raw = _column_major(rows)
+    raw = _column_major(rows) if channels is None else channels
     lim = None
     if limits is not None and np.shape(limits)[0] >= max(plate.channels):
         lim = np.asarray(limits)[np.asarray(plate.channels) - 1]
@@ -402,10 +406,15 @@ def plate_reactions(
         if p.type not in CHANNELS_PER_TYPE:
             continue
         check_horizontal(p)
-        scale = (moment_scale(p, analogs, units, threshold, where) if p.type in (2, 4)
-                 else 1.0)
+        # the plate's channels laid out column-major once, for both passes over them
+        # (type 4's moments go through the calibration's matrix product: from the rows)
+        ch = _column_major(_channels(p, analogs))
+        scale = (moment_scale(p, analogs, units, threshold, where,
+                              channels=ch if p.type == 2 else None)
+                 if p.type in (2, 4) else 1.0)
         out.append(ground_reaction(p, analogs, spf, n_frames, threshold, limits,
-                                   analog_rate=analog_rate, moment_scale=scale))
+                                   analog_rate=analog_rate, moment_scale=scale,
+                                   channels=ch))
     return out
 
 
@@ -446,7 +455,8 @@ _MIN_LEVER_MM: float = 1.0
 
 
 def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
-                 threshold: float = DEFAULT_THRESHOLD, where: str = "") -> float:
+                 threshold: float = DEFAULT_THRESHOLD, where: str = "",
+                 channels: Array | None = None) -> float:
     """The factor that takes a type 2 or 4 plate's moment channels to N.mm: 1 or 1000.
 
     The unit words of real files cannot be trusted: Vicon Workstation's files
@@ -457,6 +467,9 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     of pressure from it, tens to hundreds of mm while a foot is on the plate; a median
     below :data:`_MIN_LEVER_MM` over the loaded frames is N.m (1000 times smaller). A
     plate that is never loaded keeps what its units say.
+
+    ``channels`` (n_samples, 6 or 8): the plate's channels already taken out of
+    ``analogs`` (any memory layout), used for a type 2 plate.
 
     Warns
     -----
@@ -470,6 +483,8 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     ch = _channels(plate, analogs) if max(plate.channels) <= n_ch else None
     if ch is None:
         return 1.0
+    if channels is not None and plate.type == 2:
+        ch = channels
     if plate.type == 4 and plate.cal_matrix is not None:
         ch = ch @ np.asarray(plate.cal_matrix, dtype=np.float64).T
     f, m = ch[:, :3], ch[:, 3:6]
@@ -479,7 +494,7 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     if np.count_nonzero(loaded) < 5:
         return 1000.0 if labelled_nm else 1.0
     lever = np.hypot(m[loaded, 0], m[loaded, 1]) / fz[loaded]
-    in_nm = float(np.nanmedian(lever)) < _MIN_LEVER_MM
+    in_nm = _median_below(lever, _MIN_LEVER_MM)
     if in_nm and not labelled_nm:
         warnings.warn(KineticsWarning(
             f"{where + ': ' if where else ''}force plate {plate.number}: the moment "
@@ -488,3 +503,21 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
             f"pressure would stay within {float(np.nanmedian(lever)):.2f} mm of the "
             "transducer on every loaded frame): they are read as N.m"), stacklevel=3)
     return 1000.0 if in_nm else 1.0
+
+
+def _median_below(values: Array, limit: float) -> bool:
+    """``float(np.nanmedian(values)) < limit``, from two counts where they settle it.
+
+    With ``v`` valid (not NaN) values of which ``b`` are below ``limit``, the median (the
+    middle value, or the mean of the two middle ones) is below when ``b > v // 2`` (every
+    middle value below) and not below when ``b < (v + 1) // 2`` (a middle value at or
+    above); otherwise (an even ``v`` and ``b = v / 2``, or no valid value) the median
+    itself decides."""
+    v = values.size - int(np.count_nonzero(np.isnan(values)))
+    with np.errstate(invalid="ignore"):
+        b = int(np.count_nonzero(values < limit))
+    if v and b > v // 2:
+        return True
+    if v and b < (v + 1) // 2:
+        return False
+    return float(np.nanmedian(values)) < limit
