@@ -49,6 +49,8 @@ __all__ = [
     "plateau_samples",
     "saturated_samples",
     "saturated_runs",
+    "ChannelExtremes",
+    "EXTREME_BLOCK",
     "unread_plates",
 ]
 
@@ -354,17 +356,26 @@ def converter_limits(
     return rails
 
 
-#: Samples per block of :class:`_Extremes` (the blocks' extremes cost about what the
-#: channels' do, and say where a channel's extreme can be).
-_BLOCK = 256
+#: Samples per block of :class:`ChannelExtremes` (the blocks' extremes cost about what
+#: the channels' do, and say where a channel's extreme can be).
+EXTREME_BLOCK = 256
 
 
-class _Extremes(NamedTuple):
-    """Each column's largest and smallest value, NaN left out (``-inf`` and ``inf`` for a
-    column of NaN only), which columns hold a NaN, and the extremes of each block of
-    :data:`_BLOCK` samples (``bmax``, ``bmin``: (n // _BLOCK, k); NaN in a block holding
-    a NaN), so that the samples at a channel's extreme are looked for in the blocks that
-    reach it only (:meth:`at`)."""
+class ChannelExtremes(NamedTuple):
+    """Each channel's largest and smallest sample and where to look for them.
+
+    Attributes
+    ----------
+    hi, lo : ndarray, shape (n_channels,)
+        The largest and smallest sample, NaN left out (``-inf`` and ``inf`` for a channel
+        of NaN only).
+    nan : ndarray of bool, shape (n_channels,)
+        The channel holds a NaN.
+    bmax, bmin : ndarray, shape (n_samples // EXTREME_BLOCK, n_channels)
+        The extremes of each whole block of :data:`EXTREME_BLOCK` samples from the first
+        (NaN in a block holding a NaN): the samples at a channel's extreme are looked for
+        in the blocks that reach it only (:meth:`at`).
+    """
 
     hi: NDArray[np.float64]
     lo: NDArray[np.float64]
@@ -373,11 +384,18 @@ class _Extremes(NamedTuple):
     bmin: NDArray[np.float64]
 
     @classmethod
-    def of(cls, x: NDArray[np.float64]) -> _Extremes:
-        nb = x.shape[0] // _BLOCK
-        blocks = x[: nb * _BLOCK].reshape(nb, _BLOCK, x.shape[1])  # a view
-        tail = x[nb * _BLOCK :]
-        bmax, bmin = blocks.max(axis=1), blocks.min(axis=1)
+    def of(cls, x: NDArray[np.float64]) -> ChannelExtremes:
+        """The extremes of samples ``x`` (n_samples, n_channels)."""
+        nb = x.shape[0] // EXTREME_BLOCK
+        blocks = x[: nb * EXTREME_BLOCK].reshape(nb, EXTREME_BLOCK, x.shape[1])  # a view
+        return cls.from_blocks(x, blocks.max(axis=1), blocks.min(axis=1))
+
+    @classmethod
+    def from_blocks(cls, x: NDArray[np.float64], bmax: NDArray[np.float64],
+                    bmin: NDArray[np.float64]) -> ChannelExtremes:
+        """The extremes of samples ``x`` from its whole blocks' extremes, already taken
+        (``bmax``, ``bmin``); the samples after the last whole block are read here."""
+        tail = x[bmax.shape[0] * EXTREME_BLOCK :]
         # the NaN-propagating reductions (fast); the NaN-skipping ones for the columns
         # that hold a NaN only
         hi = np.maximum(bmax.max(axis=0, initial=-np.inf), tail.max(axis=0, initial=-np.inf))
@@ -389,17 +407,17 @@ class _Extremes(NamedTuple):
         return cls(hi, lo, nan, bmax, bmin)
 
     def at(self, x: NDArray[np.float64], j: int, high: bool) -> NDArray[np.int64]:
-        """Indices of the samples of column ``j`` at its maximum (``high``) or minimum,
-        in order."""
+        """Indices of the samples of column ``j`` of ``x`` (the samples these are the
+        extremes of) at its maximum (``high``) or minimum, in order."""
         ext = self.hi[j] if high else self.lo[j]
         col = x[:, j]
         if self.nan[j]:
             return np.flatnonzero(col == ext)
-        nb = self.bmax.shape[0]
+        nb, size = self.bmax.shape[0], EXTREME_BLOCK
         reach = np.flatnonzero((self.bmax if high else self.bmin)[:, j] == ext)
-        inner = col[: nb * _BLOCK].reshape(nb, _BLOCK)[reach] == ext
-        idx = (reach[:, None] * _BLOCK + np.arange(_BLOCK)[None, :])[inner]
-        return np.concatenate([idx, nb * _BLOCK + np.flatnonzero(col[nb * _BLOCK :] == ext)])
+        inner = col[: nb * size].reshape(nb, size)[reach] == ext
+        idx = (reach[:, None] * size + np.arange(size)[None, :])[inner]
+        return np.concatenate([idx, nb * size + np.flatnonzero(col[nb * size :] == ext)])
 
 
 def _mask_runs(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
@@ -430,11 +448,11 @@ def _runs_mask(runs: NDArray[np.int64], shape: tuple[int, ...]) -> NDArray[np.bo
 
 
 def _clipped_mask(x: NDArray[np.float64], limits: NDArray[Any] | None, min_run: int,
-                  extremes: _Extremes | None = None,
+                  extremes: ChannelExtremes | None = None,
                   ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """:func:`clipped_samples` of the channels that can hold a clipped sample: their
     columns ``cols`` and the (n, len(cols)) mask (every other channel holds none);
-    ``extremes``: the columns' :class:`_Extremes`, when already known."""
+    ``extremes``: the columns' :class:`ChannelExtremes`, when already known."""
     none = (np.zeros(0, dtype=np.int64), np.zeros((x.shape[0], 0), dtype=bool))
     if limits is None or x.shape[0] < min_run:
         return none
@@ -443,7 +461,7 @@ def _clipped_mask(x: NDArray[np.float64], limits: NDArray[Any] | None, min_run: 
     known = np.isfinite(lim).all(axis=1)
     if not known.any():
         return none
-    ex = _Extremes.of(x) if extremes is None else extremes
+    ex = ChannelExtremes.of(x) if extremes is None else extremes
     hi, lo, nan = ex.hi, ex.lo, ex.nan
     with np.errstate(invalid="ignore"):
         # a channel whose samples all stay inside its rails holds no clipped sample: one
@@ -508,14 +526,14 @@ PLATEAU_MIN_S = 0.005
 
 
 def _plateau_runs(x: NDArray[np.float64], rate: float,
-                  extremes: _Extremes | None = None) -> NDArray[np.int64]:
+                  extremes: ChannelExtremes | None = None) -> NDArray[np.int64]:
     """:func:`plateau_samples` as ``(channel, first, last)`` runs; ``extremes``: the
-    columns' :class:`_Extremes`, when already known."""
+    columns' :class:`ChannelExtremes`, when already known."""
     found: list[tuple[int, int, int]] = []
     min_run = max(PLATEAU_MIN_SAMPLES, int(np.ceil(PLATEAU_MIN_S * max(rate, 0.0))))
     if x.shape[0] < min_run:
         return np.zeros((0, 3), dtype=np.int64)
-    ex = _Extremes.of(x) if extremes is None else extremes
+    ex = ChannelExtremes.of(x) if extremes is None else extremes
     hi, lo = ex.hi, ex.lo
     for j in range(x.shape[1]):
         span = hi[j] - lo[j]
@@ -568,16 +586,18 @@ def plateau_samples(values: NDArray[Any], rate: float) -> NDArray[np.bool_]:
 
 
 def saturated_runs(values: NDArray[Any], limits: NDArray[Any] | None,
-                   rate: float) -> NDArray[np.int64]:
+                   rate: float, extremes: ChannelExtremes | None = None,
+                   ) -> NDArray[np.int64]:
     """:func:`saturated_samples` as runs: ``(channel, first, last)`` (0-based samples,
     ``last`` included) of each run of clipped samples, shape (m, 3); a run at a rail and
     a plateau may overlap. Each channel's maximum and minimum are taken once for both
-    rules, and no (n_samples, n_channels) mask is built unless a channel reaches a rail.
+    rules (``extremes``: :meth:`ChannelExtremes.of` ``values``, when already taken), and
+    no (n_samples, n_channels) mask is built unless a channel reaches a rail.
     """
     x = np.asarray(values, dtype=np.float64)
     if not x.size:
         return np.zeros((0, 3), dtype=np.int64)
-    ext = _Extremes.of(x)
+    ext = ChannelExtremes.of(x) if extremes is None else extremes
     cols, mask = _clipped_mask(x, limits, 3, ext)
     clipped = _mask_runs(mask)
     clipped[:, 0] = cols[clipped[:, 0]]

@@ -18,6 +18,7 @@ Everything here is measured against the ground reaction forces Nexus stores
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from collections.abc import Sequence
 
@@ -27,6 +28,8 @@ from numpy.typing import NDArray
 from ..errors import InvalidFileError, KineticsWarning
 from ..io.analog import (
     CHANNELS_PER_TYPE,
+    EXTREME_BLOCK,
+    ChannelExtremes,
     ForcePlate,
     saturated_runs,
 )
@@ -226,12 +229,15 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
 
 
 def _saturated(ch: Array, limits: Array | None, spf: int,
-               n_frames: int, analog_rate: float = 0.0) -> NDArray[np.bool_]:
-    """Frames holding a clipped sample (:func:`gaitangles.io.analog.saturated_samples`)."""
+               n_frames: int, analog_rate: float = 0.0,
+               extremes: ChannelExtremes | None = None) -> NDArray[np.bool_]:
+    """Frames holding a clipped sample (:func:`gaitangles.io.analog.saturated_samples`;
+    ``extremes``: the channels' :class:`~gaitangles.io.analog.ChannelExtremes`, when
+    already taken)."""
     out = np.zeros(n_frames, dtype=bool)
     if ch.shape[0] < 3:
         return out
-    clip = saturated_runs(ch, limits, analog_rate)
+    clip = saturated_runs(ch, limits, analog_rate, extremes)
     if clip.shape[0]:
         # every frame whose averaging window (:func:`frame_means`: the samples within
         # spf // 2 of its first sample) holds a clipped sample: a run of samples
@@ -247,6 +253,101 @@ def _saturated(ch: Array, limits: Array | None, spf: int,
         np.add.at(edges, last[keep] + 1, -1)
         out = np.cumsum(edges[:-1]) > 0
     return out
+
+
+#: About how many samples of a plate's channels :func:`_sample_pass` holds at a time
+#: (6 channels: 200 kB, in a core's cache).
+_CHUNK_SAMPLES: int = 4096
+
+
+@dataclasses.dataclass(frozen=True)
+class _SamplePass:
+    """What :func:`_sample_pass` finds in one pass over a plate's channels."""
+
+    means: Array | None  # (n_frames, k): frame_means of the channels
+    extremes: ChannelExtremes
+    #: (samples loaded, their lever arms not NaN, those below _MIN_LEVER_MM), type 2
+    lever: tuple[int, int, int] | None
+
+
+def _sample_pass(rows: Array, spf: int, n_frames: int, means: bool = True,
+                 lever_force: float | None = None) -> _SamplePass:
+    """One pass over a plate's channels ``rows`` (n_samples, k; a row-major view of the
+    analog block), a few thousand samples at a time laid out column-major in a buffer
+    that stays in cache, for everything the plate's reaction reads from its samples:
+
+    * their frame means, :func:`frame_means`'s figures bit for bit: each frame's
+      ``np.add.reduceat`` block is the same block of the same samples (the last one
+      before the trial's end, which :func:`frame_means` sums row by row, is summed so);
+    * their extremes (:class:`~gaitangles.io.analog.ChannelExtremes`), block by block;
+    * with ``lever_force``, :func:`moment_scale`'s counts: the samples whose
+      |Fz| (channel 3) is above it, their lever arms ``hypot(Mx, My) / |Fz|``
+      (channels 4, 5) that are not NaN and those below :data:`_MIN_LEVER_MM`.
+
+    One read of the samples instead of a column-major copy of them and a pass for each.
+    """
+    n, k = rows.shape
+    spf = max(int(spf), 1)
+    half = spf // 2
+    width = 2 * half + 1
+    size = EXTREME_BLOCK
+    nb = n // size
+    bmax, bmin = np.empty((nb, k)), np.empty((nb, k))
+    out = np.full((n_frames, k), np.nan) if means else None
+    # window i: samples i*spf - half ... i*spf + half (2*half + 1 of them), cut at the ends
+    lo = np.arange(n_frames) * spf - half
+    inner = (lo >= 0) & (lo + width <= n)
+    idx = np.flatnonzero(inner)
+    i0, i1 = (int(idx[0]), int(idx[-1]) + 1) if idx.size else (0, 0)
+    step = math.lcm(size, spf)
+    step *= max(1, _CHUNK_SAMPLES // step)  # whole blocks and whole frames per chunk
+    buf = np.empty((min(step + width, n), k), order="F")
+    loaded = valid = below = 0
+    for s0 in range(0, n, step):
+        s1 = min(s0 + step, n)
+        b0, b1 = max(s0 - half, 0), min(s1 + half + 1, n)
+        view = buf[: b1 - b0]
+        view[...] = rows[b0:b1]
+        off = s0 - b0
+        whole = (s1 - s0) // size
+        if whole:
+            blocks = view[off : off + whole * size].reshape(whole, size, k)  # a view
+            blocks.max(axis=1, out=bmax[s0 // size : s0 // size + whole])
+            blocks.min(axis=1, out=bmin[s0 // size : s0 // size + whole])
+        # the inner frames whose first sample lies in s0..s1 - 1
+        f0, f1 = max(s0 // spf, i0), min(-(-s1 // spf), i1)
+        if out is not None and f1 > f0:
+            st = np.arange(f0, f1) * spf - half - b0
+            # every block ends spf samples after it starts (the buffer may run on)
+            cuts = st if st[-1] + spf == view.shape[0] else np.append(st, st[-1] + spf)
+            sums = np.add.reduceat(view, cuts, axis=0)[: st.size]
+            if width > spf:
+                sums += view[st + spf]
+            out[f0:f1] = sums / float(width)
+        if lever_force is not None:
+            part = view[off : off + s1 - s0]
+            fz = np.abs(part[:, 2])
+            with np.errstate(invalid="ignore"):
+                on = fz > lever_force
+            loaded += int(np.count_nonzero(on))
+            lever = np.hypot(part[on, 3], part[on, 4]) / fz[on]
+            valid += lever.size - int(np.count_nonzero(np.isnan(lever)))
+            with np.errstate(invalid="ignore"):
+                below += int(np.count_nonzero(lever < _MIN_LEVER_MM))
+    if out is not None:
+        if i1 > i0 and n - int(lo[i1 - 1]) != spf:
+            # frame_means' last block ran to the trial's end and was summed row by row
+            a = int(lo[i1 - 1])
+            last = np.ascontiguousarray(rows[a : a + spf]).sum(axis=0)
+            if width > spf:
+                last += rows[a + spf]
+            out[i1 - 1] = last / float(width)
+        for i in np.flatnonzero(~inner):
+            a, b = max(int(lo[i]), 0), min(int(lo[i]) + width, n)
+            if b > a:
+                out[i] = np.ascontiguousarray(rows[a:b]).mean(axis=0)
+    return _SamplePass(means=out, extremes=ChannelExtremes.from_blocks(rows, bmax, bmin),
+                       lever=(loaded, valid, below) if lever_force is not None else None)
 
 
 def _column_major(a: Array, chunk: int = 4096) -> Array:
@@ -286,7 +387,6 @@ def ground_reaction(
     limits: Array | None = None,
     analog_rate: float = 0.0,
     moment_scale: float = 1.0,
-    channels: Array | None = None,
 ) -> PlateReaction:
     """One plate's ground reaction at the video frames, in lab coordinates.
 
@@ -311,28 +411,35 @@ def ground_reaction(
     moment_scale : float
         Factor that takes the moment channels (types 2 and 4) to N.mm
         (:func:`moment_scale`: 1000 for channels in N.m).
-    channels : ndarray, shape (n_samples, 6 or 8), optional
-        The plate's channels, already taken out of ``analogs`` (:func:`plate_reactions`
-        lays them out column-major once for :func:`moment_scale` and this); any memory
-        layout gives the same figures.
 
     Returns
     -------
     PlateReaction
     """
+    return _ground_reaction(plate, analogs, samples_per_frame, n_frames, threshold, limits,
+                            analog_rate, moment_scale, None)
+
+
+def _ground_reaction(plate: ForcePlate, analogs: Array, samples_per_frame: int,
+                     n_frames: int, threshold: float, limits: Array | None,
+                     analog_rate: float, moment_scale: float,
+                     sp: _SamplePass | None) -> PlateReaction:
+    """:func:`ground_reaction`, ``sp``: the plate's :func:`_sample_pass` when already
+    made (:func:`plate_reactions` makes it once for :func:`moment_scale` and this)."""
     rows = _channels(plate, analogs)  # a view when the channels are consecutive
-    # one pass over the (row-major, all-channel) analog block to lay the plate's channels
-    # out column-major: every later pass over the samples is then contiguous (the
-    # reductions are the same, sample for sample, so the figures do not change)
-    raw = _column_major(rows) if channels is None else channels
+    if sp is None:
+        # one pass over the (row-major, all-channel) analog block, in cache-sized pieces:
+        # the frame means and extremes of the channels (a type 1 plate's means are of
+        # its wrench, per sample, below)
+        sp = _sample_pass(rows, samples_per_frame, n_frames, means=plate.type != 1)
     lim = None
     if limits is not None and np.shape(limits)[0] >= max(plate.channels):
         lim = np.asarray(limits)[np.asarray(plate.channels) - 1]
-    sat = _saturated(raw, lim, samples_per_frame, n_frames, analog_rate)
+    sat = _saturated(rows, lim, samples_per_frame, n_frames, analog_rate, sp.extremes)
     z0, z1 = plate.zero
     zero_range = None
     if z0 >= 1 and z1 >= z0:
-        lo, hi = (z0 - 1) * samples_per_frame, min(z1 * samples_per_frame, raw.shape[0])
+        lo, hi = (z0 - 1) * samples_per_frame, min(z1 * samples_per_frame, rows.shape[0])
         zero_range = (lo, hi) if hi > lo else None
     if plate.type == 1:
         # type 1 channels are not linear in the wrench (they hold the CoP): per sample
@@ -343,7 +450,8 @@ def ground_reaction(
         fm = frame_means(wrench, samples_per_frame, n_frames)
     else:
         # types 2-4 are linear in the channels: average the channels to frames first
-        ch = frame_means(raw, samples_per_frame, n_frames)
+        assert sp.means is not None
+        ch = sp.means
         if zero_range is not None:
             ch = ch - np.asarray(rows[zero_range[0] : zero_range[1]]).mean(axis=0)
         force, moment, h = plate_wrench(plate, analogs, ch)
@@ -406,15 +514,15 @@ def plate_reactions(
         if p.type not in CHANNELS_PER_TYPE:
             continue
         check_horizontal(p)
-        # the plate's channels laid out column-major once, for both passes over them
-        # (type 4's moments go through the calibration's matrix product: from the rows)
-        ch = _column_major(_channels(p, analogs))
-        scale = (moment_scale(p, analogs, units, threshold, where,
-                              channels=ch if p.type == 2 else None)
+        # one pass over the plate's samples for its reaction and (type 2) the counts
+        # moment_scale decides on (type 4's moments go through the calibration's
+        # matrix product: moment_scale takes them from the rows)
+        sp = _sample_pass(_channels(p, analogs), spf, n_frames, means=p.type != 1,
+                          lever_force=10.0 * threshold if p.type == 2 else None)
+        scale = (moment_scale(p, analogs, units, threshold, where, lever_counts=sp.lever)
                  if p.type in (2, 4) else 1.0)
-        out.append(ground_reaction(p, analogs, spf, n_frames, threshold, limits,
-                                   analog_rate=analog_rate, moment_scale=scale,
-                                   channels=ch))
+        out.append(_ground_reaction(p, analogs, spf, n_frames, threshold, limits,
+                                    analog_rate, scale, sp))
     return out
 
 
@@ -456,7 +564,7 @@ _MIN_LEVER_MM: float = 1.0
 
 def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
                  threshold: float = DEFAULT_THRESHOLD, where: str = "",
-                 channels: Array | None = None) -> float:
+                 lever_counts: tuple[int, int, int] | None = None) -> float:
     """The factor that takes a type 2 or 4 plate's moment channels to N.mm: 1 or 1000.
 
     The unit words of real files cannot be trusted: Vicon Workstation's files
@@ -468,8 +576,10 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     below :data:`_MIN_LEVER_MM` over the loaded frames is N.m (1000 times smaller). A
     plate that is never loaded keeps what its units say.
 
-    ``channels`` (n_samples, 6 or 8): the plate's channels already taken out of
-    ``analogs`` (any memory layout), used for a type 2 plate.
+    ``lever_counts`` (type 2): the samples loaded (|Fz| above ``10 * threshold``), their
+    lever arms that are not NaN and those below :data:`_MIN_LEVER_MM`, when already
+    counted (:func:`plate_reactions`' one pass over the samples): the median is then
+    taken only when the counts do not settle it, or for the warning's figure.
 
     Warns
     -----
@@ -483,8 +593,13 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     ch = _channels(plate, analogs) if max(plate.channels) <= n_ch else None
     if ch is None:
         return 1.0
-    if channels is not None and plate.type == 2:
-        ch = channels
+    if lever_counts is not None and plate.type == 2:
+        n_loaded, valid, below = lever_counts
+        if n_loaded < 5:
+            return 1000.0 if labelled_nm else 1.0
+        decided = _median_below_counts(valid, below)
+        if decided is not None and (labelled_nm or not decided):
+            return 1000.0 if decided else 1.0
     if plate.type == 4 and plate.cal_matrix is not None:
         ch = ch @ np.asarray(plate.cal_matrix, dtype=np.float64).T
     f, m = ch[:, :3], ch[:, 3:6]
@@ -516,8 +631,15 @@ def _median_below(values: Array, limit: float) -> bool:
     v = values.size - int(np.count_nonzero(np.isnan(values)))
     with np.errstate(invalid="ignore"):
         b = int(np.count_nonzero(values < limit))
-    if v and b > v // 2:
+    decided = _median_below_counts(v, b)
+    return float(np.nanmedian(values)) < limit if decided is None else decided
+
+
+def _median_below_counts(valid: int, below: int) -> bool | None:
+    """:func:`_median_below` from its two counts: ``valid`` values, ``below`` of them
+    below the limit; None when the median itself must decide."""
+    if valid and below > valid // 2:
         return True
-    if v and b < (v + 1) // 2:
+    if valid and below < (valid + 1) // 2:
         return False
-    return float(np.nanmedian(values)) < limit
+    return None
