@@ -358,7 +358,7 @@ def converter_limits(
 
 #: Samples per block of :class:`ChannelExtremes` (the blocks' extremes cost about what
 #: the channels' do, and say where a channel's extreme can be).
-EXTREME_BLOCK = 256
+EXTREME_BLOCK = 128
 
 
 class ChannelExtremes(NamedTuple):
@@ -405,6 +405,11 @@ class ChannelExtremes(NamedTuple):
             hi[j] = np.nanmax(x[:, j], initial=-np.inf)
             lo[j] = np.nanmin(x[:, j], initial=np.inf)
         return cls(hi, lo, nan, bmax, bmin)
+
+    def columns(self, idx: NDArray[np.int64]) -> ChannelExtremes:
+        """The extremes of columns ``idx`` only (in that order)."""
+        return ChannelExtremes(self.hi[idx], self.lo[idx], self.nan[idx], self.bmax[:, idx],
+                               self.bmin[:, idx])
 
     def at(self, x: NDArray[np.float64], j: int, high: bool) -> NDArray[np.int64]:
         """Indices of the samples of column ``j`` of ``x`` (the samples these are the

@@ -266,23 +266,37 @@ class _SamplePass:
 
     means: Array | None  # (n_frames, k): frame_means of the channels
     extremes: ChannelExtremes
-    #: (samples loaded, their lever arms not NaN, those below _MIN_LEVER_MM), type 2
-    lever: tuple[int, int, int] | None
+    #: per (Fz, Mx, My) columns asked about: (samples loaded, their lever arms not NaN,
+    #: those below _MIN_LEVER_MM)
+    lever: list[tuple[int, int, int]]
+
+    def columns(self, idx: NDArray[np.int64], lever: int | None) -> _SamplePass:
+        """The pass of columns ``idx`` only, with the counts of lever ``lever``."""
+        # a run of columns is a view (the same figures as a copy)
+        cols: NDArray[np.int64] | slice = idx
+        if idx.size and (np.diff(idx) == 1).all():
+            cols = slice(int(idx[0]), int(idx[-1]) + 1)
+        return _SamplePass(None if self.means is None else self.means[:, cols],
+                           self.extremes.columns(idx),
+                           [] if lever is None else [self.lever[lever]])
 
 
 def _sample_pass(rows: Array, spf: int, n_frames: int, means: bool = True,
-                 lever_force: float | None = None) -> _SamplePass:
-    """One pass over a plate's channels ``rows`` (n_samples, k; a row-major view of the
-    analog block), a few thousand samples at a time laid out column-major in a buffer
-    that stays in cache, for everything the plate's reaction reads from its samples:
+                 lever_force: float | None = None,
+                 levers: Sequence[tuple[int, int, int]] = ((2, 3, 4),)) -> _SamplePass:
+    """One pass over channels ``rows`` (n_samples, k; a row-major view of the analog
+    block: one plate's, or several plates' at once), a few thousand samples at a time
+    laid out column-major in a buffer that stays in cache, for everything the plates'
+    reactions read from their samples:
 
     * their frame means, :func:`frame_means`'s figures bit for bit: each frame's
       ``np.add.reduceat`` block is the same block of the same samples (the last one
       before the trial's end, which :func:`frame_means` sums row by row, is summed so);
     * their extremes (:class:`~gaitangles.io.analog.ChannelExtremes`), block by block;
-    * with ``lever_force``, :func:`moment_scale`'s counts: the samples whose
-      |Fz| (channel 3) is above it, their lever arms ``hypot(Mx, My) / |Fz|``
-      (channels 4, 5) that are not NaN and those below :data:`_MIN_LEVER_MM`.
+    * with ``lever_force``, :func:`moment_scale`'s counts for each ``(Fz, Mx, My)``
+      triple of columns in ``levers`` (a type 2 plate's third to fifth channels): the
+      samples whose |Fz| is above it, their lever arms ``hypot(Mx, My) / |Fz|`` that
+      are not NaN and those below :data:`_MIN_LEVER_MM`.
 
     One read of the samples instead of a column-major copy of them and a pass for each.
     """
@@ -302,7 +316,7 @@ def _sample_pass(rows: Array, spf: int, n_frames: int, means: bool = True,
     step = math.lcm(size, spf)
     step *= max(1, _CHUNK_SAMPLES // step)  # whole blocks and whole frames per chunk
     buf = np.empty((min(step + width, n), k), order="F")
-    loaded = valid = below = 0
+    counts = np.zeros((len(levers) if lever_force is not None else 0, 3), dtype=np.int64)
     for s0 in range(0, n, step):
         s1 = min(s0 + step, n)
         b0, b1 = max(s0 - half, 0), min(s1 + half + 1, n)
@@ -324,16 +338,15 @@ def _sample_pass(rows: Array, spf: int, n_frames: int, means: bool = True,
             if width > spf:
                 sums += view[st + spf]
             out[f0:f1] = sums / float(width)
-        if lever_force is not None:
+        for j, (cz, cx, cy) in enumerate(levers if lever_force is not None else ()):
             part = view[off : off + s1 - s0]
-            fz = np.abs(part[:, 2])
+            fz = np.abs(part[:, cz])
             with np.errstate(invalid="ignore"):
                 on = fz > lever_force
-            loaded += int(np.count_nonzero(on))
-            lever = np.hypot(part[on, 3], part[on, 4]) / fz[on]
-            valid += lever.size - int(np.count_nonzero(np.isnan(lever)))
+            lever = np.hypot(part[:, cx][on], part[:, cy][on]) / fz[on]
             with np.errstate(invalid="ignore"):
-                below += int(np.count_nonzero(lever < _MIN_LEVER_MM))
+                counts[j] += (lever.size, lever.size - np.count_nonzero(np.isnan(lever)),
+                              np.count_nonzero(lever < _MIN_LEVER_MM))
     if out is not None:
         if i1 > i0 and n - int(lo[i1 - 1]) != spf:
             # frame_means' last block ran to the trial's end and was summed row by row
@@ -347,7 +360,35 @@ def _sample_pass(rows: Array, spf: int, n_frames: int, means: bool = True,
             if b > a:
                 out[i] = np.ascontiguousarray(rows[a:b]).mean(axis=0)
     return _SamplePass(means=out, extremes=ChannelExtremes.from_blocks(rows, bmax, bmin),
-                       lever=(loaded, valid, below) if lever_force is not None else None)
+                       lever=[(int(a), int(b), int(c)) for a, b, c in counts])
+
+
+def _joint_pass(plates: Sequence[ForcePlate], analogs: Array, spf: int, n_frames: int,
+                threshold: float) -> list[_SamplePass | None]:
+    """:func:`_sample_pass` of every plate's channels in one pass over the analog block
+    when the plates' channels are one run of columns (Vicon's 6 or 8 a plate, plate
+    after plate): each row of samples is read once for all plates. None for each plate
+    when they are not (each then makes its own pass), or for a plate whose channels do
+    not exist (:func:`_channels` refuses it in its turn)."""
+    n_ch = analogs.shape[1]
+    idx = [np.asarray(p.channels, dtype=np.int64) - 1 for p in plates]
+    good = [bool(i.size and i.min() >= 0 and i.max() < n_ch) for i in idx]
+    cols = sorted({int(c) for i, g in zip(idx, good, strict=True) if g for c in i})
+    if not cols or cols[-1] - cols[0] + 1 != len(cols):
+        return [None] * len(plates)
+    c0 = cols[0]
+    levers = [(int(i[2]) - c0, int(i[3]) - c0, int(i[4]) - c0)
+              for p, i, g in zip(plates, idx, good, strict=True) if g and p.type == 2]
+    sp = _sample_pass(np.asarray(analogs[:, c0 : cols[-1] + 1], dtype=np.float64), spf,
+                      n_frames, means=True, lever_force=10.0 * threshold, levers=levers)
+    out: list[_SamplePass | None] = []
+    k = 0
+    for p, i, g in zip(plates, idx, good, strict=True):
+        lever = None
+        if g and p.type == 2:
+            lever, k = k, k + 1
+        out.append(sp.columns(i - c0, lever) if g else None)
+    return out
 
 
 def _column_major(a: Array, chunk: int = 4096) -> Array:
@@ -448,6 +489,7 @@ def _ground_reaction(plate: ForcePlate, analogs: Array, samples_per_frame: int,
         if zero_range is not None:
             wrench = wrench - wrench[zero_range[0] : zero_range[1]].mean(axis=0)
         fm = frame_means(wrench, samples_per_frame, n_frames)
+        f, m = fm[:, :3], fm[:, 3:]
     else:
         # types 2-4 are linear in the channels: average the channels to frames first
         assert sp.means is not None
@@ -455,8 +497,7 @@ def _ground_reaction(plate: ForcePlate, analogs: Array, samples_per_frame: int,
         if zero_range is not None:
             ch = ch - np.asarray(rows[zero_range[0] : zero_range[1]]).mean(axis=0)
         force, moment, h = plate_wrench(plate, analogs, ch)
-        fm = np.hstack([force, moment * moment_scale if moment_scale != 1.0 else moment])
-    f, m = fm[:, :3], fm[:, 3:]
+        f, m = force, moment * moment_scale if moment_scale != 1.0 else moment
     R, centre = plate_axes(plate.corners)
     o = np.asarray(plate.origin, dtype=np.float64)
     if plate.type in (2, 4):
@@ -510,16 +551,18 @@ def plate_reactions(
     """
     spf = int(round(analog_rate / rate)) if rate > 0 else 1
     out = []
-    for p in plates:
-        if p.type not in CHANNELS_PER_TYPE:
-            continue
+    used = [p for p in plates if p.type in CHANNELS_PER_TYPE]
+    # one pass over the samples for every plate's reaction and (type 2) the counts
+    # moment_scale decides on (type 4's moments go through the calibration's matrix
+    # product: moment_scale takes them from the rows)
+    passes = _joint_pass(used, analogs, spf, n_frames, threshold)
+    for p, joint in zip(used, passes, strict=True):
         check_horizontal(p)
-        # one pass over the plate's samples for its reaction and (type 2) the counts
-        # moment_scale decides on (type 4's moments go through the calibration's
-        # matrix product: moment_scale takes them from the rows)
-        sp = _sample_pass(_channels(p, analogs), spf, n_frames, means=p.type != 1,
-                          lever_force=10.0 * threshold if p.type == 2 else None)
-        scale = (moment_scale(p, analogs, units, threshold, where, lever_counts=sp.lever)
+        sp = joint if joint is not None else _sample_pass(
+            _channels(p, analogs), spf, n_frames, means=p.type != 1,
+            lever_force=10.0 * threshold if p.type == 2 else None)
+        scale = (moment_scale(p, analogs, units, threshold, where,
+                              lever_counts=sp.lever[0] if sp.lever else None)
                  if p.type in (2, 4) else 1.0)
         out.append(_ground_reaction(p, analogs, spf, n_frames, threshold, limits,
                                     analog_rate, scale, sp))
