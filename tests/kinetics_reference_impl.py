@@ -333,3 +333,125 @@ def old_plate_reactions(plates, analogs, analog_rate, rate, n_frames,  # type: i
     spf = int(round(analog_rate / rate)) if rate > 0 else 1
     return [old_ground_reaction(p, analogs, spf, n_frames, threshold, limits)
             for p in plates if p.type in CHANNELS_PER_TYPE]
+
+
+def main_nearest_foot(markers: Mapping[str, NDArray[np.float64]],
+                      ajc: Mapping[str, NDArray[np.float64]], corners: NDArray[np.float64],
+                      lo: int, hi: int) -> tuple[NDArray[np.float64], NDArray[np.str_],
+                                                 NDArray[np.str_]]:
+    """assign._nearest_foot as main 0d737b7 had it (frames lo..hi - 1, whole range)."""
+    from gaitangles.kinetics.assign import ANKLE_HEIGHT, FOOT_MARKERS, outside_distance
+
+    surface = float(np.mean(np.asarray(corners)[:, 2]))
+    best = np.full(hi - lo, np.inf)
+    name = np.full(hi - lo, "", dtype="<U8")
+    side = np.full(hi - lo, "", dtype="<U1")
+    for s in ("L", "R"):
+        points = [(s + m, markers.get(s + m)) for m in FOOT_MARKERS]
+        points.append((s + "AJC", ajc.get(s)))
+        for label, p in points:
+            if p is None:
+                continue
+            q = np.asarray(p, dtype=np.float64)[lo:hi]
+            d = outside_distance(q, corners)
+            with np.errstate(invalid="ignore"):
+                d = np.where(q[:, 2] - surface < ANKLE_HEIGHT, d, np.inf)
+            d = np.nan_to_num(d, nan=np.inf)
+            closer = d < best
+            best = np.where(closer, d, best)
+            name = np.where(closer, label, name)
+            side = np.where(closer, s, side)
+    return best, name, side
+
+
+def main_over(ajc: NDArray[np.float64], corners: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """assign._over as main 0d737b7 had it (inside_plate on every frame)."""
+    from gaitangles.kinetics.assign import ANKLE_HEIGHT, inside_plate
+
+    surface = float(np.mean(np.asarray(corners)[:, 2]))
+    with np.errstate(invalid="ignore"):
+        low = (ajc[:, 2] - surface) < ANKLE_HEIGHT
+    return inside_plate(ajc, corners) & low
+
+
+def main_clipped_samples(values: NDArray[np.float64], limits: NDArray[np.float64] | None,
+                         min_run: int = 3) -> NDArray[np.bool_]:
+    """io.analog.clipped_samples as main 0d737b7 had it."""
+    x = np.asarray(values, dtype=np.float64)
+    out = np.zeros(x.shape, dtype=bool)
+    if limits is None or x.shape[0] < min_run:
+        return out
+    lim = np.asarray(limits, dtype=np.float64)
+    tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])
+    known = np.isfinite(lim).all(axis=1)
+    with np.errstate(invalid="ignore"):
+        inside = ~known | ((x.min(axis=0) > lim[:, 0] + tol)
+                           & (x.max(axis=0) < lim[:, 1] - tol))
+        if inside.all():
+            return out
+        rails = ((x <= (lim[:, 0] + tol)) & known, (x >= (lim[:, 1] - tol)) & known)
+    for at in rails:
+        if not at.any():
+            continue
+        c = np.concatenate([np.zeros((1, x.shape[1]), dtype=np.int64),
+                            np.cumsum(at, axis=0, dtype=np.int64)])
+        full = (c[min_run:] - c[:-min_run]) == min_run
+        for k in range(min_run):
+            out[k : k + full.shape[0]] |= full
+    return out
+
+
+def main_plateau_samples(values: NDArray[np.float64], rate: float) -> NDArray[np.bool_]:
+    """io.analog.plateau_samples as main 0d737b7 had it."""
+    from gaitangles.io.analog import PLATEAU_MIN_S, PLATEAU_MIN_SAMPLES
+
+    x = np.asarray(values, dtype=np.float64)
+    out = np.zeros(x.shape, dtype=bool)
+    min_run = max(PLATEAU_MIN_SAMPLES, int(np.ceil(PLATEAU_MIN_S * max(rate, 0.0))))
+    if x.shape[0] < min_run:
+        return out
+    with np.errstate(invalid="ignore"):
+        hi = np.nanmax(x, axis=0, initial=-np.inf)
+        lo = np.nanmin(x, axis=0, initial=np.inf)
+    for j in range(x.shape[1]):
+        span = hi[j] - lo[j]
+        if not np.isfinite(span) or span <= 0:
+            continue
+        median: float | None = None
+        for ext in (hi[j], lo[j]):
+            idx = np.flatnonzero(x[:, j] == ext)
+            if idx.size < min_run:
+                continue
+            breaks = np.flatnonzero(np.diff(idx) != 1)
+            first = np.r_[0, breaks + 1]
+            last = np.r_[breaks, idx.size - 1]
+            long = last - first + 1 >= min_run
+            if not long.any():
+                continue
+            if median is None:
+                median = float(np.nanmedian(x[:, j]))
+            if abs(ext - median) <= 0.1 * span:
+                continue
+            for a, b in zip(idx[first[long]], idx[last[long]], strict=True):
+                out[a : b + 1, j] = True
+    return out
+
+
+def main_saturated_frames(ch: NDArray[np.float64], limits: NDArray[np.float64] | None,
+                          spf: int, n_frames: int, rate: float) -> NDArray[np.bool_]:
+    """forceplate._saturated as main 0d737b7 had it (from the per-sample mask)."""
+    out = np.zeros(n_frames, dtype=bool)
+    if ch.shape[0] < 3:
+        return out
+    clip = (main_clipped_samples(ch, limits) | main_plateau_samples(ch, rate)).any(axis=1)
+    if clip.any():
+        step = max(int(spf), 1)
+        half = step // 2
+        s = np.flatnonzero(clip)
+        first = -(-(s - half) // step)
+        last = (s + half) // step
+        for k in range(int((last - first).max()) + 1):
+            f = first + k
+            f = f[(f <= last) & (f >= 0) & (f < n_frames)]
+            out[f] = True
+    return out

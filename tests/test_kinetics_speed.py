@@ -192,3 +192,200 @@ def test_every_plate_type_and_zero_baseline_as_before(tmp_path, kind: int) -> No
         b = old_ground_reaction(plate, analogs, 10, 60)
         for field in ("force", "cop", "free_moment", "loaded", "saturated"):
             assert _same(getattr(a, field), getattr(b, field)), (kind, zero, field)
+
+
+# --- issue 12: the force plates and the plate assignment made faster, the same figures ---
+
+
+def _noisy_channels(rng: np.random.Generator, n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Quantised samples with runs at the rails, long plateaus at an extreme, NaN."""
+    q = float(rng.choice([0.5, 1.0, 7.0]))
+    x = np.round(rng.normal(size=(n, k)) * rng.choice([3.0, 30.0, 300.0]) / q) * q
+    lim = np.stack([np.full(k, -rng.choice([10.0, 50.0, 500.0])),
+                    np.full(k, rng.choice([10.0, 50.0, 500.0]))], axis=1)
+    lim[rng.random(k) < 0.2] = np.nan
+    if rng.random() < 0.7:
+        x = np.clip(x, lim[:, 0] - rng.random() * 1e-5, lim[:, 1])
+    for _ in range(int(rng.integers(0, 6))):
+        if n > 60:
+            j, a, run = int(rng.integers(k)), int(rng.integers(n - 50)), int(rng.integers(3, 40))
+            col = x[:, j][np.isfinite(x[:, j])]  # a channel without rails is all NaN here
+            if col.size:
+                x[a : a + run, j] = col.max() if rng.random() < 0.5 else col.min()
+    if rng.random() < 0.2:
+        x[rng.random((n, k)) < 0.02] = np.nan
+    return x, lim
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_saturation_rules_as_on_main(seed: int) -> None:
+    """clipped_samples, plateau_samples and saturated_samples give main's masks, and
+    saturated_runs exactly their runs, on channels that clip, plateau and hold NaN, in
+    both memory layouts and across the extremes' blocks."""
+    from kinetics_reference_impl import main_clipped_samples, main_plateau_samples
+
+    from gaitangles.io.analog import (
+        EXTREME_BLOCK,
+        clipped_samples,
+        plateau_samples,
+        saturated_runs,
+        saturated_samples,
+    )
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(0, 12 * EXTREME_BLOCK))
+    x, lim = _noisy_channels(rng, n, int(rng.integers(1, 8)))
+    if seed % 3 == 0:
+        x = np.asfortranarray(x)
+    if seed % 5 == 0:
+        x = np.hstack([x, x])[:, 1 : x.shape[1] + 1]  # a strided view
+        lim = np.vstack([lim, lim])[1 : x.shape[1] + 1]
+    rate = float(rng.choice([100.0, 1000.0, 2000.0]))
+    clip, plat = main_clipped_samples(x, lim), main_plateau_samples(x, rate)
+    assert np.array_equal(clipped_samples(x, lim), clip)
+    assert np.array_equal(plateau_samples(x, rate), plat)
+    assert np.array_equal(saturated_samples(x, lim, rate), clip | plat)
+    mask = np.zeros(x.shape, dtype=bool)
+    for j, a, b in saturated_runs(x, lim, rate).tolist():
+        mask[a : b + 1, j] = True
+    assert np.array_equal(mask, clip | plat)
+
+
+def test_saturation_rules_catch_something() -> None:
+    """The fuzz above is not vacuous: its channels clip and plateau."""
+    from kinetics_reference_impl import main_clipped_samples, main_plateau_samples
+
+    hits = [0, 0]
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(0, 12 * 128))
+        x, lim = _noisy_channels(rng, n, int(rng.integers(1, 8)))
+        hits[0] += bool(main_clipped_samples(x, lim).any())
+        hits[1] += bool(main_plateau_samples(x, 1000.0).any())
+    assert hits[0] >= 10 and hits[1] >= 5
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_sample_pass_is_frame_means_extremes_and_lever_counts(seed: int) -> None:
+    """The one pass over the samples gives frame_means' frames bit for bit (the trial's
+    ends and the last block included), the channels' extremes, and moment_scale's counts,
+    whatever the chunk size."""
+    from gaitangles.io.analog import ChannelExtremes
+    from gaitangles.kinetics import forceplate as fp
+
+    rng = np.random.default_rng(seed)
+    spf = int(rng.choice([1, 2, 3, 8, 9, 10, 20]))
+    n_frames = int(rng.integers(1, 400))
+    n = max(n_frames * spf + int(rng.integers(-3 * spf, 3 * spf)), 0)
+    rows = (rng.normal(size=(n, 30)) * 1e3)[:, 3:11]  # a row-major view, as analogs
+    rows[rng.random(rows.shape) < 0.01] = np.nan
+    old = fp._CHUNK_SAMPLES
+    try:
+        fp._CHUNK_SAMPLES = int(rng.choice([1, 300, 4096]))
+        sp = fp._sample_pass(rows, spf, n_frames, lever_force=500.0,
+                             levers=[(2, 3, 4), (5, 6, 7)])
+    finally:
+        fp._CHUNK_SAMPLES = old
+    assert sp.means is not None
+    assert _same(sp.means, fp.frame_means(rows, spf, n_frames))
+    want = ChannelExtremes.of(np.asfortranarray(rows))
+    for a, b in zip(sp.extremes, want, strict=True):
+        assert _same(a, b)
+    for (cz, cx, cy), got in zip([(2, 3, 4), (5, 6, 7)], sp.lever, strict=True):
+        fz = np.abs(rows[:, cz])
+        with np.errstate(invalid="ignore"):
+            on = fz > 500.0
+            lever = np.hypot(rows[on, cx], rows[on, cy]) / fz[on]
+            assert got == (int(on.sum()), int((~np.isnan(lever)).sum()),
+                           int((lever < 1.0).sum()))
+
+
+@pytest.mark.parametrize("seed", range(200))
+def test_median_below_is_the_median(seed: int) -> None:
+    """moment_scale's decision from counts is nanmedian's, ties and NaN included."""
+    from gaitangles.kinetics.forceplate import _median_below
+
+    rng = np.random.default_rng(seed)
+    v = rng.choice([0.25, 0.5, 0.9999999999999999, 1.0, 1.0000000000000002, 3.0, np.nan],
+                   size=int(rng.integers(1, 12)))
+    v[0] = v[0] if np.isfinite(v).any() else 1.0  # all NaN: nanmedian's own warning
+    assert _median_below(v, 1.0) == (float(np.nanmedian(v)) < 1.0)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_saturated_frames_as_on_main(seed: int) -> None:
+    """The frames marked saturated from the runs are main's, from its per-sample mask."""
+    from kinetics_reference_impl import main_saturated_frames
+
+    from gaitangles.kinetics.forceplate import _saturated
+
+    rng = np.random.default_rng(100 + seed)
+    spf = int(rng.choice([1, 2, 3, 10, 20]))
+    n_frames = int(rng.integers(1, 200))
+    x, lim = _noisy_channels(rng, n_frames * spf, 6)
+    got = _saturated(x, lim, spf, n_frames, 1000.0)
+    assert np.array_equal(got, main_saturated_frames(x, lim, spf, n_frames, 1000.0))
+
+
+def test_joint_pass_is_each_plates_own() -> None:
+    """plate_reactions' one pass over every plate's channels gives what each plate's
+    ground_reaction and moment_scale give alone, on the tiled real trial with clipped
+    channels, a plateau and a NaN sample."""
+    from gaitangles.kinetics.forceplate import ground_reaction, moment_scale
+
+    t = read_trial(shared_file(REAL[2]), analogs=True)
+    assert t.analogs is not None
+    a = np.tile(t.analogs, (7, 1))
+    limits = np.stack([a.min(axis=0) - 100.0, a.max(axis=0) + 100.0], axis=1)
+    a[1000:1008, 2] = limits[2, 1]
+    a[5005:5100, 14] = a[:, 14].max()
+    a[9000, 20] = np.nan
+    n = t.n_frames * 7
+    rs = plate_reactions(t.force_plates, a, t.analog_rate, t.rate, n, limits=limits,
+                         units=t.analog_units)
+    assert sum(r.saturated.any() for r in rs) >= 2
+    for r in rs:
+        p = r.plate
+        alone = ground_reaction(p, a, 10, n, limits=limits, analog_rate=t.analog_rate,
+                                moment_scale=moment_scale(p, a, t.analog_units))
+        for field in ("force", "cop", "free_moment", "loaded", "saturated"):
+            assert _same(getattr(r, field), getattr(alone, field)), (p.number, field)
+
+
+@pytest.mark.parametrize("rel", ["openma-data/plugingait/PiGKadMed_Motion2.c3d",
+                                 "gaitalytics/test_small.c3d",
+                                 "pyCGM/Test_Files/Movement_trial.c3d"])
+def test_plate_geometry_on_fewer_frames_as_on_main(rel: str) -> None:
+    """The ankle over a plate (asked near the plate's box only) and the foot markers'
+    distances (on the strikes' frames only) are main's, frame for frame, with markers
+    lifted above ANKLE_HEIGHT and lost on some frames (main's quirk kept: a marker too
+    high is the largest float away, a lost one infinitely far)."""
+    from kinetics_reference_impl import main_nearest_foot, main_over
+
+    from gaitangles.kinetics.assign import _nearest_foot, _over
+    from gaitangles.kinetics.dynamics import leg_geometry
+
+    t = read_trial(shared_file(rel), analogs=True)
+    rng = np.random.default_rng(3)
+    lifted, lost = rng.random(t.n_frames) < 0.2, rng.random(t.n_frames) < 0.1
+    markers = {}
+    for name, v in t.markers.items():
+        v = np.array(v)
+        if name[1:] in ("HEE", "TOE", "ANK", "FOO", "FOP", "FOA", "FOL", "TIO", "TIA", "TIL",
+                        "TIP"):
+            v[lifted, 2] += 350.0
+            v[lost, 0] = np.nan  # seen from above, nowhere
+        markers[name] = v
+    quirks = [False, False]
+    ajc = {s: leg_geometry(markers, s)["ajc"] for s in "LR"}
+    frames = np.sort(rng.choice(t.n_frames, size=t.n_frames // 3, replace=False))
+    for p in t.force_plates:
+        for s in "LR":
+            assert np.array_equal(_over(ajc[s], p.corners), main_over(ajc[s], p.corners))
+        best, name, side = _nearest_foot(markers, ajc, p.corners, frames)
+        b0, n0, s0 = main_nearest_foot(markers, ajc, p.corners, 0, t.n_frames)
+        assert _same(best, b0[frames]) and (name == n0[frames]).all()
+        assert (side == s0[frames]).all()
+        quirks[0] |= bool((b0 == np.finfo(np.float64).max).any())
+        quirks[1] |= bool(np.isinf(b0).any())
+    assert quirks == [True, True]
