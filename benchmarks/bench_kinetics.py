@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/bench_kinetics.py [--frames real 10000 100000] [--repeat 5] [--cpu]
-        [--no-kinetics]
+        [--no-kinetics] [--parts]
 
 The input is the shipped real trial (gaitangles.example_path(): 4 force plates, 1000 Hz
 analogs) with its markers and analog samples tiled to n frames (``real``: the trial's own
@@ -19,7 +19,10 @@ gap filling's ratio is ``bench_fill.py``'s). The gait cycles of the tiled events
 timed too. The last lines give each ratio's growth from the smallest to the largest
 ``--frames``: a ratio that stays flat grows as the angles do, linearly (the per-event steps
 were O(n_events^2) until issue 15 item 5: 0.73 at 10^4 frames, 3.95 at 10^5).
-``--no-kinetics`` leaves the kinetics out (the slowest row).
+``--no-kinetics`` leaves the kinetics out (the slowest row). ``--parts`` adds two of the
+kinetics' steps as rows of their own: the force plates' ground reactions
+(``plate_reactions``) and the plate assignment (``assign_contacts``, on those reactions and
+the ankle centres, computed once beforehand).
 """
 
 from __future__ import annotations
@@ -38,7 +41,10 @@ import gaitangles as ga
 from gaitangles.cycles import gait_cycles
 from gaitangles.events import trial_events
 from gaitangles.gait_params import gait_parameters
-from gaitangles.kinetics import compute_kinetics
+from gaitangles.kinetics import _model_foot_scale, compute_kinetics
+from gaitangles.kinetics.assign import assign_contacts
+from gaitangles.kinetics.dynamics import leg_geometry
+from gaitangles.kinetics.forceplate import plate_reactions
 from gaitangles.pipeline import compute_angles
 
 
@@ -78,12 +84,31 @@ def interleaved(fns: dict[str, Callable[[], Any]], repeat: int,
     return {name: float(pick(v)) for name, v in times.items()}
 
 
+def _parts(t: ga.Trial) -> dict[str, Callable[[], Any]]:
+    """plate_reactions and assign_contacts on the trial, as compute_kinetics calls them
+    (the assignment's inputs computed once here)."""
+    assert t.analogs is not None
+
+    def reactions() -> Any:
+        return plate_reactions(t.force_plates, t.analogs, t.analog_rate, t.rate,
+                               t.n_frames, limits=t.analog_limits, units=t.analog_units)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        done = reactions()
+    ajc = {s: leg_geometry(t.markers, s, _model_foot_scale(t, s))["ajc"] for s in "LR"}
+    return {"  plate reactions": reactions,
+            "  plate assignment": lambda: assign_contacts(done, t.markers, ajc)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", nargs="+", default=["real", "10000", "100000"],
                     help="frame counts, or 'real' for the shipped trial's own length")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--no-kinetics", action="store_true", help="leave the kinetics out")
+    ap.add_argument("--parts", action="store_true",
+                    help="time plate_reactions and assign_contacts as rows of their own")
     ap.add_argument("--cpu", action="store_true",
                     help="median process CPU time of the rounds instead of the best wall time")
     args = ap.parse_args()
@@ -105,6 +130,8 @@ def main() -> None:
         }
         if args.no_kinetics:
             del fns["kinetics"]
+        if args.parts:
+            fns.update(_parts(trial))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             best = interleaved(fns, args.repeat, cpu=args.cpu)
