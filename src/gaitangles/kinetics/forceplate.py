@@ -506,18 +506,23 @@ def _ground_reaction(plate: ForcePlate, analogs: Array, samples_per_frame: int,
     else:
         transducer = centre.copy()
     fz = f[:, 2]
+    # the CoP in plate axes, written where it is used (the same operations, in the same
+    # order, as the plain expressions in the comments; fewer (n, 3) temporaries)
+    local = np.empty((fz.shape[0], 3))
+    x, y = local[:, 0], local[:, 1]
     with np.errstate(invalid="ignore", divide="ignore"):
-        x = (h * f[:, 0] - m[:, 1]) / fz
-        y = (m[:, 0] + h * f[:, 1]) / fz
-    ok = np.abs(fz) > 1e-9
-    x = np.where(ok, x, np.nan)
-    y = np.where(ok, y, np.nan)
+        np.divide(h * f[:, 0] - m[:, 1], fz, out=x)  # x = (h * fx - my) / fz
+        np.divide(m[:, 0] + h * f[:, 1], fz, out=y)  # y = (mx + h * fy) / fz
+    local[np.abs(fz) <= 1e-9, :2] = np.nan  # no CoP where no vertical force
+    local[:, 2] = h
     tz = m[:, 2] - x * f[:, 1] + y * f[:, 0]
-    local = np.stack([x, y, np.full_like(x, h)], axis=1)
-    cop = transducer + _rows_times(local, R.T)
+    cop = _rows_times(local, R.T)
+    cop += transducer  # cop = transducer + local @ R.T
     # the CoP lies on the surface plane: project out any numerical offset along the normal
     n_lab = R[:, 2]
-    cop = cop - ((cop - centre) @ n_lab)[:, None] * n_lab
+    off = cop - centre
+    np.multiply((off @ n_lab)[:, None], n_lab, out=off)
+    cop -= off  # cop = cop - ((cop - centre) @ n_lab)[:, None] * n_lab
     # the channels hold the plate's reaction on the foot (a loaded AMTI plate reads a
     # negative Fz along its downward z): turning them into the lab is all it takes
     reaction = _rows_times(f, R.T)
