@@ -255,8 +255,8 @@ def _saturated(ch: Array, limits: Array | None, spf: int,
     return out
 
 
-#: About how many samples of a plate's channels :func:`_sample_pass` holds at a time
-#: (6 channels: 200 kB, in a core's cache).
+#: About how many samples :func:`_sample_pass` holds at a time (4 plates' 24 channels:
+#: 0.7 MB, in cache).
 _CHUNK_SAMPLES: int = 4096
 
 
@@ -388,20 +388,6 @@ def _joint_pass(plates: Sequence[ForcePlate], analogs: Array, spf: int, n_frames
         if g and p.type == 2:
             lever, k = k, k + 1
         out.append(sp.columns(i - c0, lever) if g else None)
-    return out
-
-
-def _column_major(a: Array, chunk: int = 4096) -> Array:
-    """A column-major copy of ``a`` (n, k), ``chunk`` rows at a time: the same values,
-    but ``numpy.asfortranarray`` of a few columns of a wide row-major block walks the
-    whole block once per column (2.5x the time at 1e6 samples of 42 channels); blocks
-    of rows read each row once while it is in cache."""
-    n = a.shape[0]
-    if n <= chunk:
-        return np.asfortranarray(a)
-    out = np.empty(a.shape, dtype=a.dtype, order="F")
-    for i in range(0, n, chunk):
-        out[i : i + chunk] = a[i : i + chunk]
     return out
 
 
