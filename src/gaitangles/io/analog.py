@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +48,9 @@ __all__ = [
     "clipped_samples",
     "plateau_samples",
     "saturated_samples",
+    "saturated_runs",
+    "ChannelExtremes",
+    "EXTREME_BLOCK",
     "unread_plates",
 ]
 
@@ -353,6 +356,142 @@ def converter_limits(
     return rails
 
 
+#: Samples per block of :class:`ChannelExtremes` (the blocks' extremes cost about what
+#: the channels' do, and say where a channel's extreme can be).
+EXTREME_BLOCK = 128
+
+
+class ChannelExtremes(NamedTuple):
+    """Each channel's largest and smallest sample and where to look for them.
+
+    Attributes
+    ----------
+    hi, lo : ndarray, shape (n_channels,)
+        The largest and smallest sample, NaN left out (``-inf`` and ``inf`` for a channel
+        of NaN only).
+    nan : ndarray of bool, shape (n_channels,)
+        The channel holds a NaN.
+    bmax, bmin : ndarray, shape (n_samples // EXTREME_BLOCK, n_channels)
+        The extremes of each whole block of :data:`EXTREME_BLOCK` samples from the first
+        (NaN in a block holding a NaN): the samples at a channel's extreme are looked for
+        in the blocks that reach it only (:meth:`at`).
+    """
+
+    hi: NDArray[np.float64]
+    lo: NDArray[np.float64]
+    nan: NDArray[np.bool_]
+    bmax: NDArray[np.float64]
+    bmin: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, x: NDArray[np.float64]) -> ChannelExtremes:
+        """The extremes of samples ``x`` (n_samples, n_channels)."""
+        nb = x.shape[0] // EXTREME_BLOCK
+        blocks = x[: nb * EXTREME_BLOCK].reshape(nb, EXTREME_BLOCK, x.shape[1])  # a view
+        return cls.from_blocks(x, blocks.max(axis=1), blocks.min(axis=1))
+
+    @classmethod
+    def from_blocks(cls, x: NDArray[np.float64], bmax: NDArray[np.float64],
+                    bmin: NDArray[np.float64]) -> ChannelExtremes:
+        """The extremes of samples ``x`` from its whole blocks' extremes, already taken
+        (``bmax``, ``bmin``); the samples after the last whole block are read here."""
+        tail = x[bmax.shape[0] * EXTREME_BLOCK :]
+        # the NaN-propagating reductions (fast); the NaN-skipping ones for the columns
+        # that hold a NaN only
+        hi = np.maximum(bmax.max(axis=0, initial=-np.inf), tail.max(axis=0, initial=-np.inf))
+        lo = np.minimum(bmin.min(axis=0, initial=np.inf), tail.min(axis=0, initial=np.inf))
+        nan = np.isnan(hi) | np.isnan(lo)
+        for j in np.flatnonzero(nan):
+            hi[j] = np.nanmax(x[:, j], initial=-np.inf)
+            lo[j] = np.nanmin(x[:, j], initial=np.inf)
+        return cls(hi, lo, nan, bmax, bmin)
+
+    def columns(self, idx: NDArray[np.int64]) -> ChannelExtremes:
+        """The extremes of columns ``idx`` only (in that order)."""
+        return ChannelExtremes(self.hi[idx], self.lo[idx], self.nan[idx], self.bmax[:, idx],
+                               self.bmin[:, idx])
+
+    def at(self, x: NDArray[np.float64], j: int, high: bool) -> NDArray[np.int64]:
+        """Indices of the samples of column ``j`` of ``x`` (the samples these are the
+        extremes of) at its maximum (``high``) or minimum, in order."""
+        ext = self.hi[j] if high else self.lo[j]
+        col = x[:, j]
+        if self.nan[j]:
+            return np.flatnonzero(col == ext)
+        nb, size = self.bmax.shape[0], EXTREME_BLOCK
+        reach = np.flatnonzero((self.bmax if high else self.bmin)[:, j] == ext)
+        inner = col[: nb * size].reshape(nb, size)[reach] == ext
+        idx = (reach[:, None] * size + np.arange(size)[None, :])[inner]
+        return np.concatenate([idx, nb * size + np.flatnonzero(col[nb * size :] == ext)])
+
+
+def _mask_runs(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """``(channel, first, last)`` of each run of True samples in a (n, k) mask, shape
+    (m, 3), channel by channel."""
+    if not mask.any():
+        return np.zeros((0, 3), dtype=np.int64)
+    pad = np.zeros((1, mask.shape[1]), dtype=np.int8)
+    d = np.diff(np.concatenate([pad, mask.astype(np.int8), pad]), axis=0).T
+    ch, first = np.nonzero(d == 1)
+    _, end = np.nonzero(d == -1)
+    return np.stack([ch, first, end - 1], axis=1).astype(np.int64)
+
+
+def _runs_mask(runs: NDArray[np.int64], shape: tuple[int, ...]) -> NDArray[np.bool_]:
+    """The (n, k) mask of ``(channel, first, last)`` runs (which may overlap)."""
+    out = np.zeros(shape, dtype=bool)
+    if runs.shape[0] <= 64:
+        for j, a, b in runs.tolist():
+            out[a : b + 1, j] = True
+        return out
+    # many runs: +1 where each starts, -1 past its end, and a running sum
+    d = np.zeros((shape[0] + 1, shape[1]), dtype=np.int32)
+    np.add.at(d, (runs[:, 1], runs[:, 0]), 1)
+    np.add.at(d, (runs[:, 2] + 1, runs[:, 0]), -1)
+    out[:] = np.cumsum(d[:-1], axis=0) > 0
+    return out
+
+
+def _clipped_mask(x: NDArray[np.float64], limits: NDArray[Any] | None, min_run: int,
+                  extremes: ChannelExtremes | None = None,
+                  ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """:func:`clipped_samples` of the channels that can hold a clipped sample: their
+    columns ``cols`` and the (n, len(cols)) mask (every other channel holds none);
+    ``extremes``: the columns' :class:`ChannelExtremes`, when already known."""
+    none = (np.zeros(0, dtype=np.int64), np.zeros((x.shape[0], 0), dtype=bool))
+    if limits is None or x.shape[0] < min_run:
+        return none
+    lim = np.asarray(limits, dtype=np.float64)
+    tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])  # < half a count up to 19-bit converters
+    known = np.isfinite(lim).all(axis=1)
+    if not known.any():
+        return none
+    ex = ChannelExtremes.of(x) if extremes is None else extremes
+    hi, lo, nan = ex.hi, ex.lo, ex.nan
+    with np.errstate(invalid="ignore"):
+        # a channel whose samples all stay inside its rails holds no clipped sample: one
+        # minimum and one maximum per channel settle most trials without the runs (a
+        # channel holding a NaN is looked at sample by sample)
+        inside = ~known | ((lo > lim[:, 0] + tol) & (hi < lim[:, 1] - tol) & ~nan)
+    cols = np.flatnonzero(~inside)
+    if not cols.size:
+        return none
+    xs, ls, ts = x[:, cols], lim[cols], tol[cols]
+    with np.errstate(invalid="ignore"):
+        rails = (xs <= (ls[:, 0] + ts), xs >= (ls[:, 1] - ts))
+    out = np.zeros(xs.shape, dtype=bool)
+    for at in rails:  # a run stays at one rail
+        if not at.any():
+            continue
+        # a sample is clipped when some window of min_run samples holding it is all at it
+        c = np.concatenate([np.zeros((1, xs.shape[1]), dtype=np.int64),
+                            np.cumsum(at, axis=0, dtype=np.int64)])
+        full = (c[min_run:] - c[:-min_run]) == min_run  # windows starting at 0..n-min_run
+        for k in range(min_run):
+            out[k : k + full.shape[0]] |= full
+    return cols, out
+
+
 def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
                     min_run: int = 3) -> NDArray[np.bool_]:
     """Samples of a clipped converter: runs of ``min_run`` or more consecutive samples at
@@ -377,28 +516,9 @@ def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
     """
     x = np.asarray(values, dtype=np.float64)
     out = np.zeros(x.shape, dtype=bool)
-    if limits is None or x.shape[0] < min_run:
-        return out
-    lim = np.asarray(limits, dtype=np.float64)
-    tol = 1e-6 * np.abs(lim[:, 1] - lim[:, 0])  # < half a count up to 19-bit converters
-    known = np.isfinite(lim).all(axis=1)
-    with np.errstate(invalid="ignore"):
-        # a channel whose samples all stay inside its rails holds no clipped sample: one
-        # minimum and one maximum per channel settle most trials without the runs
-        inside = ~known | ((x.min(axis=0) > lim[:, 0] + tol)
-                           & (x.max(axis=0) < lim[:, 1] - tol))
-        if inside.all():
-            return out
-        rails = ((x <= (lim[:, 0] + tol)) & known, (x >= (lim[:, 1] - tol)) & known)
-    for at in rails:  # a run stays at one rail
-        if not at.any():
-            continue
-        # a sample is clipped when some window of min_run samples holding it is all at it
-        c = np.concatenate([np.zeros((1, x.shape[1]), dtype=np.int64),
-                            np.cumsum(at, axis=0, dtype=np.int64)])
-        full = (c[min_run:] - c[:-min_run]) == min_run  # windows starting at 0..n-min_run
-        for k in range(min_run):
-            out[k : k + full.shape[0]] |= full
+    cols, mask = _clipped_mask(x, limits, min_run)
+    if cols.size:
+        out[:, cols] = mask
     return out
 
 
@@ -408,6 +528,41 @@ def clipped_samples(values: NDArray[Any], limits: NDArray[Any] | None,
 PLATEAU_MIN_SAMPLES = 10
 #: ... nor shorter than this many seconds.
 PLATEAU_MIN_S = 0.005
+
+
+def _plateau_runs(x: NDArray[np.float64], rate: float,
+                  extremes: ChannelExtremes | None = None) -> NDArray[np.int64]:
+    """:func:`plateau_samples` as ``(channel, first, last)`` runs; ``extremes``: the
+    columns' :class:`ChannelExtremes`, when already known."""
+    found: list[tuple[int, int, int]] = []
+    min_run = max(PLATEAU_MIN_SAMPLES, int(np.ceil(PLATEAU_MIN_S * max(rate, 0.0))))
+    if x.shape[0] < min_run:
+        return np.zeros((0, 3), dtype=np.int64)
+    ex = ChannelExtremes.of(x) if extremes is None else extremes
+    hi, lo = ex.hi, ex.lo
+    for j in range(x.shape[1]):
+        span = hi[j] - lo[j]
+        if not np.isfinite(span) or span <= 0:
+            continue
+        median: float | None = None
+        for ext, high in ((hi[j], True), (lo[j], False)):
+            idx = ex.at(x, j, high)
+            if idx.size < min_run:
+                continue
+            # runs of consecutive samples at the extreme, the long ones only
+            breaks = np.flatnonzero(np.diff(idx) != 1)
+            first = np.r_[0, breaks + 1]
+            last = np.r_[breaks, idx.size - 1]
+            long = last - first + 1 >= min_run
+            if not long.any():
+                continue
+            if median is None:  # only for a channel that holds a long run
+                median = float(np.nanmedian(x[:, j]))
+            if abs(ext - median) <= 0.1 * span:
+                continue
+            found += [(j, int(a), int(b)) for a, b in
+                      zip(idx[first[long]], idx[last[long]], strict=True)]
+    return np.array(found, dtype=np.int64).reshape(-1, 3)
 
 
 def plateau_samples(values: NDArray[Any], rate: float) -> NDArray[np.bool_]:
@@ -432,36 +587,26 @@ def plateau_samples(values: NDArray[Any], rate: float) -> NDArray[np.bool_]:
     ndarray of bool, shape (n_samples, n_channels)
     """
     x = np.asarray(values, dtype=np.float64)
-    out = np.zeros(x.shape, dtype=bool)
-    min_run = max(PLATEAU_MIN_SAMPLES, int(np.ceil(PLATEAU_MIN_S * max(rate, 0.0))))
-    if x.shape[0] < min_run:
-        return out
-    with np.errstate(invalid="ignore"):
-        hi = np.nanmax(x, axis=0, initial=-np.inf)
-        lo = np.nanmin(x, axis=0, initial=np.inf)
-    for j in range(x.shape[1]):
-        span = hi[j] - lo[j]
-        if not np.isfinite(span) or span <= 0:
-            continue
-        median: float | None = None
-        for ext in (hi[j], lo[j]):
-            idx = np.flatnonzero(x[:, j] == ext)
-            if idx.size < min_run:
-                continue
-            # runs of consecutive samples at the extreme, the long ones only
-            breaks = np.flatnonzero(np.diff(idx) != 1)
-            first = np.r_[0, breaks + 1]
-            last = np.r_[breaks, idx.size - 1]
-            long = last - first + 1 >= min_run
-            if not long.any():
-                continue
-            if median is None:  # only for a channel that holds a long run
-                median = float(np.nanmedian(x[:, j]))
-            if abs(ext - median) <= 0.1 * span:
-                continue
-            for a, b in zip(idx[first[long]], idx[last[long]], strict=True):
-                out[a : b + 1, j] = True
-    return out
+    return _runs_mask(_plateau_runs(x, rate), x.shape)
+
+
+def saturated_runs(values: NDArray[Any], limits: NDArray[Any] | None,
+                   rate: float, extremes: ChannelExtremes | None = None,
+                   ) -> NDArray[np.int64]:
+    """:func:`saturated_samples` as runs: ``(channel, first, last)`` (0-based samples,
+    ``last`` included) of each run of clipped samples, shape (m, 3); a run at a rail and
+    a plateau may overlap. Each channel's maximum and minimum are taken once for both
+    rules (``extremes``: :meth:`ChannelExtremes.of` ``values``, when already taken), and
+    no (n_samples, n_channels) mask is built unless a channel reaches a rail.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    if not x.size:
+        return np.zeros((0, 3), dtype=np.int64)
+    ext = ChannelExtremes.of(x) if extremes is None else extremes
+    cols, mask = _clipped_mask(x, limits, 3, ext)
+    clipped = _mask_runs(mask)
+    clipped[:, 0] = cols[clipped[:, 0]]
+    return np.concatenate([clipped, _plateau_runs(x, rate, ext)])
 
 
 def saturated_samples(values: NDArray[Any], limits: NDArray[Any] | None,
@@ -469,7 +614,8 @@ def saturated_samples(values: NDArray[Any], limits: NDArray[Any] | None,
     """The one saturation rule: a run at a stated converter rail
     (:func:`clipped_samples`) or a long run of one value at the channel's extreme
     (:func:`plateau_samples`)."""
-    return clipped_samples(values, limits) | plateau_samples(values, rate)
+    x = np.asarray(values, dtype=np.float64)
+    return _runs_mask(saturated_runs(x, limits, rate), x.shape)
 
 
 def analogs_from_ezc3d(ez: Any, params: Mapping[str, Mapping[str, Any]], n_frames: int,

@@ -18,6 +18,7 @@ Everything here is measured against the ground reaction forces Nexus stores
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from collections.abc import Sequence
 
@@ -27,8 +28,10 @@ from numpy.typing import NDArray
 from ..errors import InvalidFileError, KineticsWarning
 from ..io.analog import (
     CHANNELS_PER_TYPE,
+    EXTREME_BLOCK,
+    ChannelExtremes,
     ForcePlate,
-    saturated_samples,
+    saturated_runs,
 )
 
 __all__ = [
@@ -226,38 +229,165 @@ def frame_means(samples: Array, samples_per_frame: int, n_frames: int) -> Array:
 
 
 def _saturated(ch: Array, limits: Array | None, spf: int,
-               n_frames: int, analog_rate: float = 0.0) -> NDArray[np.bool_]:
-    """Frames holding a clipped sample (:func:`gaitangles.io.analog.saturated_samples`)."""
+               n_frames: int, analog_rate: float = 0.0,
+               extremes: ChannelExtremes | None = None) -> NDArray[np.bool_]:
+    """Frames holding a clipped sample (:func:`gaitangles.io.analog.saturated_samples`;
+    ``extremes``: the channels' :class:`~gaitangles.io.analog.ChannelExtremes`, when
+    already taken)."""
     out = np.zeros(n_frames, dtype=bool)
     if ch.shape[0] < 3:
         return out
-    clip = saturated_samples(ch, limits, analog_rate).any(axis=1)
-    if clip.any():
+    clip = saturated_runs(ch, limits, analog_rate, extremes)
+    if clip.shape[0]:
         # every frame whose averaging window (:func:`frame_means`: the samples within
-        # spf // 2 of its first sample) holds a clipped sample
+        # spf // 2 of its first sample) holds a clipped sample: a run of samples
+        # a..b reaches the frames from the first whose window ends at or after a to the
+        # last whose window starts at or before b
         step = max(int(spf), 1)
         half = step // 2
-        s = np.flatnonzero(clip)
-        first = -(-(s - half) // step)
-        last = (s + half) // step
-        for k in range(int((last - first).max()) + 1):
-            f = first + k
-            f = f[(f <= last) & (f >= 0) & (f < n_frames)]
-            out[f] = True
+        first = np.maximum(-(-(clip[:, 1] - half) // step), 0)
+        last = np.minimum((clip[:, 2] + half) // step, n_frames - 1)
+        keep = first <= last
+        edges = np.zeros(n_frames + 1, dtype=np.int64)
+        np.add.at(edges, first[keep], 1)
+        np.add.at(edges, last[keep] + 1, -1)
+        out = np.cumsum(edges[:-1]) > 0
     return out
 
 
-def _column_major(a: Array, chunk: int = 4096) -> Array:
-    """A column-major copy of ``a`` (n, k), ``chunk`` rows at a time: the same values,
-    but ``numpy.asfortranarray`` of a few columns of a wide row-major block walks the
-    whole block once per column (2.5x the time at 1e6 samples of 42 channels); blocks
-    of rows read each row once while it is in cache."""
-    n = a.shape[0]
-    if n <= chunk:
-        return np.asfortranarray(a)
-    out = np.empty(a.shape, dtype=a.dtype, order="F")
-    for i in range(0, n, chunk):
-        out[i : i + chunk] = a[i : i + chunk]
+#: About how many samples :func:`_sample_pass` holds at a time (4 plates' 24 channels:
+#: 0.7 MB, in cache).
+_CHUNK_SAMPLES: int = 4096
+
+
+@dataclasses.dataclass(frozen=True)
+class _SamplePass:
+    """What :func:`_sample_pass` finds in one pass over a plate's channels."""
+
+    means: Array | None  # (n_frames, k): frame_means of the channels
+    extremes: ChannelExtremes
+    #: per (Fz, Mx, My) columns asked about: (samples loaded, their lever arms not NaN,
+    #: those below _MIN_LEVER_MM)
+    lever: list[tuple[int, int, int]]
+
+    def columns(self, idx: NDArray[np.int64], lever: int | None) -> _SamplePass:
+        """The pass of columns ``idx`` only, with the counts of lever ``lever``."""
+        # a run of columns is a view (the same figures as a copy)
+        cols: NDArray[np.int64] | slice = idx
+        if idx.size and (np.diff(idx) == 1).all():
+            cols = slice(int(idx[0]), int(idx[-1]) + 1)
+        return _SamplePass(None if self.means is None else self.means[:, cols],
+                           self.extremes.columns(idx),
+                           [] if lever is None else [self.lever[lever]])
+
+
+def _sample_pass(rows: Array, spf: int, n_frames: int, means: bool = True,
+                 lever_force: float | None = None,
+                 levers: Sequence[tuple[int, int, int]] = ((2, 3, 4),)) -> _SamplePass:
+    """One pass over channels ``rows`` (n_samples, k; a row-major view of the analog
+    block: one plate's, or several plates' at once), a few thousand samples at a time
+    laid out column-major in a buffer that stays in cache, for everything the plates'
+    reactions read from their samples:
+
+    * their frame means, :func:`frame_means`'s figures bit for bit: each frame's
+      ``np.add.reduceat`` block is the same block of the same samples (the last one
+      before the trial's end, which :func:`frame_means` sums row by row, is summed so);
+    * their extremes (:class:`~gaitangles.io.analog.ChannelExtremes`), block by block;
+    * with ``lever_force``, :func:`moment_scale`'s counts for each ``(Fz, Mx, My)``
+      triple of columns in ``levers`` (a type 2 plate's third to fifth channels): the
+      samples whose |Fz| is above it, their lever arms ``hypot(Mx, My) / |Fz|`` that
+      are not NaN and those below :data:`_MIN_LEVER_MM`.
+
+    One read of the samples instead of a column-major copy of them and a pass for each.
+    """
+    n, k = rows.shape
+    spf = max(int(spf), 1)
+    half = spf // 2
+    width = 2 * half + 1
+    size = EXTREME_BLOCK
+    nb = n // size
+    bmax, bmin = np.empty((nb, k)), np.empty((nb, k))
+    out = np.full((n_frames, k), np.nan) if means else None
+    # window i: samples i*spf - half ... i*spf + half (2*half + 1 of them), cut at the ends
+    lo = np.arange(n_frames) * spf - half
+    inner = (lo >= 0) & (lo + width <= n)
+    idx = np.flatnonzero(inner)
+    i0, i1 = (int(idx[0]), int(idx[-1]) + 1) if idx.size else (0, 0)
+    step = math.lcm(size, spf)
+    step *= max(1, _CHUNK_SAMPLES // step)  # whole blocks and whole frames per chunk
+    buf = np.empty((min(step + width, n), k), order="F")
+    counts = np.zeros((len(levers) if lever_force is not None else 0, 3), dtype=np.int64)
+    for s0 in range(0, n, step):
+        s1 = min(s0 + step, n)
+        b0, b1 = max(s0 - half, 0), min(s1 + half + 1, n)
+        view = buf[: b1 - b0]
+        view[...] = rows[b0:b1]
+        off = s0 - b0
+        whole = (s1 - s0) // size
+        if whole:
+            blocks = view[off : off + whole * size].reshape(whole, size, k)  # a view
+            blocks.max(axis=1, out=bmax[s0 // size : s0 // size + whole])
+            blocks.min(axis=1, out=bmin[s0 // size : s0 // size + whole])
+        # the inner frames whose first sample lies in s0..s1 - 1
+        f0, f1 = max(s0 // spf, i0), min(-(-s1 // spf), i1)
+        if out is not None and f1 > f0:
+            st = np.arange(f0, f1) * spf - half - b0
+            # every block ends spf samples after it starts (the buffer may run on)
+            cuts = st if st[-1] + spf == view.shape[0] else np.append(st, st[-1] + spf)
+            sums = np.add.reduceat(view, cuts, axis=0)[: st.size]
+            if width > spf:
+                sums += view[st + spf]
+            out[f0:f1] = sums / float(width)
+        for j, (cz, cx, cy) in enumerate(levers if lever_force is not None else ()):
+            part = view[off : off + s1 - s0]
+            fz = np.abs(part[:, cz])
+            with np.errstate(invalid="ignore"):
+                on = fz > lever_force
+            lever = np.hypot(part[:, cx][on], part[:, cy][on]) / fz[on]
+            with np.errstate(invalid="ignore"):
+                counts[j] += (lever.size, lever.size - np.count_nonzero(np.isnan(lever)),
+                              np.count_nonzero(lever < _MIN_LEVER_MM))
+    if out is not None:
+        if i1 > i0 and n - int(lo[i1 - 1]) != spf:
+            # frame_means' last block ran to the trial's end and was summed row by row
+            a = int(lo[i1 - 1])
+            last = np.ascontiguousarray(rows[a : a + spf]).sum(axis=0)
+            if width > spf:
+                last += rows[a + spf]
+            out[i1 - 1] = last / float(width)
+        for i in np.flatnonzero(~inner):
+            a, b = max(int(lo[i]), 0), min(int(lo[i]) + width, n)
+            if b > a:
+                out[i] = np.ascontiguousarray(rows[a:b]).mean(axis=0)
+    return _SamplePass(means=out, extremes=ChannelExtremes.from_blocks(rows, bmax, bmin),
+                       lever=[(int(a), int(b), int(c)) for a, b, c in counts])
+
+
+def _joint_pass(plates: Sequence[ForcePlate], analogs: Array, spf: int, n_frames: int,
+                threshold: float) -> list[_SamplePass | None]:
+    """:func:`_sample_pass` of every plate's channels in one pass over the analog block
+    when the plates' channels are one run of columns (Vicon's 6 or 8 a plate, plate
+    after plate): each row of samples is read once for all plates. None for each plate
+    when they are not (each then makes its own pass), or for a plate whose channels do
+    not exist (:func:`_channels` refuses it in its turn)."""
+    n_ch = analogs.shape[1]
+    idx = [np.asarray(p.channels, dtype=np.int64) - 1 for p in plates]
+    good = [bool(i.size and i.min() >= 0 and i.max() < n_ch) for i in idx]
+    cols = sorted({int(c) for i, g in zip(idx, good, strict=True) if g for c in i})
+    if not cols or cols[-1] - cols[0] + 1 != len(cols):
+        return [None] * len(plates)
+    c0 = cols[0]
+    levers = [(int(i[2]) - c0, int(i[3]) - c0, int(i[4]) - c0)
+              for p, i, g in zip(plates, idx, good, strict=True) if g and p.type == 2]
+    sp = _sample_pass(np.asarray(analogs[:, c0 : cols[-1] + 1], dtype=np.float64), spf,
+                      n_frames, means=True, lever_force=10.0 * threshold, levers=levers)
+    out: list[_SamplePass | None] = []
+    k = 0
+    for p, i, g in zip(plates, idx, good, strict=True):
+        lever = None
+        if g and p.type == 2:
+            lever, k = k, k + 1
+        out.append(sp.columns(i - c0, lever) if g else None)
     return out
 
 
@@ -313,20 +443,30 @@ def ground_reaction(
     -------
     PlateReaction
     """
-    raw = _channels(plate, analogs)  # a view when the channels are consecutive
-    # one pass over the (row-major, all-channel) analog block to lay the plate's channels
-    # out column-major: every later pass over the samples is then contiguous (the
-    # reductions are the same, sample for sample, so the figures do not change)
-    rows = raw
-    raw = _column_major(rows)
+    return _ground_reaction(plate, analogs, samples_per_frame, n_frames, threshold, limits,
+                            analog_rate, moment_scale, None)
+
+
+def _ground_reaction(plate: ForcePlate, analogs: Array, samples_per_frame: int,
+                     n_frames: int, threshold: float, limits: Array | None,
+                     analog_rate: float, moment_scale: float,
+                     sp: _SamplePass | None) -> PlateReaction:
+    """:func:`ground_reaction`, ``sp``: the plate's :func:`_sample_pass` when already
+    made (:func:`plate_reactions` makes it once for :func:`moment_scale` and this)."""
+    rows = _channels(plate, analogs)  # a view when the channels are consecutive
+    if sp is None:
+        # one pass over the (row-major, all-channel) analog block, in cache-sized pieces:
+        # the frame means and extremes of the channels (a type 1 plate's means are of
+        # its wrench, per sample, below)
+        sp = _sample_pass(rows, samples_per_frame, n_frames, means=plate.type != 1)
     lim = None
     if limits is not None and np.shape(limits)[0] >= max(plate.channels):
         lim = np.asarray(limits)[np.asarray(plate.channels) - 1]
-    sat = _saturated(raw, lim, samples_per_frame, n_frames, analog_rate)
+    sat = _saturated(rows, lim, samples_per_frame, n_frames, analog_rate, sp.extremes)
     z0, z1 = plate.zero
     zero_range = None
     if z0 >= 1 and z1 >= z0:
-        lo, hi = (z0 - 1) * samples_per_frame, min(z1 * samples_per_frame, raw.shape[0])
+        lo, hi = (z0 - 1) * samples_per_frame, min(z1 * samples_per_frame, rows.shape[0])
         zero_range = (lo, hi) if hi > lo else None
     if plate.type == 1:
         # type 1 channels are not linear in the wrench (they hold the CoP): per sample
@@ -335,14 +475,15 @@ def ground_reaction(
         if zero_range is not None:
             wrench = wrench - wrench[zero_range[0] : zero_range[1]].mean(axis=0)
         fm = frame_means(wrench, samples_per_frame, n_frames)
+        f, m = fm[:, :3], fm[:, 3:]
     else:
         # types 2-4 are linear in the channels: average the channels to frames first
-        ch = frame_means(raw, samples_per_frame, n_frames)
+        assert sp.means is not None
+        ch = sp.means
         if zero_range is not None:
             ch = ch - np.asarray(rows[zero_range[0] : zero_range[1]]).mean(axis=0)
         force, moment, h = plate_wrench(plate, analogs, ch)
-        fm = np.hstack([force, moment * moment_scale if moment_scale != 1.0 else moment])
-    f, m = fm[:, :3], fm[:, 3:]
+        f, m = force, moment * moment_scale if moment_scale != 1.0 else moment
     R, centre = plate_axes(plate.corners)
     o = np.asarray(plate.origin, dtype=np.float64)
     if plate.type in (2, 4):
@@ -351,18 +492,23 @@ def ground_reaction(
     else:
         transducer = centre.copy()
     fz = f[:, 2]
+    # the CoP in plate axes, written where it is used (the same operations, in the same
+    # order, as the plain expressions in the comments; fewer (n, 3) temporaries)
+    local = np.empty((fz.shape[0], 3))
+    x, y = local[:, 0], local[:, 1]
     with np.errstate(invalid="ignore", divide="ignore"):
-        x = (h * f[:, 0] - m[:, 1]) / fz
-        y = (m[:, 0] + h * f[:, 1]) / fz
-    ok = np.abs(fz) > 1e-9
-    x = np.where(ok, x, np.nan)
-    y = np.where(ok, y, np.nan)
+        np.divide(h * f[:, 0] - m[:, 1], fz, out=x)  # x = (h * fx - my) / fz
+        np.divide(m[:, 0] + h * f[:, 1], fz, out=y)  # y = (mx + h * fy) / fz
+    local[np.abs(fz) <= 1e-9, :2] = np.nan  # no CoP where no vertical force
+    local[:, 2] = h
     tz = m[:, 2] - x * f[:, 1] + y * f[:, 0]
-    local = np.stack([x, y, np.full_like(x, h)], axis=1)
-    cop = transducer + _rows_times(local, R.T)
+    cop = _rows_times(local, R.T)
+    cop += transducer  # cop = transducer + local @ R.T
     # the CoP lies on the surface plane: project out any numerical offset along the normal
     n_lab = R[:, 2]
-    cop = cop - ((cop - centre) @ n_lab)[:, None] * n_lab
+    off = cop - centre
+    np.multiply((off @ n_lab)[:, None], n_lab, out=off)
+    cop -= off  # cop = cop - ((cop - centre) @ n_lab)[:, None] * n_lab
     # the channels hold the plate's reaction on the foot (a loaded AMTI plate reads a
     # negative Fz along its downward z): turning them into the lab is all it takes
     reaction = _rows_times(f, R.T)
@@ -396,14 +542,21 @@ def plate_reactions(
     """
     spf = int(round(analog_rate / rate)) if rate > 0 else 1
     out = []
-    for p in plates:
-        if p.type not in CHANNELS_PER_TYPE:
-            continue
+    used = [p for p in plates if p.type in CHANNELS_PER_TYPE]
+    # one pass over the samples for every plate's reaction and (type 2) the counts
+    # moment_scale decides on (type 4's moments go through the calibration's matrix
+    # product: moment_scale takes them from the rows)
+    passes = _joint_pass(used, analogs, spf, n_frames, threshold)
+    for p, joint in zip(used, passes, strict=True):
         check_horizontal(p)
-        scale = (moment_scale(p, analogs, units, threshold, where) if p.type in (2, 4)
-                 else 1.0)
-        out.append(ground_reaction(p, analogs, spf, n_frames, threshold, limits,
-                                   analog_rate=analog_rate, moment_scale=scale))
+        sp = joint if joint is not None else _sample_pass(
+            _channels(p, analogs), spf, n_frames, means=p.type != 1,
+            lever_force=10.0 * threshold if p.type == 2 else None)
+        scale = (moment_scale(p, analogs, units, threshold, where,
+                              lever_counts=sp.lever[0] if sp.lever else None)
+                 if p.type in (2, 4) else 1.0)
+        out.append(_ground_reaction(p, analogs, spf, n_frames, threshold, limits,
+                                    analog_rate, scale, sp))
     return out
 
 
@@ -444,7 +597,8 @@ _MIN_LEVER_MM: float = 1.0
 
 
 def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
-                 threshold: float = DEFAULT_THRESHOLD, where: str = "") -> float:
+                 threshold: float = DEFAULT_THRESHOLD, where: str = "",
+                 lever_counts: tuple[int, int, int] | None = None) -> float:
     """The factor that takes a type 2 or 4 plate's moment channels to N.mm: 1 or 1000.
 
     The unit words of real files cannot be trusted: Vicon Workstation's files
@@ -455,6 +609,11 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     of pressure from it, tens to hundreds of mm while a foot is on the plate; a median
     below :data:`_MIN_LEVER_MM` over the loaded frames is N.m (1000 times smaller). A
     plate that is never loaded keeps what its units say.
+
+    ``lever_counts`` (type 2): the samples loaded (|Fz| above ``10 * threshold``), their
+    lever arms that are not NaN and those below :data:`_MIN_LEVER_MM`, when already
+    counted (:func:`plate_reactions`' one pass over the samples): the median is then
+    taken only when the counts do not settle it, or for the warning's figure.
 
     Warns
     -----
@@ -468,6 +627,13 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     ch = _channels(plate, analogs) if max(plate.channels) <= n_ch else None
     if ch is None:
         return 1.0
+    if lever_counts is not None and plate.type == 2:
+        n_loaded, valid, below = lever_counts
+        if n_loaded < 5:
+            return 1000.0 if labelled_nm else 1.0
+        decided = _median_below_counts(valid, below)
+        if decided is not None and (labelled_nm or not decided):
+            return 1000.0 if decided else 1.0
     if plate.type == 4 and plate.cal_matrix is not None:
         ch = ch @ np.asarray(plate.cal_matrix, dtype=np.float64).T
     f, m = ch[:, :3], ch[:, 3:6]
@@ -477,7 +643,7 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
     if np.count_nonzero(loaded) < 5:
         return 1000.0 if labelled_nm else 1.0
     lever = np.hypot(m[loaded, 0], m[loaded, 1]) / fz[loaded]
-    in_nm = float(np.nanmedian(lever)) < _MIN_LEVER_MM
+    in_nm = _median_below(lever, _MIN_LEVER_MM)
     if in_nm and not labelled_nm:
         warnings.warn(KineticsWarning(
             f"{where + ': ' if where else ''}force plate {plate.number}: the moment "
@@ -486,3 +652,28 @@ def moment_scale(plate: ForcePlate, analogs: Array, units: Sequence[str] = (),
             f"pressure would stay within {float(np.nanmedian(lever)):.2f} mm of the "
             "transducer on every loaded frame): they are read as N.m"), stacklevel=3)
     return 1000.0 if in_nm else 1.0
+
+
+def _median_below(values: Array, limit: float) -> bool:
+    """``float(np.nanmedian(values)) < limit``, from two counts where they settle it.
+
+    With ``v`` valid (not NaN) values of which ``b`` are below ``limit``, the median (the
+    middle value, or the mean of the two middle ones) is below when ``b > v // 2`` (every
+    middle value below) and not below when ``b < (v + 1) // 2`` (a middle value at or
+    above); otherwise (an even ``v`` and ``b = v / 2``, or no valid value) the median
+    itself decides."""
+    v = values.size - int(np.count_nonzero(np.isnan(values)))
+    with np.errstate(invalid="ignore"):
+        b = int(np.count_nonzero(values < limit))
+    decided = _median_below_counts(v, b)
+    return float(np.nanmedian(values)) < limit if decided is None else decided
+
+
+def _median_below_counts(valid: int, below: int) -> bool | None:
+    """:func:`_median_below` from its two counts: ``valid`` values, ``below`` of them
+    below the limit; None when the median itself must decide."""
+    if valid and below > valid // 2:
+        return True
+    if valid and below < (valid + 1) // 2:
+        return False
+    return None
