@@ -260,3 +260,32 @@ def test_plates_at_different_heights_are_warned() -> None:
         warnings.simplefilter("always")
         compute_kinetics(small)
     assert not [w for w in caught if "different heights" in str(w.message)]
+
+
+def test_rejection_names_a_foot_too_high_above_the_plate() -> None:
+    """A strike on which every foot marker is more than ANKLE_HEIGHT above the plate is
+    rejected naming that, not the largest float as a distance (it printed
+    "1797693134862315708...mm off it"). PiGKadMed_Motion2 with the whole body lifted by
+    2 m on plate 5's loaded frames."""
+    import dataclasses
+
+    rel = "openma-data/plugingait/PiGKadMed_Motion2.c3d"
+    t = read_trial(shared_file(rel), analogs=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        before = compute_kinetics(t)
+    (five,) = [c for c in before.contacts if c.plate == 5 and c.side is None
+               and "no foot marker" in (c.reason or "")]
+    lifted = {}
+    for k, v in t.markers.items():
+        w = np.array(v, dtype=np.float64)
+        w[five.first: five.last + 1, 2] += 2000.0
+        lifted[k] = w
+    t2 = dataclasses.replace(t, markers=lifted)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        after = compute_kinetics(t2)
+    (again,) = [c for c in after.contacts if c.plate == 5 and c.first == five.first]
+    assert again.side is None
+    assert "more than 300 mm above the plate" in again.reason, again.reason
+    assert "e+" not in again.reason and len(again.reason) < 400, again.reason

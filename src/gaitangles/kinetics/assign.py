@@ -349,8 +349,13 @@ def _partial_feet(
                 k = off[int(np.argmax(best[off]))]
                 a, b = first + int(off[0]), first + int(off[-1])
                 far = float(best[k])
-                where = (f"{name[k][1:]} of the {'left' if side[k] == 'L' else 'right'} "
-                         f"foot, {far:.0f} mm off it" if np.isfinite(far) else "none")
+                foot = f"{name[k][1:]} of the {'left' if side[k] == 'L' else 'right'} foot"
+                if not np.isfinite(far):
+                    where = "none"
+                elif far >= _FAR:  # every marker of either foot too high above the plate
+                    where = f"{foot}, more than {ANKLE_HEIGHT:.0f} mm above the plate"
+                else:
+                    where = f"{foot}, {far:.0f} mm off it"
                 rejected[key] = (f"loaded ({float(vertical[first + off].max()):.0f} N) on "
                                  f"{off.size} frame(s) with no foot marker over it: a foot "
                                  f"partly on the plate (nearest marker {where})")
