@@ -639,3 +639,23 @@ def test_cycles_kinetics_columns(tmp_path: Path) -> None:
     assert ok.sum() > 100  # the second cycle's stance is off the plates: empty
     rng = np.nanmax(t.outputs["LKneeMoment"][:, 0]) - np.nanmin(t.outputs["LKneeMoment"][:, 0])
     assert np.abs(ours[ok] - ref[:, :, 0][ok]).max() <= 2e-3 * rng
+
+
+def test_a_plate_given_by_hand_that_is_never_struck_warns() -> None:
+    """plates='3=R' on the shipped trial, whose plate 3 is never loaded: the hand
+    assignment does nothing, and a warning says so (it was silent); a struck plate
+    given by hand does not warn that way."""
+    import gaitangles as ga
+    from gaitangles.errors import KineticsWarning
+
+    t = ga.read_trial(ga.example_path(), analogs=True)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        r = compute_kinetics(t, plates="3=R")
+    assert 3 not in {c.plate for c in r.contacts}
+    said = [str(x.message) for x in w if issubclass(x.category, KineticsWarning)]
+    assert any("plate 3 is never loaded" in m and "no effect" in m for m in said), said
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        compute_kinetics(t, plates="4=L")
+    assert not any("never loaded" in str(x.message) for x in w)

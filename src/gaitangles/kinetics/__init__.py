@@ -25,7 +25,7 @@ from ..errors import (
     PlateSpecError,
 )
 from ..trial import Event, Trial
-from .assign import Contact, assign_contacts, parse_plates
+from .assign import STRIKE_FORCE, Contact, assign_contacts, parse_plates
 from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
 from .forceplate import PlateReaction, plate_reactions
 
@@ -242,6 +242,7 @@ def compute_kinetics(
         for line in c.cautions(trial.first_frame):
             warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=2)
     _check_plate_heights(where, trial, contacts, plates or {})
+    _check_manual_plates(where, contacts, plates or {})
     outputs: dict[str, NDArray[np.float64]] = {}
     # the pelvis's angular velocity and the progression direction serve both sides
     w_pelvis = _pelvis_omega(trial, trial.rate)
@@ -285,6 +286,22 @@ def compute_kinetics(
                 "lower the plate's amplifier gain for the next capture"), stacklevel=2)
     return KineticsResult(outputs=outputs, contacts=contacts, reactions=reactions,
                           frames=trial.frames, times=trial.times)
+
+
+def _check_manual_plates(where: object, contacts: list[Contact],
+                         manual: Mapping[int, str | None]) -> None:
+    """Warn when a plate given to a foot by hand has no strike: the assignment does
+    nothing (a wrong plate number, or a foot that missed the plate), and the foot's
+    kinetics come from its other plates or are empty."""
+    struck = {c.plate for c in contacts}
+    for number, side in sorted(manual.items()):
+        if side and int(number) not in struck:
+            warnings.warn(KineticsWarning(
+                f"{where}: plates='{number}={side}' gives plate {number} to the "
+                f"{'left' if side == 'L' else 'right'} foot, but plate {number} is never "
+                f"loaded above {STRIKE_FORCE:g} N (no strike): the assignment has no "
+                "effect; check the plate's number (the contacts list every strike)"),
+                stacklevel=3)
 
 
 #: Plates whose surfaces differ in height by more than this (mm) are steps or stairs.
