@@ -17,7 +17,8 @@ this process, interleaved, best of ``--repeat`` rounds per configuration:
 * ``read + angles``: ``batch.trial_tables`` (read, 18 seed angles, the frame table).
 * ``worker``: ``batch.process_chunk`` over the archive in the chunks one worker gets
   (read, angles of the whole chunk in one call, tables, Arrow, a Parquet part written
-  and renamed): a worker's whole per-trial cost, without the pool's start-up.
+  and renamed): a worker's whole per-trial cost, without the pool's start-up (the
+  dataset is removed after each round, outside the timing).
 * ``--batch``: also ``run_batch(workers=1)`` whole (pool start-up included; 3 runs).
 
 ``--compare-src DIR`` imports another checkout's ``src/gaitangles`` (e.g. ``git archive
@@ -143,6 +144,15 @@ def _quiet(fn: Callable[[Path], Any]) -> Callable[[Path], Any]:
     return run
 
 
+#: Datasets the ``worker`` loops wrote, removed between rounds (outside the timing).
+_CLEANUP: list[Path] = []
+
+
+def _clean() -> None:
+    while _CLEANUP:
+        shutil.rmtree(_CLEANUP.pop(), ignore_errors=True)
+
+
 def configurations(mod: str, folder: Path, files: list[Path], tag: str
                    ) -> dict[str, Callable[[], Any]]:
     """The timed loops of one gaitangles package (``gaitangles`` or ``gaitangles_base``)."""
@@ -152,12 +162,12 @@ def configurations(mod: str, folder: Path, files: list[Path], tag: str
     chunks = batch.plan_chunks([(f, str(f.relative_to(folder))) for f in files], 1)
 
     def worker() -> None:
+        # the dataset is removed after the round's timing (_CLEANUP): deleting a
+        # dataset is no part of a worker's cost (it was timed before 17 Dec, 17:00 UTC)
         out = Path(tempfile.mkdtemp(prefix="gaitangles-cost-"))
-        try:
-            for chunk in chunks:
-                batch.process_chunk(chunk, str(out), "seed", False, "fast")
-        finally:
-            shutil.rmtree(out, ignore_errors=True)
+        _CLEANUP.append(out)
+        for chunk in chunks:
+            batch.process_chunk(chunk, str(out), "seed", False, "fast")
 
     return {
         f"read{tag}": lambda: [read(f) for f in files],
@@ -225,6 +235,7 @@ def main() -> None:
         configs.update(configurations("gaitangles_base", folder, files, " (base)"))
     for fn in configs.values():  # warm up: imports, page cache
         fn()
+    _clean()
     times: dict[str, list[float]] = {k: [] for k in configs}
     cpu: dict[str, list[float]] = {k: [] for k in configs}
     for _ in range(args.repeat):
@@ -233,6 +244,7 @@ def main() -> None:
             fn()
             times[name].append(time.perf_counter() - t0)
             cpu[name].append(time.process_time() - c0)
+            _clean()
     # on a shared machine the process's CPU time is the steadier figure (wall-clock time
     # includes the time other processes held the core); both are printed
     best = {k: min(v) for k, v in (cpu if args.cpu else times).items()}

@@ -44,7 +44,7 @@ import os
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -560,6 +560,37 @@ def _test_hook(path: str) -> None:  # pragma: no cover - runs in workers that di
         time.sleep(5)
 
 
+def _without_collection(fn: _F) -> _F:
+    """Run ``fn`` with Python's cyclic garbage collector paused (restored after).
+
+    Reading a trial allocates a few thousand small container objects (the parameter
+    walk's records, groups, the Trial's mappings); every 700 of them start a collection,
+    and every tenth of those scans every object of the process (numpy's, pyarrow's and
+    the package's modules: ~35 000), about 0.3 ms per real trial on one worker (11 % of
+    its time, ``benchmarks/bench_trial_cost.py``). A chunk makes no reference cycles worth
+    collecting (the arrays are freed by reference counting as before): the collector
+    runs again when the chunk is done.
+    """
+    import functools
+    import gc
+
+    @functools.wraps(fn)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        paused = gc.isenabled()
+        gc.disable()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            if paused:
+                gc.enable()
+
+    return cast(_F, run)
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+@_without_collection
 def _compute_chunk(
     chunk: Sequence[tuple[str, str]],
     out_dir: str,
