@@ -244,9 +244,14 @@ def seed_knee_torsion(trial: Trial) -> dict[str, tuple[float, str]]:
     from .plugin_gait.nexus import tibial_torsion_from_markers
 
     out: dict[str, tuple[float, str]] = {}
+    markers = trial.markers
     for side in "LR":
-        with np.errstate(invalid="ignore"):
-            rec = tibial_torsion_from_markers(trial.markers, side)
+        rec = None
+        # without the bones there is nothing to measure (and no errstate to pay per
+        # trial: a batch calls this for every trial)
+        if all(k in markers for k in (f"{side}TIO", f"{side}TIL", f"{side}TIP", f"{side}ANK")):
+            with np.errstate(invalid="ignore"):
+                rec = tibial_torsion_from_markers(markers, side)
         if rec is not None:
             out[side] = (float(np.degrees(rec)), "measured from the bones")
         elif f"{side}TibialTorsion" in trial.subject:

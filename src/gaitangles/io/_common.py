@@ -259,17 +259,21 @@ def _segment_medians(
 ) -> dict[str, tuple[float, int]]:
     """(median, valid count) of each present segment's length over every ``step``-th
     frame; segments without a valid length left out."""
-    diff = np.stack([markers[a][::step] for _, a, _ in present]) - np.stack(
-        [markers[b][::step] for _, _, b in present])
+    first = markers[present[0][1]][::step]
+    # each segment's vectors written straight into one buffer (no stacked copies: a
+    # reader calls this per file, and numpy's per-call cost is most of it on a short trial)
+    diff = np.empty((len(present), *first.shape))
+    for row, (_, a, b) in enumerate(present):
+        np.subtract(markers[a][::step], markers[b][::step], out=diff[row])
     d = np.sqrt(np.einsum("snk,snk->sn", diff, diff))
-    d[~(d > 0)] = np.inf  # NaN (a gap) and 0 sort last, then are not counted
+    ok = d > 0
+    ok &= d < np.inf  # a valid length: neither NaN (a gap), 0, nor an overflow
+    d[~ok] = np.inf  # the others sort last, then are not counted
     d.sort(axis=1)
-    valid = np.count_nonzero(np.isfinite(d), axis=1)
     out: dict[str, tuple[float, int]] = {}
-    for row, (name, _, _) in enumerate(present):
-        m = int(valid[row])
+    for row, m in enumerate(ok.sum(axis=1).tolist()):
         if m:
-            out[name] = (float((d[row, (m - 1) // 2] + d[row, m // 2]) / 2), m)
+            out[present[row][0]] = (float((d[row, (m - 1) // 2] + d[row, m // 2]) / 2), m)
     return out
 
 
