@@ -328,13 +328,18 @@ def angle_table(
         "frame": trial.frames,
         "time": np.round(trial.times, 9),
     }
-    n = trial.n_frames
-    missing = np.full(n, np.nan)
+    missing: NDArray[np.float64] | None = None  # one NaN column for the absent joints
     names = iter(ANGLE_COLUMNS)
     for label in JOINT_OUTPUTS:  # columns straight from the arrays: no (n, 18) copy
         arr = angles.get(label)
+        if arr is None:
+            if missing is None:
+                missing = np.full(trial.n_frames, np.nan)
+            for _ in range(3):
+                table[next(names)] = missing
+            continue
         for j in range(3):
-            table[next(names)] = missing if arr is None else arr[:, j]
+            table[next(names)] = arr[:, j]
     for label, arr in angles.items():
         if label in JOINT_OUTPUTS:
             continue
