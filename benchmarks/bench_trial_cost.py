@@ -1,7 +1,7 @@
 """Per-trial cost on the real-trial archive, against the per-file floor (issue 15 item 1).
 
     python benchmarks/bench_trial_cost.py [--copies 5] [--repeat 5] [--profile]
-        [--compare-src DIR] [--batch]
+        [--compare-src DIR] [--batch] [--collector] [--cpu]
 
 The archive is ``--copies`` hard-linked copies of every C3D of ``../shared/data`` (the
 issue's 210-trial archive: five copies of the 42 files then; 48 files today). Timed in
@@ -20,6 +20,8 @@ this process, interleaved, best of ``--repeat`` rounds per configuration:
   and renamed): a worker's whole per-trial cost, without the pool's start-up (the
   dataset is removed after each round, outside the timing).
 * ``--batch``: also ``run_batch(workers=1)`` whole (pool start-up included; 3 runs).
+* ``--collector``: also ``worker`` with Python's garbage collector running while the
+  chunks are computed (``batch._compute_chunk`` pauses it): what the pause saves.
 
 ``--compare-src DIR`` imports another checkout's ``src/gaitangles`` (e.g. ``git archive
 a7bc08f src | tar -x -C DIR``) as ``gaitangles_base`` and times its ``read``, ``read +
@@ -153,8 +155,8 @@ def _clean() -> None:
         shutil.rmtree(_CLEANUP.pop(), ignore_errors=True)
 
 
-def configurations(mod: str, folder: Path, files: list[Path], tag: str
-                   ) -> dict[str, Callable[[], Any]]:
+def configurations(mod: str, folder: Path, files: list[Path], tag: str,
+                   collector: bool = False) -> dict[str, Callable[[], Any]]:
     """The timed loops of one gaitangles package (``gaitangles`` or ``gaitangles_base``)."""
     batch = importlib.import_module(f"{mod}.batch")
     read = _quiet(lambda p: batch._read(p, "seed", "fast"))
@@ -169,11 +171,21 @@ def configurations(mod: str, folder: Path, files: list[Path], tag: str
         for chunk in chunks:
             batch.process_chunk(chunk, str(out), "seed", False, "fast")
 
-    return {
+    loops = {
         f"read{tag}": lambda: [read(f) for f in files],
         f"read + angles{tag}": lambda: [tables(f) for f in files],
         f"worker{tag}": worker,
     }
+    plain = getattr(batch._compute_chunk, "__wrapped__", None)
+    if collector and plain is not None:
+        def worker_collecting() -> None:  # the chunk computed with the collector running
+            out = Path(tempfile.mkdtemp(prefix="gaitangles-cost-"))
+            _CLEANUP.append(out)
+            for chunk in chunks:
+                batch._commit(plain(chunk, str(out), "seed", False, "fast")[1])
+
+        loops[f"worker, collector on{tag}"] = worker_collecting
+    return loops
 
 
 def run_batch_once(folder: Path) -> float:
@@ -217,6 +229,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--batch", action="store_true")
+    ap.add_argument("--collector", action="store_true",
+                    help="also time the worker with the garbage collector running during "
+                    "its chunks (the pause of batch._compute_chunk undone)")
     ap.add_argument("--cpu", action="store_true",
                     help="ratios from the process's CPU time (a busy machine), not wall-clock")
     ap.add_argument("--compare-src", type=Path, default=None,
@@ -229,7 +244,7 @@ def main() -> None:
     print(f"archive: {n} real C3D files ({args.copies} copies of {n // max(args.copies, 1)})")
     configs: dict[str, Callable[[], Any]] = {
         "floor": lambda: [floor_read(f) for f in files]}
-    configs.update(configurations("gaitangles", folder, files, ""))
+    configs.update(configurations("gaitangles", folder, files, "", args.collector))
     if args.compare_src is not None:
         sys.path.insert(0, str(args.compare_src))
         configs.update(configurations("gaitangles_base", folder, files, " (base)"))
@@ -257,6 +272,9 @@ def main() -> None:
     if args.compare_src is not None:
         for step in ("read", "read + angles", "worker"):
             print(f"{step}: base / now = {best[step + ' (base)'] / best[step]:.2f}x")
+    if "worker, collector on" in best:
+        print(f"worker: collector on / paused = "
+              f"{best['worker, collector on'] / best['worker']:.2f}x")
     print(f"target: worker <= 3x floor and <= 2.5 ms per trial; now "
           f"{best['worker'] / best['floor']:.2f}x, {best['worker'] / n * 1e3:.2f} ms")
     if args.batch:

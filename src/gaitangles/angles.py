@@ -263,8 +263,11 @@ def seed_frames(
 
 
 #: Frames per block in :func:`seed_angles`: small enough that a block's working set stays
-#: in the CPU cache (measured in benchmarks/bench_angles.py).
-CHUNK_FRAMES = 4096
+#: in the CPU cache (measured in benchmarks/bench_angles.py). 8192 rather than 4096: a
+#: batch chunk of 30 real trials (about 7 700 frames) is one block instead of two (each
+#: block is about 120 numpy calls), 1.10x faster there; the same time at 10^5 frames
+#: (17 Dec, same process, best of 25 and 9 rounds); results do not depend on it.
+CHUNK_FRAMES = 8192
 
 _SEED_SPEC: dict[str, tuple[str, str, str, float]] = {
     # segment: (origin, z target, y target, y sign) -- equations (19)-(39)
