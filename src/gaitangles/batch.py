@@ -565,11 +565,12 @@ def _without_collection(fn: _F) -> _F:
 
     Reading a trial allocates a few thousand small container objects (the parameter
     walk's records, groups, the Trial's mappings); every 700 of them start a collection,
-    and every tenth of those scans every object of the process (numpy's, pyarrow's and
-    the package's modules: ~35 000), about 0.3 ms per real trial on one worker (11 % of
-    its time, ``benchmarks/bench_trial_cost.py``). A chunk makes no reference cycles worth
-    collecting (the arrays are freed by reference counting as before): the collector
-    runs again when the chunk is done.
+    and the older generations' collections walk the objects of the whole process
+    (numpy's, pyarrow's and the package's modules: ~35 000): 1.03-1.10x of a worker's
+    CPU time per real trial (``benchmarks/bench_trial_cost.py --collector``,
+    docs/performance.md). A chunk makes no reference cycles worth collecting (the arrays
+    are freed by reference counting as before): the collector runs again when the chunk
+    is done.
     """
     import functools
     import gc
