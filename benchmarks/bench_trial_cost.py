@@ -1,7 +1,7 @@
 """Per-trial cost on the real-trial archive, against the per-file floor (issue 15 item 1).
 
     python benchmarks/bench_trial_cost.py [--copies 5] [--repeat 5] [--profile]
-        [--compare-src DIR] [--batch]
+        [--compare-src DIR] [--batch] [--collector] [--cpu]
 
 The archive is ``--copies`` hard-linked copies of every C3D of ``../shared/data`` (the
 issue's 210-trial archive: five copies of the 42 files then; 48 files today). Timed in
@@ -17,8 +17,11 @@ this process, interleaved, best of ``--repeat`` rounds per configuration:
 * ``read + angles``: ``batch.trial_tables`` (read, 18 seed angles, the frame table).
 * ``worker``: ``batch.process_chunk`` over the archive in the chunks one worker gets
   (read, angles of the whole chunk in one call, tables, Arrow, a Parquet part written
-  and renamed): a worker's whole per-trial cost, without the pool's start-up.
+  and renamed): a worker's whole per-trial cost, without the pool's start-up (the
+  dataset is removed after each round, outside the timing).
 * ``--batch``: also ``run_batch(workers=1)`` whole (pool start-up included; 3 runs).
+* ``--collector``: also ``worker`` with Python's garbage collector running while the
+  chunks are computed (``batch._compute_chunk`` pauses it): what the pause saves.
 
 ``--compare-src DIR`` imports another checkout's ``src/gaitangles`` (e.g. ``git archive
 a7bc08f src | tar -x -C DIR``) as ``gaitangles_base`` and times its ``read``, ``read +
@@ -143,8 +146,17 @@ def _quiet(fn: Callable[[Path], Any]) -> Callable[[Path], Any]:
     return run
 
 
-def configurations(mod: str, folder: Path, files: list[Path], tag: str
-                   ) -> dict[str, Callable[[], Any]]:
+#: Datasets the ``worker`` loops wrote, removed between rounds (outside the timing).
+_CLEANUP: list[Path] = []
+
+
+def _clean() -> None:
+    while _CLEANUP:
+        shutil.rmtree(_CLEANUP.pop(), ignore_errors=True)
+
+
+def configurations(mod: str, folder: Path, files: list[Path], tag: str,
+                   collector: bool = False) -> dict[str, Callable[[], Any]]:
     """The timed loops of one gaitangles package (``gaitangles`` or ``gaitangles_base``)."""
     batch = importlib.import_module(f"{mod}.batch")
     read = _quiet(lambda p: batch._read(p, "seed", "fast"))
@@ -152,18 +164,28 @@ def configurations(mod: str, folder: Path, files: list[Path], tag: str
     chunks = batch.plan_chunks([(f, str(f.relative_to(folder))) for f in files], 1)
 
     def worker() -> None:
+        # the dataset is removed after the round's timing (_CLEANUP): deleting a
+        # dataset is no part of a worker's cost (it was timed before 17 Dec, 17:00 UTC)
         out = Path(tempfile.mkdtemp(prefix="gaitangles-cost-"))
-        try:
-            for chunk in chunks:
-                batch.process_chunk(chunk, str(out), "seed", False, "fast")
-        finally:
-            shutil.rmtree(out, ignore_errors=True)
+        _CLEANUP.append(out)
+        for chunk in chunks:
+            batch.process_chunk(chunk, str(out), "seed", False, "fast")
 
-    return {
+    loops = {
         f"read{tag}": lambda: [read(f) for f in files],
         f"read + angles{tag}": lambda: [tables(f) for f in files],
         f"worker{tag}": worker,
     }
+    plain = getattr(batch._compute_chunk, "__wrapped__", None)
+    if collector and plain is not None:
+        def worker_collecting() -> None:  # the chunk computed with the collector running
+            out = Path(tempfile.mkdtemp(prefix="gaitangles-cost-"))
+            _CLEANUP.append(out)
+            for chunk in chunks:
+                batch._commit(plain(chunk, str(out), "seed", False, "fast")[1])
+
+        loops[f"worker, collector on{tag}"] = worker_collecting
+    return loops
 
 
 def run_batch_once(folder: Path) -> float:
@@ -207,6 +229,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--batch", action="store_true")
+    ap.add_argument("--collector", action="store_true",
+                    help="also time the worker with the garbage collector running during "
+                    "its chunks (the pause of batch._compute_chunk undone)")
     ap.add_argument("--cpu", action="store_true",
                     help="ratios from the process's CPU time (a busy machine), not wall-clock")
     ap.add_argument("--compare-src", type=Path, default=None,
@@ -219,12 +244,13 @@ def main() -> None:
     print(f"archive: {n} real C3D files ({args.copies} copies of {n // max(args.copies, 1)})")
     configs: dict[str, Callable[[], Any]] = {
         "floor": lambda: [floor_read(f) for f in files]}
-    configs.update(configurations("gaitangles", folder, files, ""))
+    configs.update(configurations("gaitangles", folder, files, "", args.collector))
     if args.compare_src is not None:
         sys.path.insert(0, str(args.compare_src))
         configs.update(configurations("gaitangles_base", folder, files, " (base)"))
     for fn in configs.values():  # warm up: imports, page cache
         fn()
+    _clean()
     times: dict[str, list[float]] = {k: [] for k in configs}
     cpu: dict[str, list[float]] = {k: [] for k in configs}
     for _ in range(args.repeat):
@@ -233,6 +259,7 @@ def main() -> None:
             fn()
             times[name].append(time.perf_counter() - t0)
             cpu[name].append(time.process_time() - c0)
+            _clean()
     # on a shared machine the process's CPU time is the steadier figure (wall-clock time
     # includes the time other processes held the core); both are printed
     best = {k: min(v) for k, v in (cpu if args.cpu else times).items()}
@@ -245,6 +272,9 @@ def main() -> None:
     if args.compare_src is not None:
         for step in ("read", "read + angles", "worker"):
             print(f"{step}: base / now = {best[step + ' (base)'] / best[step]:.2f}x")
+    if "worker, collector on" in best:
+        print(f"worker: collector on / paused = "
+              f"{best['worker, collector on'] / best['worker']:.2f}x")
     print(f"target: worker <= 3x floor and <= 2.5 ms per trial; now "
           f"{best['worker'] / best['floor']:.2f}x, {best['worker'] / n * 1e3:.2f} ms")
     if args.batch:

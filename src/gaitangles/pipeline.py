@@ -244,9 +244,14 @@ def seed_knee_torsion(trial: Trial) -> dict[str, tuple[float, str]]:
     from .plugin_gait.nexus import tibial_torsion_from_markers
 
     out: dict[str, tuple[float, str]] = {}
+    markers = trial.markers
     for side in "LR":
-        with np.errstate(invalid="ignore"):
-            rec = tibial_torsion_from_markers(trial.markers, side)
+        rec = None
+        # without the bones there is nothing to measure (and no errstate to pay per
+        # trial: a batch calls this for every trial)
+        if all(k in markers for k in (f"{side}TIO", f"{side}TIL", f"{side}TIP", f"{side}ANK")):
+            with np.errstate(invalid="ignore"):
+                rec = tibial_torsion_from_markers(markers, side)
         if rec is not None:
             out[side] = (float(np.degrees(rec)), "measured from the bones")
         elif f"{side}TibialTorsion" in trial.subject:
@@ -323,13 +328,18 @@ def angle_table(
         "frame": trial.frames,
         "time": np.round(trial.times, 9),
     }
-    n = trial.n_frames
-    missing = np.full(n, np.nan)
+    missing: NDArray[np.float64] | None = None  # one NaN column for the absent joints
     names = iter(ANGLE_COLUMNS)
     for label in JOINT_OUTPUTS:  # columns straight from the arrays: no (n, 18) copy
         arr = angles.get(label)
+        if arr is None:
+            if missing is None:
+                missing = np.full(trial.n_frames, np.nan)
+            for _ in range(3):
+                table[next(names)] = missing
+            continue
         for j in range(3):
-            table[next(names)] = missing if arr is None else arr[:, j]
+            table[next(names)] = arr[:, j]
     for label, arr in angles.items():
         if label in JOINT_OUTPUTS:
             continue
