@@ -248,18 +248,22 @@ def events_table(events: Sequence[Event]) -> dict[str, NDArray[np.generic]]:
 def _first(markers: dict[str, NDArray[np.float64]], names: Sequence[str]) -> str | None:
     for n in names:
         a = markers.get(n)
-        if a is not None and np.isfinite(a).all(axis=1).any():
+        # the first frame seen decides most trials without a pass over all of them
+        if a is not None and len(a) and (bool(np.isfinite(a[0]).all())
+                                         or bool(np.isfinite(a).all(axis=1).any())):
             return n
     return None
 
 
 def _fill_gaps(x: NDArray[np.float64], max_gap: int) -> NDArray[np.float64]:
-    """Linearly fill interior NaN runs of at most ``max_gap`` samples, shape (n, k)."""
-    x = np.array(x, dtype=np.float64, copy=True)
+    """Linearly fill interior NaN runs of at most ``max_gap`` samples, shape (n, k): a new
+    array, or ``x`` itself (as float64) when it has no gap or nothing else."""
+    x = np.asarray(x, dtype=np.float64)
     n = x.shape[0]
     ok = np.isfinite(x).all(axis=1)
     if ok.all() or not ok.any():
         return x
+    x = x.copy()
     idx = np.arange(n)
     good = idx[ok]
     # length of the gap each missing sample belongs to
@@ -408,29 +412,48 @@ def walking_motion(
             "pelvis_travel_mm": travel, "pelvis_speed_mm_s": speed}
 
 
+def _window_max(z: NDArray[np.float64], half_window: int) -> NDArray[np.float64]:
+    """Maximum of ``z[i - half_window : i + half_window + 1]`` (cut at the ends) for each
+    ``i``, shape (n,) -> (n,); ``z`` holds no NaN.
+
+    By doubling (the maxima of windows of 1, 2, 4... samples, each from two of the last),
+    O(n log w) for a window of w samples instead of the (n, w) matrix of every window; a
+    maximum is exact, so the result is the same."""
+    n = z.size
+    w = 2 * half_window + 1
+    zp = np.concatenate((np.full(half_window, -np.inf), z, np.full(half_window, -np.inf)))
+    m = zp  # m[j] = max(zp[j : j + width])
+    width = 1
+    while 2 * width <= w:
+        m = np.maximum(m[:-width], m[width:])
+        width *= 2
+    return np.maximum(m[:n], m[w - width : w - width + n])
+
+
 def _extrema(
     x: NDArray[np.float64], half_window: int, maxima: bool, guard: int
 ) -> NDArray[np.int64]:
     """Indices where ``x`` is the extreme of the window of +-half_window around it.
 
-    Vectorised. A sample is a peak when it equals the maximum of the centred window (cut
-    at the ends of the trial; gaps ignored), the ``guard`` samples either side of it are
-    present (so no peak at an edge of the trial or of a gap, where the true extreme may be
-    hidden), and it lies on the far side of the middle of the signal's 5-95 % range (heel
-    in front of the pelvis for a foot strike, toe behind for a foot off).
+    Vectorised, O(n log half_window). A sample is a peak when it equals the maximum of the
+    centred window (cut at the ends of the trial; gaps ignored), the ``guard`` samples
+    either side of it are present (so no peak at an edge of the trial or of a gap, where the
+    true extreme may be hidden), and it lies on the far side of the middle of the signal's
+    5-95 % range (heel in front of the pelvis for a foot strike, toe behind for a foot off).
     """
-    from numpy.lib.stride_tricks import sliding_window_view
-
     y = x if maxima else -x
     n = y.size
-    if n < 2 * guard + 1 or not np.isfinite(y).any():
+    finite = np.isfinite(y)
+    if n < 2 * guard + 1 or not finite.any():
         return np.zeros(0, dtype=np.int64)
-    pad = np.full(half_window, np.nan)
-    yp = np.concatenate((pad, y, pad))
-    win = sliding_window_view(yp, 2 * half_window + 1)  # (n, w), row i centred on y[i]
-    wmax = np.max(np.where(np.isfinite(win), win, -np.inf), axis=1)
-    gp = np.concatenate((np.full(guard, np.nan), y, np.full(guard, np.nan)))
-    near_ok = np.isfinite(sliding_window_view(gp, 2 * guard + 1)).all(axis=1)
+    wmax = _window_max(np.where(finite, y, -np.inf), half_window)
+    # every sample within +-guard present: no missing one in the window (a running count)
+    gap = np.concatenate(([0], np.cumsum(~finite)))
+    i = np.arange(n)
+    near_ok = (i >= guard) & (i < n - guard)
+    lo_i = np.clip(i - guard, 0, n)
+    hi_i = np.clip(i + guard + 1, 0, n)
+    near_ok &= gap[hi_i] == gap[lo_i]
     with np.errstate(invalid="ignore"):
         peak = near_ok & (y >= wmax)
     # a plateau gives several equal samples; keep the first of each run

@@ -246,7 +246,9 @@ def compute_kinetics(
     # the pelvis's angular velocity and the progression direction serve both sides
     w_pelvis = _pelvis_omega(trial, trial.rate)
     forward = progression_direction(trial)
-    detected = _detected_events(trial)
+    # the stances detected from the markers serve where the file's events do not reach
+    detected = (_detected_events(trial)
+                if any(_events_reach(trial, s) is not None for s in sides) else ())
     for side in sides:
         _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration,
                        w_pelvis, forward, detected)
@@ -364,24 +366,13 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
         # centre missing they are lost frames (the bones named below), else it is off
         # the plate
         missing = np.zeros(n, dtype=bool)
-        for c in mine:
-            r = by_plate.get(c.plate)
-            if r is None or ajc is None or side not in ajc:
+        offs = ({} if ajc is None or side not in ajc
+                else _strikes_off(mine, by_plate, ajc[side], window | theirs | have, missing))
+        for k, c in enumerate(mine):
+            if k not in offs:
                 continue
-            seg = slice(c.first, c.last + 1)
-            # the strike's own frames only (a whole-trial mask per strike made this
-            # quadratic in the trial's length)
-            with np.errstate(invalid="ignore"):
-                off: NDArray[np.bool_] = np.asarray(
-                    (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0)
-                    & ~r.saturated[seg], dtype=bool)
-            off &= ~window[seg] & ~theirs[seg] & ~have[seg]
-            gap = off & np.isnan(ajc[side][seg]).any(axis=1)
-            missing[seg] |= gap
-            off &= ~gap
-            if not off.any():
-                continue
-            idx = np.flatnonzero(off) + c.first
+            r = by_plate[c.plate]
+            idx = offs[k]
             past = outside_distance(ajc[side][idx], r.plate.corners)
             surface = float(np.mean(r.plate.corners[:, 2]))
             high = ajc[side][idx, 2] - surface
@@ -462,6 +453,48 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
         warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=3)
 
 
+def _strikes_off(mine: list[Contact], by_plate: Mapping[int, PlateReaction],
+                 ajc: NDArray[np.float64], covered: NDArray[np.bool_],
+                 missing: NDArray[np.bool_]) -> dict[int, NDArray[np.int64]]:
+    """The frames of each strike given to a foot whose force (> 5 N, not saturated) is
+    neither the foot's nor the other foot's and that have no joint kinetics (``covered``
+    False): those with the ankle centre missing are set in ``missing`` (lost frames);
+    the others are returned, ``{position in mine: sorted 0-based frames}`` for the strikes
+    that have any.
+
+    Each strike's own frames only (a whole-trial mask per strike made this quadratic in
+    the trial's length), every strike of a plate in one pass over the concatenation of
+    their frames (not a pass per strike)."""
+    n = missing.size
+    out: dict[int, NDArray[np.int64]] = {}
+    for plate in dict.fromkeys(c.plate for c in mine):
+        r = by_plate.get(plate)
+        if r is None:
+            continue
+        ks = np.array([k for k, c in enumerate(mine) if c.plate == plate], dtype=np.int64)
+        starts = np.array([mine[k].first for k in ks], dtype=np.int64)
+        stops = np.array([min(mine[k].last + 1, n) for k in ks], dtype=np.int64)
+        lengths = np.maximum(stops - starts, 0)
+        owner = np.repeat(ks, lengths)
+        # the frames of every strike, one after the other
+        idx = (np.arange(int(lengths.sum()), dtype=np.int64)
+               + np.repeat(starts - (np.cumsum(lengths) - lengths), lengths))
+        with np.errstate(invalid="ignore"):
+            off: NDArray[np.bool_] = np.asarray(
+                (np.linalg.norm(np.nan_to_num(r.force[idx]), axis=1) > 5.0)
+                & ~r.saturated[idx], dtype=bool)
+        off &= ~covered[idx]
+        gap = off & np.isnan(ajc[idx]).any(axis=1)
+        missing[idx[gap]] = True
+        off &= ~gap
+        hit, who = idx[off], owner[off]  # ``who`` ascending: each strike's frames in a run
+        if hit.size:
+            ks_hit, at = np.unique(who, return_index=True)
+            for k, frames in zip(ks_hit.tolist(), np.split(hit, at[1:]), strict=True):
+                out[k] = frames
+    return out
+
+
 def _check_missing_samples(where: object, reactions: list[PlateReaction],
                            first_frame: int) -> None:
     """Missing analog samples (NaN: not recorded, or deleted) of the plates' channels:
@@ -469,7 +502,8 @@ def _check_missing_samples(where: object, reactions: list[PlateReaction],
     have no ground reaction)."""
     if not reactions:
         return
-    empty = [r for r in reactions if np.isnan(r.force).all()]
+    nan = [np.isnan(r.force) for r in reactions]
+    empty = [r for r, m in zip(reactions, nan, strict=True) if m.all()]
     if len(empty) == len(reactions):
         raise NoForcePlatesError(
             f"{where}: the analog channels of every force plate are empty (NaN: not "
@@ -480,8 +514,8 @@ def _check_missing_samples(where: object, reactions: list[PlateReaction],
         warnings.warn(KineticsWarning(
             f"{where}: force plate {r.plate.number}'s analog channels are empty (NaN): the "
             "plate is left out (re-export the trial with its analog data)"), stacklevel=3)
-    for r in reactions:
-        bad = np.isnan(r.force).any(axis=1)
+    for r, m in zip(reactions, nan, strict=True):
+        bad = m.any(axis=1)
         if r in empty or not bad.any():
             continue
         idx = np.flatnonzero(bad)
@@ -513,11 +547,11 @@ def _side_kinetics(
         by_plate[r.plate.number] = (r, frames if prev is None else prev[1] | frames)
     for r, frames in by_plate.values():
         use = frames & ~r.saturated
-        f = np.where(use[:, None], r.force, 0.0)
-        cop = np.where(use[:, None], r.cop, 0.0)
-        free = np.where(use[:, None], r.free_moment, 0.0)
-        force += f
-        moment += np.cross(cop, f) + free
+        # the plate's frames only: elsewhere it adds zero (a whole-trial pass per plate)
+        idx = np.flatnonzero(use)
+        f = r.force[idx]
+        force[idx] += f
+        moment[idx] += np.cross(r.cop[idx], f) + r.free_moment[idx]
         defined |= use
     rate = trial.rate
     mf, _, kf = DEMPSTER["foot"]
@@ -537,7 +571,10 @@ def _side_kinetics(
     unknown = _stance_without_plate(trial, side, defined, detected)
 
     def put(name: str, value: NDArray[np.float64], mask: NDArray[np.bool_]) -> None:
-        v = np.array(value, dtype=np.float64)
+        # ``value`` is a new array of the caller's, emptied in place (a view is copied)
+        v = np.asarray(value, dtype=np.float64)
+        if v.base is not None:
+            v = v.copy()
         v[mask] = np.nan
         outputs[side + name] = v
 
@@ -580,21 +617,49 @@ def _detected_events(trial: Trial) -> tuple[Event, ...]:
 
 
 def _stances(trial: Trial, side: str, events: tuple[Event, ...] | list[Event],
-             ) -> list[tuple[int, int]]:
-    """(foot strike, next foot off) as 0-based frames, both inside the trial."""
+             ) -> NDArray[np.int64]:
+    """(foot strike, next foot off) as 0-based frames, both inside the trial: shape (k, 2),
+    by strike (a strike with no foot off after it inside the trial gives none).
+
+    By binary search of each strike in the sorted foot offs: O(k log k), not a scan of
+    every foot off per strike."""
     n = trial.n_frames
     context = "Left" if side == "L" else "Right"
-    strikes = sorted(e.frame - trial.first_frame for e in events
-                     if e.context == context and e.label == "Foot Strike")
-    offs = sorted(e.frame - trial.first_frame for e in events
-                  if e.context == context and e.label == "Foot Off")
-    out = []
-    for fs in strikes:
-        later = [fo for fo in offs if fo > fs]
-        if not 0 <= fs < n or not later or later[0] >= n:
-            continue  # a stance the events do not bracket inside the trial
-        out.append((fs, later[0]))
-    return out
+    strikes: list[int] = []
+    offs: list[int] = []
+    for e in events:
+        if e.context == context:
+            if e.label == "Foot Strike":
+                strikes.append(e.frame)
+            elif e.label == "Foot Off":
+                offs.append(e.frame)
+    fs = np.sort(np.array(strikes, dtype=np.int64)) - trial.first_frame
+    fo = np.sort(np.array(offs, dtype=np.int64)) - trial.first_frame
+    j = np.searchsorted(fo, fs, side="right")  # the first foot off after each strike
+    later = j < fo.size
+    nxt = fo[np.minimum(j, fo.size - 1)] if fo.size else np.zeros_like(fs)
+    # a stance the events do not bracket inside the trial is none
+    keep = (fs >= 0) & (fs < n) & later & (nxt < n)
+    return np.stack([fs[keep], nxt[keep]], axis=1).astype(np.int64)
+
+
+def _spans_mask(n: int, start: NDArray[np.int64], stop: NDArray[np.int64],
+                ) -> NDArray[np.bool_]:
+    """Shape (n,): True on every frame of ``start[k]:stop[k]`` (0-based, stop excluded,
+    ``0 <= start``, ``stop <= n``), empty spans allowed: a running count of the spans open
+    at each frame, O(n + k)."""
+    ok = stop > start
+    edges = (np.bincount(start[ok], minlength=n + 1)
+             - np.bincount(stop[ok], minlength=n + 1))
+    return np.asarray(np.cumsum(edges[:n]) > 0)
+
+
+def _any_between(mask: NDArray[np.bool_], start: NDArray[np.int64],
+                 stop: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Whether ``mask[start[k]:stop[k]]`` holds a True, for each k (0 <= start <= stop <= n),
+    from one running count of ``mask``."""
+    count = np.concatenate(([0], np.cumsum(mask, dtype=np.int64)))
+    return np.asarray(count[stop] > count[start])
 
 
 def _stance_without_plate(trial: Trial, side: str, defined: NDArray[np.bool_],
@@ -619,16 +684,27 @@ def _stance_without_plate(trial: Trial, side: str, defined: NDArray[np.bool_],
     there that the biomechZoo files no longer hold: HC030A05 frames 407-469). A stance
     neither brackets inside the trial is computed, as Nexus does."""
     n = trial.n_frames
-    stance = np.zeros(n, dtype=bool)
-    own = [e for e in trial.events if e.context == ("Left" if side == "L" else "Right")
-           and e.label in ("Foot Strike", "Foot Off")]
-    for fs, fo in _stances(trial, side, own):
-        # a stance on a plate: from the frame after the strike (Nexus computes the
-        # strike's frame there); on none: from the strike's frame
-        on_plate = bool(defined[fs : fo + 1].any())
-        stance[fs + on_plate : fo + 1] = True
+    own = _stances(trial, side, trial.events)
+    fs, fo = own[:, 0], own[:, 1]
+    # a stance on a plate: from the frame after the strike (Nexus computes the strike's
+    # frame there); on none: from the strike's frame
+    on_plate = _any_between(defined, fs, fo + 1)
+    stance = _spans_mask(n, fs + on_plate, fo + 1)
     stance |= _detected_stances(trial, side, defined, detected)
     return stance & ~defined
+
+
+def _events_reach(trial: Trial, side: str) -> tuple[int, int] | None:
+    """The 0-based frames of the side's first and last foot event in the file (strike or
+    off), or None when they reach over the whole trial (no detected stance is needed)."""
+    n = trial.n_frames
+    frames = [e.frame - trial.first_frame for e in trial.events
+              if e.context == ("Left" if side == "L" else "Right")
+              and e.label in ("Foot Strike", "Foot Off")]
+    lo, hi = (min(frames), max(frames)) if frames else (n, -1)
+    if frames and lo <= 0 and hi >= n - 1:
+        return None
+    return lo, hi
 
 
 def _detected_stances(trial: Trial, side: str, defined: NDArray[np.bool_],
@@ -636,24 +712,20 @@ def _detected_stances(trial: Trial, side: str, defined: NDArray[np.bool_],
     """The part of :func:`_stance_without_plate` that comes from the stances detected
     from the markers (outside the reach of the file's events, on no plate)."""
     n = trial.n_frames
-    out = np.zeros(n, dtype=bool)
-    frames = [e.frame - trial.first_frame for e in trial.events
-              if e.context == ("Left" if side == "L" else "Right")
-              and e.label in ("Foot Strike", "Foot Off")]
-    lo, hi = (min(frames), max(frames)) if frames else (n, -1)
-    if frames and lo <= 0 and hi >= n - 1:
-        return out  # the file's events reach over the whole trial
+    reach = _events_reach(trial, side)
+    if reach is None:
+        return np.zeros(n, dtype=bool)  # the file's events reach over the whole trial
+    lo, hi = reach
     if detected is None:
         detected = _detected_events(trial)
     pad = int(round(DETECTED_MARGIN * trial.rate))
-    for fs, fo in _stances(trial, side, detected):
-        if lo <= fo and fs <= hi:
-            continue  # where the file's events reach, they decide
-        a, b = max(fs - pad, 0), min(fo + pad, n - 1)
-        if defined[a : b + 1].any():
-            continue  # a stance on a plate
-        out[a : b + 1] = True
-    return out & ~defined
+    st = _stances(trial, side, detected)
+    fs, fo = st[:, 0], st[:, 1]
+    # where the file's events reach, they decide
+    keep = ~((lo <= fo) & (fs <= hi))
+    a, b = np.maximum(fs - pad, 0), np.minimum(fo + pad, n - 1)
+    keep &= ~_any_between(defined, a, b + 1)  # a stance on a plate
+    return _spans_mask(n, a[keep], b[keep] + 1) & ~defined
 
 
 def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
