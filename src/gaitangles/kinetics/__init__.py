@@ -366,16 +366,17 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
         # centre missing they are lost frames (the bones named below), else it is off
         # the plate
         missing = np.zeros(n, dtype=bool)
-        offs = ({} if ajc is None or side not in ajc
-                else _strikes_off(mine, by_plate, ajc[side], window | theirs | have, missing))
+        centre = None if ajc is None else ajc.get(side)
+        offs = ({} if centre is None
+                else _strikes_off(mine, by_plate, centre, window | theirs | have, missing))
         for k, c in enumerate(mine):
-            if k not in offs:
+            if centre is None or k not in offs:
                 continue
             r = by_plate[c.plate]
             idx = offs[k]
-            past = outside_distance(ajc[side][idx], r.plate.corners)
+            past = outside_distance(centre[idx], r.plate.corners)
             surface = float(np.mean(r.plate.corners[:, 2]))
-            high = ajc[side][idx, 2] - surface
+            high = centre[idx, 2] - surface
             why = []
             fin = past[np.isfinite(past)]
             if fin.size and fin.max() > 0:
