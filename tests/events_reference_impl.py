@@ -3,8 +3,8 @@ they were made faster (main 0d737b7).
 
 tests/test_events_speed.py checks that the faster code gives the same results, exactly, as
 these copies. Do not "fix" or speed these up: they are the oracle. Helpers that were not
-changed by the speed work (walking_motion, foot_events, frame_from_axes, DETECTED_MARGIN)
-are imported from the package.
+changed by the speed work (foot_events, frame_from_axes, DETECTED_MARGIN) are imported
+from the package.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitangles.errors import MissingMarkerError, NoGaitWarning
-from gaitangles.events import _SIDE_CONTEXT, MIN_STEP_MM, foot_events, walking_motion
+from gaitangles.events import _SIDE_CONTEXT, MIN_STEP_MM, foot_events
 from gaitangles.geometry import frame_from_axes
 from gaitangles.kinetics import DETECTED_MARGIN
 from gaitangles.trial import Event, Trial
@@ -217,7 +217,7 @@ def old_detect_events(
             stacklevel=2)
         return ()
     sig = old_progression_signals(trial, max_gap_s=max_gap_s)
-    motion = walking_motion(trial, sig)
+    motion = old_walking_motion(trial, sig)
     if not motion["walking"]:
         exc = motion["excursion_mm"]
         warnings.warn(NoGaitWarning(
@@ -358,3 +358,59 @@ def old_detected_events(trial: Trial) -> tuple[Event, ...]:
             return old_detect_events(trial)
     except (GaitAnglesError, ValueError, KeyError):
         return ()
+
+
+def old_walking_motion(
+    trial: Trial, signals: dict[str, NDArray[np.float64]] | None = None
+) -> dict:
+    """How much the subject moves: is this trial a walk?
+
+    A trial is a walk when **both** feet step: the heel or the toe of each foot moves at
+    least :data:`MIN_STEP_MM` fore-aft relative to the pelvis (5-95 % range of
+    :func:`progression_signals`, so a marker glitch does not count). A foot seen in fewer
+    than 0.5 s of samples (markers hidden) is not measured: then the other foot decides
+    alone, and with neither measured the trial is no walk. The pelvis's travel
+    is measured too but does not decide, so that treadmill walking (a pelvis that stays in
+    place, feet that step) is a walk and standing with one foot lifted or a trial on a
+    moving platform (feet that do not step) is not.
+
+    Parameters
+    ----------
+    trial : Trial
+    signals : dict, optional
+        :func:`progression_signals` of the trial, when already computed.
+
+    Returns
+    -------
+    dict
+        ``walking`` (bool), ``excursion_mm`` ({"L": mm, "R": mm}: the larger of heel and
+        toe), ``pelvis_travel_mm`` (horizontal distance between the pelvis centre's first
+        and last valid frames, mm) and ``pelvis_speed_mm_s`` (that travel over the time
+        between them, mm/s; 0 with fewer than two valid frames).
+    """
+    sig = old_progression_signals(trial) if signals is None else signals
+    exc: dict[str, float] = {}
+    measured: list[str] = []
+    enough = max(3, int(round(0.5 * trial.rate)))
+    for s in "LR":
+        ranges = []
+        for key in (f"{s}HEE", f"{s}TOE"):
+            x = sig[key]
+            if np.isfinite(x).sum() >= 2:
+                lo, hi = np.nanpercentile(x, [5, 95])
+                ranges.append(float(hi - lo))
+                if np.isfinite(x).sum() >= enough and s not in measured:
+                    measured.append(s)
+        exc[s] = max(ranges) if ranges else 0.0
+    m = trial.markers
+    pts = [m[k] for k in ("LASI", "RASI") if k in m]
+    centre = np.mean(pts, axis=0) if pts else np.full((trial.n_frames, 3), np.nan)
+    ok = np.flatnonzero(np.isfinite(centre).all(axis=1))
+    travel = speed = 0.0
+    if ok.size >= 2:
+        d = centre[ok[-1], :2] - centre[ok[0], :2]
+        travel = float(np.hypot(d[0], d[1]))
+        speed = travel * trial.rate / float(ok[-1] - ok[0])
+    walking = bool(measured) and all(exc[s] >= MIN_STEP_MM for s in measured)
+    return {"walking": walking, "excursion_mm": exc,
+            "pelvis_travel_mm": travel, "pelvis_speed_mm_s": speed}

@@ -20,10 +20,13 @@ from events_reference_impl import (
     old_progression_signals,
     old_stance_without_plate,
     old_stances,
+    old_walking_motion,
 )
 from test_events import EVENT_FILES
+from test_plausibility import STATICS, WALKS
 
 import gaitangles as ga
+from gaitangles.errors import MissingMarkerError
 from gaitangles.events import (
     _extrema,
     _fill_gaps,
@@ -31,6 +34,7 @@ from gaitangles.events import (
     _window_max,
     detect_events,
     progression_signals,
+    walking_motion,
 )
 from gaitangles.kinetics import _detected_stances, _stance_without_plate, _stances
 from gaitangles.trial import Event
@@ -97,19 +101,26 @@ def test_first_and_fill_gaps_as_before() -> None:
     assert np.isfinite(filled).all()
 
 
-def _walks() -> list[str]:
-    return [*EVENT_FILES, "pyCGM/Test_Files/Movement_trial.c3d",
-            "openma-data/plugingait/PiGKadMed_Motion.c3d"]
+def _trials() -> list[str]:
+    return sorted({*EVENT_FILES, *WALKS, *STATICS})
 
 
-@pytest.mark.parametrize("rel", _walks())
+@pytest.mark.parametrize("rel", _trials())
 def test_detect_events_as_before(rel: str) -> None:
+    """Every walk and every static of ../shared/data: the same events, signals, motion."""
     t = ga.read_trial(shared_file(rel))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for method in ("zeni-velocity", "zeni"):
             assert detect_events(t, method=method) == old_detect_events(t, method=method)
-        sig, old = progression_signals(t), old_progression_signals(t)
+        try:
+            old = old_progression_signals(t)
+        except MissingMarkerError:
+            with pytest.raises(MissingMarkerError):
+                progression_signals(t)
+            return
+        sig = progression_signals(t)
+        assert walking_motion(t, sig) == old_walking_motion(t, old)
         assert sig.keys() == old.keys()
         for k in sig:
             assert np.array_equal(sig[k], old[k], equal_nan=sig[k].dtype != object), k

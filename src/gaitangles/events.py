@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import EventError, MissingMarkerError, NoGaitWarning
-from .geometry import frame_from_axes
+from .geometry import frames_cf
 from .trial import Event, Trial
 
 __all__ = [
@@ -245,12 +245,22 @@ def events_table(events: Sequence[Event]) -> dict[str, NDArray[np.generic]]:
 # --------------------------------------------------------------------------------------
 
 
+def _rows_finite(x: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """``np.isfinite(x).all(axis=1)`` for shape (n, k), column by column: a reduction along
+    the short rows is several times slower than k elementwise passes."""
+    fin = np.isfinite(x)
+    ok = fin[:, 0].copy()
+    for k in range(1, fin.shape[1]):
+        ok &= fin[:, k]
+    return ok
+
+
 def _first(markers: dict[str, NDArray[np.float64]], names: Sequence[str]) -> str | None:
     for n in names:
         a = markers.get(n)
         # the first frame seen decides most trials without a pass over all of them
         if a is not None and len(a) and (bool(np.isfinite(a[0]).all())
-                                         or bool(np.isfinite(a).all(axis=1).any())):
+                                         or bool(_rows_finite(a).any())):
             return n
     return None
 
@@ -260,7 +270,7 @@ def _fill_gaps(x: NDArray[np.float64], max_gap: int) -> NDArray[np.float64]:
     array, or ``x`` itself (as float64) when it has no gap or nothing else."""
     x = np.asarray(x, dtype=np.float64)
     n = x.shape[0]
-    ok = np.isfinite(x).all(axis=1)
+    ok = _rows_finite(x)
     if ok.all() or not ok.any():
         return x
     x = x.copy()
@@ -328,9 +338,10 @@ def progression_signals(
     asis = _fill_gaps(0.5 * (m["LASI"] + m["RASI"]), max_gap)
     sacr = _fill_gaps(m[back], max_gap)  # type: ignore[index]
     centre = 0.5 * (asis + sacr)
-    # the pelvis's own progression frame: z = lab up, x = where the pelvis faces
-    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), asis.shape)
-    fwd = frame_from_axes(up, asis - sacr, "zx")[:, :, 0]
+    # the pelvis's own progression frame: z = lab up, x = where the pelvis faces (the
+    # frame kernel's y axis, computed as frame_from_axes(up, asis - sacr, "zx") computes
+    # it, without the other axes' reordering and copies)
+    fwd = frames_cf(np.array([[0.0], [0.0], [1.0]]), (asis - sacr).T)[1].T
     out: dict[str, NDArray[np.float64]] = {}
     for s in "LR":
         for key, lab in ((f"{s}HEE", heels[s]), (f"{s}TOE", toes[s])):
@@ -392,16 +403,19 @@ def walking_motion(
         ranges = []
         for key in (f"{s}HEE", f"{s}TOE"):
             x = sig[key]
-            if np.isfinite(x).sum() >= 2:
-                lo, hi = np.nanpercentile(x, [5, 95])
+            seen = int(np.isfinite(x).sum())
+            if seen >= 2:
+                # np.nanpercentile's figures: the same order statistics of the non-NaN
+                # samples, without its copy and reshuffle of the NaN ones
+                lo, hi = np.percentile(x[~np.isnan(x)], [5, 95])
                 ranges.append(float(hi - lo))
-                if np.isfinite(x).sum() >= enough and s not in measured:
+                if seen >= enough and s not in measured:
                     measured.append(s)
         exc[s] = max(ranges) if ranges else 0.0
     m = trial.markers
     pts = [m[k] for k in ("LASI", "RASI") if k in m]
     centre = np.mean(pts, axis=0) if pts else np.full((trial.n_frames, 3), np.nan)
-    ok = np.flatnonzero(np.isfinite(centre).all(axis=1))
+    ok = np.flatnonzero(_rows_finite(centre))
     travel = speed = 0.0
     if ok.size >= 2:
         d = centre[ok[-1], :2] - centre[ok[0], :2]
@@ -458,7 +472,7 @@ def _extrema(
         peak = near_ok & (y >= wmax)
     # a plateau gives several equal samples; keep the first of each run
     peak[1:] &= ~(peak[:-1] & (y[1:] == y[:-1]))
-    lo, hi = np.nanpercentile(y, [5, 95])
+    lo, hi = np.percentile(y[~np.isnan(y)], [5, 95])  # np.nanpercentile's figures
     with np.errstate(invalid="ignore"):
         peak &= y > lo + 0.5 * (hi - lo)
     return np.flatnonzero(peak).astype(np.int64)
@@ -551,7 +565,7 @@ def detect_events(
     search = max(int(round(0.2 * trial.rate)), 1)
     guard = max(int(round(0.03 * trial.rate)), 1)
     half = max(int(round(0.5 * min_cycle_s * trial.rate)), 1)
-    events: list[Event] = []
+    found: list[tuple[str, str, NDArray[np.int64]]] = []  # (label, context, samples)
     for s in "LR":
         for key, label, maxima in ((f"{s}HEE", "Foot Strike", True),
                                    (f"{s}TOE", "Foot Off", False)):
@@ -561,11 +575,16 @@ def detect_events(
                                   max_gap)
                 vz = np.gradient(heel[:, 2]) * trial.rate
                 idx = _heel_stop(vz, idx, search, heel_stop_mm_s)
-            for i in idx:
-                frame = int(trial.first_frame + i)
-                events.append(Event(label=label, context=_SIDE_CONTEXT[s],
-                                    time=(frame - 1) / trial.rate, frame=frame))
-    return foot_events(events)
+            found.append((label, _SIDE_CONTEXT[s], idx))
+    # foot_events' order (by time, then context; stable), sorted as arrays
+    frames = trial.first_frame + np.concatenate([idx for _, _, idx in found]).astype(np.int64)
+    times = (frames - 1) / trial.rate
+    labels = [lab for lab, _, idx in found for _ in range(idx.size)]
+    contexts = [ctx for _, ctx, idx in found for _ in range(idx.size)]
+    order = np.lexsort((np.array([ctx == "Right" for ctx in contexts], dtype=bool), times))
+    return tuple(Event(label=labels[k], context=contexts[k], time=t, frame=f)
+                 for k, t, f in zip(order.tolist(), times[order].tolist(),
+                                    frames[order].tolist(), strict=True))
 
 
 def _heel_stop(
