@@ -24,6 +24,7 @@ from ..errors import (
     NoKineticsError,
     PlateSpecError,
 )
+from ..geometry import cross
 from ..trial import Event, Trial
 from .assign import Contact, assign_contacts, parse_plates
 from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
@@ -257,7 +258,7 @@ def compute_kinetics(
     _check_lost_frames(where, trial, sides, contacts, reactions, outputs,
                        {s: geo[s]["ajc"] for s in sides})
     for side in sides:
-        grf = np.asarray(np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1))
+        grf = _rows_finite(outputs[side + "GroundReactionForce"])
         gone = np.flatnonzero(_detected_stances(trial, side, grf, detected))
         if gone.size:
             warnings.warn(KineticsWarning(
@@ -315,6 +316,15 @@ def _check_plate_heights(where: object, trial: Trial, contacts: list[Contact],
         "hand with plates='2=-,3=-'"), stacklevel=3)
 
 
+def _rows_finite(x: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """``np.isfinite(x).all(axis=1)`` for shape (n, 3), column by column (numpy's reduction
+    along rows of three is several times slower than three elementwise passes)."""
+    ok = np.isfinite(x[:, 0])
+    ok &= np.isfinite(x[:, 1])
+    ok &= np.isfinite(x[:, 2])
+    return ok
+
+
 def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
     """``"292-300, 310"``: capture frame numbers of sorted 0-based indices, as runs."""
     if frames.size == 0:
@@ -358,10 +368,10 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
         if not mine:
             continue
         leg = "left" if side == "L" else "right"
-        have = np.asarray(np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1))
-        window = np.asarray(np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1))
+        have = _rows_finite(outputs[side + "AnkleMoment"])
+        window = _rows_finite(outputs[side + "GroundReactionForce"])
         other = "R" if side == "L" else "L"
-        theirs = np.asarray(np.isfinite(outputs[other + "GroundReactionForce"]).all(axis=1))
+        theirs = _rows_finite(outputs[other + "GroundReactionForce"])
         # strike frames the foot was given whose force is not the foot's: with the ankle
         # centre missing they are lost frames (the bones named below), else it is off
         # the plate
@@ -552,7 +562,7 @@ def _side_kinetics(
         idx = np.flatnonzero(use)
         f = r.force[idx]
         force[idx] += f
-        moment[idx] += np.cross(r.cop[idx], f) + r.free_moment[idx]
+        moment[idx] += cross(r.cop[idx], f) + r.free_moment[idx]
         defined |= use
     rate = trial.rate
     mf, _, kf = DEMPSTER["foot"]
@@ -563,31 +573,35 @@ def _side_kinetics(
     # the shank carries minus the ankle's load, about the lab origin
     fk, mk, w_shank = solve_segment(g["R_shank"], g["c_shank"], g["L_shank"], g["kjc"],
                                     ms * bm, ks, rate, -fa,
-                                    -(ma + np.cross(g["ajc"], fa)), acceleration)
+                                    -(ma + cross(g["ajc"], fa)), acceleration)
     fh, mh, w_thigh = solve_segment(g["R_thigh"], g["c_thigh"], g["L_thigh"], g["hjc"],
                                     mt * bm, kt, rate, -fk,
-                                    -(mk + np.cross(g["kjc"], fk)), acceleration)
+                                    -(mk + cross(g["kjc"], fk)), acceleration)
     if w_pelvis is None:
         w_pelvis = _pelvis_omega(trial, rate)
     unknown = _stance_without_plate(trial, side, defined, detected)
 
-    def put(name: str, value: NDArray[np.float64], mask: NDArray[np.bool_]) -> None:
+    # the frames each output leaves empty, as row numbers (found once, not per output)
+    no_grf = np.flatnonzero(~defined)
+    empty = np.flatnonzero(unknown)
+
+    def put(name: str, value: NDArray[np.float64], rows: NDArray[np.intp]) -> None:
         # ``value`` is a new array of the caller's, emptied in place (a view is copied)
         v = np.asarray(value, dtype=np.float64)
         if v.base is not None:
             v = v.copy()
-        v[mask] = np.nan
+        v[rows] = np.nan
         outputs[side + name] = v
 
-    put("GroundReactionForce", force / bm, ~defined)
+    put("GroundReactionForce", force / bm, no_grf)
     put("NormalisedGRF", _normalised_grf(trial, force, side, forward) / (bm * GRAVITY) * 100.0,
-        ~defined)
-    put("AnkleForce", express(g["R_foot"], fa / bm, f"{side}AnkleForce"), unknown)
-    put("KneeForce", express(g["R_shank"], fk / bm, f"{side}KneeForce"), unknown)
-    put("HipForce", express(g["R_thigh"], fh / bm, f"{side}HipForce"), unknown)
-    put("AnkleMoment", express(g["R_foot"], ma / bm, f"{side}AnkleMoment"), unknown)
-    put("KneeMoment", express(g["R_shank"], mk / bm, f"{side}KneeMoment"), unknown)
-    put("HipMoment", express(g["R_thigh"], mh / bm, f"{side}HipMoment"), unknown)
+        no_grf)
+    put("AnkleForce", express(g["R_foot"], fa / bm, f"{side}AnkleForce"), empty)
+    put("KneeForce", express(g["R_shank"], fk / bm, f"{side}KneeForce"), empty)
+    put("HipForce", express(g["R_thigh"], fh / bm, f"{side}HipForce"), empty)
+    put("AnkleMoment", express(g["R_foot"], ma / bm, f"{side}AnkleMoment"), empty)
+    put("KneeMoment", express(g["R_shank"], mk / bm, f"{side}KneeMoment"), empty)
+    put("HipMoment", express(g["R_thigh"], mh / bm, f"{side}HipMoment"), empty)
     for name, m_lab, w_rel in (
         ("AnklePower", ma, w_foot - w_shank),
         ("KneePower", mk, w_shank - w_thigh),
@@ -595,7 +609,7 @@ def _side_kinetics(
     ):
         p = np.zeros((n, 3))
         p[:, 2] = np.einsum("ni,ni->n", m_lab, w_rel) / 1000.0 / bm
-        put(name, p, unknown)
+        put(name, p, empty)
 
 
 #: How far a stance detected from the markers is widened at each end, s: the detected
