@@ -245,8 +245,9 @@ def compute_kinetics(
     _check_plate_heights(where, trial, contacts, plates or {})
     outputs: dict[str, NDArray[np.float64]] = {}
     # the pelvis's angular velocity and the progression direction serve both sides
-    w_pelvis = _pelvis_omega(trial, trial.rate)
-    forward = progression_direction(trial)
+    pelvis = _pelvis_frame(trial)  # computed once for both
+    w_pelvis = _pelvis_omega(trial, trial.rate, pelvis)
+    forward = _progression(trial, pelvis)
     # the stances detected from the markers serve where the file's events do not reach
     detected = (_detected_events(trial)
                 if any(_events_reach(trial, s) is not None for s in sides) else ())
@@ -526,7 +527,7 @@ def _check_missing_samples(where: object, reactions: list[PlateReaction],
             f"{where}: force plate {r.plate.number}'s analog channels are empty (NaN): the "
             "plate is left out (re-export the trial with its analog data)"), stacklevel=3)
     for r, m in zip(reactions, nan, strict=True):
-        bad = m.any(axis=1)
+        bad = m[:, 0] | m[:, 1] | m[:, 2]  # m.any(axis=1), column by column
         if r in empty or not bad.any():
             continue
         idx = np.flatnonzero(bad)
@@ -752,8 +753,13 @@ def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
     toe, foo = m.get(f"{side}TOE"), m.get(f"{side}FOO")
     if toe is None or foo is None or f"{side}HEE" not in m:
         return None
+    d = np.asarray(toe, dtype=np.float64) - np.asarray(foo, dtype=np.float64)
+    # |d| as np.linalg.norm sums the squares (x, then y, then z), column by column
+    sq = d[:, 0] * d[:, 0]
+    sq += d[:, 1] * d[:, 1]
+    sq += d[:, 2] * d[:, 2]
     with np.errstate(invalid="ignore"):
-        gap = np.nanmedian(np.linalg.norm(np.asarray(toe) - np.asarray(foo), axis=1))
+        gap = np.nanmedian(np.sqrt(sq))
     if not gap < 1e-6:  # Nexus's xFOO lies 10-30 mm from the toe marker
         return None
     diameter = float(trial.subject.get("MarkerDiameter", 14.0) or 14.0)
@@ -765,11 +771,22 @@ def progression_direction(trial: Trial) -> NDArray[np.float64]:
     frame, the one the pelvis and foot progression angles use
     (:func:`gaitangles.plugin_gait.nexus.progression_axis`, from the pelvis bones when the
     trial has them)."""
-    from ..plugin_gait.nexus import progression_axis
+    return _progression(trial, _pelvis_frame(trial))
+
+
+def _pelvis_frame(trial: Trial) -> NDArray[np.float64] | None:
+    """The pelvis bones' frame, shape (n, 3, 3), or None without them."""
     from .dynamics import segment_frame
 
-    pelvis = (segment_frame(trial.markers, "PEL")
-              if all(f"PEL{k}" in trial.markers for k in "OALP") else None)
+    if all(f"PEL{k}" in trial.markers for k in "OALP"):
+        return np.asarray(segment_frame(trial.markers, "PEL"), dtype=np.float64)
+    return None
+
+
+def _progression(trial: Trial, pelvis: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """:func:`progression_direction` from the pelvis frame (:func:`_pelvis_frame`)."""
+    from ..plugin_gait.nexus import progression_axis
+
     return np.asarray(progression_axis(trial.markers, pelvis), dtype=np.float64)
 
 
@@ -811,9 +828,14 @@ def _normalised_grf(trial: Trial, force: NDArray[np.float64], side: str,
     return out
 
 
-def _pelvis_omega(trial: Trial, rate: float) -> NDArray[np.float64]:
-    from .dynamics import angular_velocity_pig, segment_frame
+def _pelvis_omega(trial: Trial, rate: float,
+                 pelvis: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """The pelvis's angular velocity, shape (n, 3), rad/s (NaN without the pelvis bones);
+    ``pelvis`` its frame when already computed (:func:`_pelvis_frame`)."""
+    from .dynamics import angular_velocity_pig
 
-    if all(f"PEL{k}" in trial.markers for k in "OALP"):
-        return angular_velocity_pig(segment_frame(trial.markers, "PEL"), rate)
+    if pelvis is None:
+        pelvis = _pelvis_frame(trial)
+    if pelvis is not None:
+        return angular_velocity_pig(pelvis, rate)
     return np.full((trial.n_frames, 3), np.nan)
