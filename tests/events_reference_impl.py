@@ -3,21 +3,24 @@ they were made faster (main 0d737b7).
 
 tests/test_events_speed.py checks that the faster code gives the same results, exactly, as
 these copies. Do not "fix" or speed these up: they are the oracle. Helpers that were not
-changed by the speed work (foot_events, frame_from_axes, DETECTED_MARGIN) are imported
-from the package.
+changed by the speed work (foot_events, frame_from_axes, DETECTED_MARGIN, _frame_ranges,
+_BONES) are imported from the package.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import warnings
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitangles.errors import MissingMarkerError, NoGaitWarning
+from gaitangles.errors import KineticsWarning, MissingMarkerError, NoGaitWarning, NoKineticsError
 from gaitangles.events import _SIDE_CONTEXT, MIN_STEP_MM, foot_events
 from gaitangles.geometry import frame_from_axes
-from gaitangles.kinetics import DETECTED_MARGIN
+from gaitangles.kinetics import _BONES, DETECTED_MARGIN, _frame_ranges
+from gaitangles.kinetics.assign import Contact
+from gaitangles.kinetics.forceplate import PlateReaction
 from gaitangles.trial import Event, Trial
 
 
@@ -414,3 +417,142 @@ def old_walking_motion(
     walking = bool(measured) and all(exc[s] >= MIN_STEP_MM for s in measured)
     return {"walking": walking, "excursion_mm": exc,
             "pelvis_travel_mm": travel, "pelvis_speed_mm_s": speed}
+
+
+def old_check_lost_frames(where: object, trial: Trial, sides: list[str],
+                       contacts: list[Contact], reactions: list[PlateReaction],
+                       outputs: dict[str, NDArray[np.float64]],
+                       ajc: Mapping[str, NDArray[np.float64]] | None = None) -> None:
+    """Frames of a foot's plate window (its ground reaction is there) whose joint kinetics
+    are not: warn naming the bones missing on which frames, or the derivatives' need of
+    neighbouring frames (at the trial's ends, or at a gap of the bones); and frames of a
+    strike the foot was given whose force is not the foot's (its ankle centre off the
+    plate there) and whose joint kinetics are empty: warn naming the ankle's distance
+    past the plate's edge. Raise when no joint kinetics exist on any frame of any window.
+
+    Raises
+    ------
+    NoKineticsError
+        Every frame of every valid contact's window is without joint kinetics.
+    """
+    from gaitangles.kinetics.assign import ANKLE_HEIGHT, outside_distance
+
+    first = trial.first_frame
+    n = trial.n_frames
+    by_plate = {r.plate.number: r for r in reactions}
+    any_loaded = False
+    any_kinetics = False
+    lost_lines: list[str] = []
+    off_lines: list[str] = []
+    # the derivatives need this many frames with every bone either side (docs/kinetics.md:
+    # Nexus's kinetics start at the fifth frame)
+    reach = 4
+    for side in sides:
+        mine = [c for c in contacts if c.side == side]
+        if not mine:
+            continue
+        leg = "left" if side == "L" else "right"
+        have = np.asarray(np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1))
+        window = np.asarray(np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1))
+        other = "R" if side == "L" else "L"
+        theirs = np.asarray(np.isfinite(outputs[other + "GroundReactionForce"]).all(axis=1))
+        # strike frames the foot was given whose force is not the foot's: with the ankle
+        # centre missing they are lost frames (the bones named below), else it is off
+        # the plate
+        missing = np.zeros(n, dtype=bool)
+        for c in mine:
+            r = by_plate.get(c.plate)
+            if r is None or ajc is None or side not in ajc:
+                continue
+            seg = slice(c.first, c.last + 1)
+            # the strike's own frames only (a whole-trial mask per strike made this
+            # quadratic in the trial's length)
+            with np.errstate(invalid="ignore"):
+                off: NDArray[np.bool_] = np.asarray(
+                    (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0)
+                    & ~r.saturated[seg], dtype=bool)
+            off &= ~window[seg] & ~theirs[seg] & ~have[seg]
+            gap = off & np.isnan(ajc[side][seg]).any(axis=1)
+            missing[seg] |= gap
+            off &= ~gap
+            if not off.any():
+                continue
+            idx = np.flatnonzero(off) + c.first
+            past = outside_distance(ajc[side][idx], r.plate.corners)
+            surface = float(np.mean(r.plate.corners[:, 2]))
+            high = ajc[side][idx, 2] - surface
+            why = []
+            fin = past[np.isfinite(past)]
+            if fin.size and fin.max() > 0:
+                why.append(f"its ankle joint centre is past the plate's edge by up to "
+                           f"{float(fin.max()):.1f} mm")
+            with np.errstate(invalid="ignore"):
+                if (high >= ANKLE_HEIGHT).any():
+                    why.append(f"its ankle joint centre is {ANKLE_HEIGHT:.0f} mm or more "
+                               "above the plate")
+            off_lines.append(
+                f"the {leg} foot is given plate {c.plate}'s strike of frames "
+                f"{c.first + first}-{c.last + first} but not its force on frame(s) "
+                f"{_frame_ranges(idx, first)}: "
+                f"{' and '.join(why) or 'the foot is not over the plate'} there (a "
+                "frame's force is the foot's only while its ankle centre is over the plate, "
+                "as Nexus decides); its ground reaction and joint kinetics are empty there")
+        if not (window | missing).any():
+            continue
+        any_loaded = True
+        any_kinetics |= bool((have & window).any())
+        lost = np.flatnonzero((window | missing) & ~have)
+        if lost.size == 0:
+            continue
+        gone = []
+        for b in _BONES:
+            arr = trial.markers.get(side + b)
+            if arr is None:
+                continue
+            bad = np.flatnonzero(np.isnan(np.asarray(arr)[lost]).any(axis=1))
+            if bad.size:
+                gone.append((side + b, lost[bad]))
+        plates = sorted({c.plate for c in mine})
+        head = (f"the {leg} foot's contact on plate(s) {plates} has no joint "
+                f"kinetics on frame(s) {_frame_ranges(lost, first)}")
+        named = (np.unique(np.concatenate([f for _, f in gone])) if gone
+                 else np.zeros(0, dtype=np.int64))
+        rest = np.setdiff1d(lost, named)
+        causes = []
+        if gone:
+            names = ", ".join(nm for nm, _ in gone)
+            causes.append(f"bones {names} missing on frames {_frame_ranges(named, first)}")
+        if rest.size:
+            ends = rest[(rest < reach) | (rest >= n - reach)]
+            inner = np.setdiff1d(rest, ends)
+            if ends.size:
+                causes.append(
+                    f"frames {_frame_ranges(ends, first)} lie within {reach} frames of the "
+                    f"trial's ends (it has {n} frame(s)), and the derivatives of the "
+                    "segments' motion need neighbouring frames with every bone")
+            if inner.size:
+                near = []
+                for b in _BONES:
+                    arr = trial.markers.get(side + b)
+                    if arr is None:
+                        continue
+                    nan = np.isnan(np.asarray(arr)).any(axis=1)
+                    lo = np.maximum(inner - reach, 0)
+                    hi = np.minimum(inner + reach, n - 1)
+                    cum = np.concatenate([[0], np.cumsum(nan)])
+                    if (cum[hi + 1] - cum[lo] > 0).any():
+                        near.append(side + b)
+                causes.append(
+                    f"frames {_frame_ranges(inner, first)}: the derivatives of the segments' "
+                    f"motion need {reach} neighbouring frames with every bone either side"
+                    + (f", and bones {', '.join(near)} have a gap there" if near else ""))
+        lost_lines.append(head + ": " + "; ".join(causes))
+    if any_loaded and not any_kinetics:
+        raise NoKineticsError(
+            f"{where}: " + "; ".join(lost_lines) + "; nothing to compute: give a trial "
+            "whose bones cover the contacts and the frames around them")
+    for line in lost_lines:
+        warnings.warn(KineticsWarning(f"{where}: {line}; those frames are left empty"),
+                      stacklevel=3)
+    for line in off_lines:
+        warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=3)

@@ -184,3 +184,65 @@ def test_stance_masks_as_before(seed: int) -> None:
             got = fn(tt, side, defined, detected)
             assert got.dtype == bool and got.shape == (n,)
             assert np.array_equal(got, old(tt, side, defined, detected)), fn.__name__
+
+
+def _lost_frames_inputs(rel: str) -> tuple:  # type: ignore[type-arg]
+    from gaitangles.kinetics import _model_foot_scale, compute_kinetics
+    from gaitangles.kinetics.dynamics import leg_geometry
+
+    path = ga.example_path() if rel == "example" else shared_file(rel)
+    t = ga.read_trial(path, analogs=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = compute_kinetics(t, body_mass=70.0)
+    sides = [s for s in "LR" if f"{s}FOO" in t.markers]
+    ajc = {s: leg_geometry(t.markers, s, _model_foot_scale(t, s))["ajc"] for s in sides}
+    return t, sides, r.contacts, r.reactions, r.outputs, ajc
+
+
+def _lost_frames_run(fn, *args) -> tuple[list[str], str | None]:  # type: ignore[no-untyped-def]
+    from gaitangles.errors import NoKineticsError
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            fn("f.c3d", *args)
+            raised = None
+        except NoKineticsError as exc:
+            raised = str(exc)
+    return [str(w.message) for w in caught], raised
+
+
+@pytest.mark.parametrize("rel", ["example", "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d",
+                                 "BTKData/PiG/PiG_Calibration-FlatFoot-Hole.c3d",
+                                 "openma-data/plugingait/PiGKadMed_Motion.c3d"])
+@pytest.mark.parametrize("seed", range(4))
+def test_check_lost_frames_as_before(rel: str, seed: int) -> None:
+    """The lost-frame and off-plate warnings (or the error) on real contacts, with frames
+    of the outputs and of the ankle centres emptied at random (seed 0: as computed)."""
+    from events_reference_impl import old_check_lost_frames
+
+    from gaitangles.kinetics import _check_lost_frames
+
+    t, sides, contacts, reactions, outputs, ajc = _lost_frames_inputs(rel)
+    rng = np.random.default_rng(seed)
+    n = t.n_frames
+    outputs = {k: v.copy() for k, v in outputs.items()}
+    ajc = {k: v.copy() for k, v in ajc.items()}
+    if seed:
+        for k in outputs:
+            if k.endswith(("AnkleMoment", "GroundReactionForce")):
+                for _ in range(3):
+                    a = int(rng.integers(0, n))
+                    outputs[k][a : a + int(rng.integers(1, 20))] = np.nan
+        for s in ajc:
+            a = int(rng.integers(0, n))
+            ajc[s][a : a + int(rng.integers(1, 30)), int(rng.integers(0, 3))] = np.nan
+    new = _lost_frames_run(_check_lost_frames, t, sides, contacts, reactions, outputs, ajc)
+    old = _lost_frames_run(old_check_lost_frames, t, sides, contacts, reactions, outputs, ajc)
+    assert new == old
+    if rel == "BTKData/PiG/PiG_Motion-FlatFoot-Full.c3d" and seed == 0:
+        assert any("but not its force" in m for m in new[0])  # the off-plate path runs
+    assert _lost_frames_run(_check_lost_frames, t, sides, contacts, reactions, outputs,
+                            None) == _lost_frames_run(old_check_lost_frames, t, sides,
+                                                      contacts, reactions, outputs, None)
