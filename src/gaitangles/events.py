@@ -267,7 +267,8 @@ def _first(markers: dict[str, NDArray[np.float64]], names: Sequence[str]) -> str
 
 def _fill_gaps(x: NDArray[np.float64], max_gap: int) -> NDArray[np.float64]:
     """Linearly fill interior NaN runs of at most ``max_gap`` samples, shape (n, k): a new
-    array, or ``x`` itself (as float64) when it has no gap or nothing else."""
+    array, or ``x`` itself (as float64) when there is nothing to fill (no row with a NaN,
+    or no row without)."""
     x = np.asarray(x, dtype=np.float64)
     n = x.shape[0]
     ok = _rows_finite(x)
@@ -461,13 +462,11 @@ def _extrema(
     if n < 2 * guard + 1 or not finite.any():
         return np.zeros(0, dtype=np.int64)
     wmax = _window_max(np.where(finite, y, -np.inf), half_window)
-    # every sample within +-guard present: no missing one in the window (a running count)
+    # every sample within +-guard present (none at the trial's ends): no missing one in
+    # the window, from a running count of the missing samples
     gap = np.concatenate(([0], np.cumsum(~finite)))
-    i = np.arange(n)
-    near_ok = (i >= guard) & (i < n - guard)
-    lo_i = np.clip(i - guard, 0, n)
-    hi_i = np.clip(i + guard + 1, 0, n)
-    near_ok &= gap[hi_i] == gap[lo_i]
+    near_ok = np.zeros(n, dtype=bool)
+    near_ok[guard : n - guard] = gap[2 * guard + 1 :] == gap[: n - 2 * guard]
     with np.errstate(invalid="ignore"):
         peak = near_ok & (y >= wmax)
     # a plateau gives several equal samples; keep the first of each run

@@ -582,16 +582,18 @@ def _side_kinetics(
         w_pelvis = _pelvis_omega(trial, rate)
     unknown = _stance_without_plate(trial, side, defined, detected)
 
-    # the frames each output leaves empty, as row numbers (found once, not per output)
-    no_grf = np.flatnonzero(~defined)
-    empty = np.flatnonzero(unknown)
+    # the frames each output leaves empty, as a mask of the (n, 3) outputs' flat values
+    # (found once, not per output; a flat mask is several times faster than rows)
+    no_grf = np.repeat(~defined, 3)
+    empty = np.repeat(unknown, 3)
 
-    def put(name: str, value: NDArray[np.float64], rows: NDArray[np.intp]) -> None:
-        # ``value`` is a new array of the caller's, emptied in place (a view is copied)
+    def put(name: str, value: NDArray[np.float64], flat: NDArray[np.bool_]) -> None:
+        # ``value``, shape (n, 3), is a new array of the caller's, emptied in place (a view
+        # or a non-contiguous array is copied first)
         v = np.asarray(value, dtype=np.float64)
-        if v.base is not None:
-            v = v.copy()
-        v[rows] = np.nan
+        if v.base is not None or not v.flags.c_contiguous:
+            v = np.array(v, order="C")
+        v.reshape(-1)[flat] = np.nan
         outputs[side + name] = v
 
     put("GroundReactionForce", force / bm, no_grf)
