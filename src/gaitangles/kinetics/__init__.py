@@ -24,6 +24,7 @@ from ..errors import (
     NoKineticsError,
     PlateSpecError,
 )
+from ..geometry import cross
 from ..trial import Event, Trial
 from .assign import STRIKE_FORCE, Contact, assign_contacts, parse_plates
 from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
@@ -245,9 +246,12 @@ def compute_kinetics(
     _check_manual_plates(where, contacts, plates or {})
     outputs: dict[str, NDArray[np.float64]] = {}
     # the pelvis's angular velocity and the progression direction serve both sides
-    w_pelvis = _pelvis_omega(trial, trial.rate)
-    forward = progression_direction(trial)
-    detected = _detected_events(trial)
+    pelvis = _pelvis_frame(trial)  # computed once for both
+    w_pelvis = _pelvis_omega(trial, trial.rate, pelvis)
+    forward = _progression(trial, pelvis)
+    # the stances detected from the markers serve where the file's events do not reach
+    detected = (_detected_events(trial)
+                if any(_events_reach(trial, s) is not None for s in sides) else ())
     for side in sides:
         _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration,
                        w_pelvis, forward, detected)
@@ -256,7 +260,7 @@ def compute_kinetics(
     _check_lost_frames(where, trial, sides, contacts, reactions, outputs,
                        {s: geo[s]["ajc"] for s in sides})
     for side in sides:
-        grf = np.asarray(np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1))
+        grf = _rows_finite(outputs[side + "GroundReactionForce"])
         gone = np.flatnonzero(_detected_stances(trial, side, grf, detected))
         if gone.size:
             warnings.warn(KineticsWarning(
@@ -330,6 +334,15 @@ def _check_plate_heights(where: object, trial: Trial, contacts: list[Contact],
         "hand with plates='2=-,3=-'"), stacklevel=3)
 
 
+def _rows_finite(x: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """``np.isfinite(x).all(axis=1)`` for shape (n, 3), column by column (numpy's reduction
+    along rows of three is several times slower than three elementwise passes)."""
+    ok = np.isfinite(x[:, 0])
+    ok &= np.isfinite(x[:, 1])
+    ok &= np.isfinite(x[:, 2])
+    return ok
+
+
 def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
     """``"292-300, 310"``: capture frame numbers of sorted 0-based indices, as runs."""
     if frames.size == 0:
@@ -373,35 +386,25 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
         if not mine:
             continue
         leg = "left" if side == "L" else "right"
-        have = np.asarray(np.isfinite(outputs[side + "AnkleMoment"]).all(axis=1))
-        window = np.asarray(np.isfinite(outputs[side + "GroundReactionForce"]).all(axis=1))
+        have = _rows_finite(outputs[side + "AnkleMoment"])
+        window = _rows_finite(outputs[side + "GroundReactionForce"])
         other = "R" if side == "L" else "L"
-        theirs = np.asarray(np.isfinite(outputs[other + "GroundReactionForce"]).all(axis=1))
+        theirs = _rows_finite(outputs[other + "GroundReactionForce"])
         # strike frames the foot was given whose force is not the foot's: with the ankle
         # centre missing they are lost frames (the bones named below), else it is off
         # the plate
         missing = np.zeros(n, dtype=bool)
-        for c in mine:
-            r = by_plate.get(c.plate)
-            if r is None or ajc is None or side not in ajc:
+        centre = None if ajc is None else ajc.get(side)
+        offs = ({} if centre is None
+                else _strikes_off(mine, by_plate, centre, window | theirs | have, missing))
+        for k, c in enumerate(mine):
+            if centre is None or k not in offs:
                 continue
-            seg = slice(c.first, c.last + 1)
-            # the strike's own frames only (a whole-trial mask per strike made this
-            # quadratic in the trial's length)
-            with np.errstate(invalid="ignore"):
-                off: NDArray[np.bool_] = np.asarray(
-                    (np.linalg.norm(np.nan_to_num(r.force[seg]), axis=1) > 5.0)
-                    & ~r.saturated[seg], dtype=bool)
-            off &= ~window[seg] & ~theirs[seg] & ~have[seg]
-            gap = off & np.isnan(ajc[side][seg]).any(axis=1)
-            missing[seg] |= gap
-            off &= ~gap
-            if not off.any():
-                continue
-            idx = np.flatnonzero(off) + c.first
-            past = outside_distance(ajc[side][idx], r.plate.corners)
+            r = by_plate[c.plate]
+            idx = offs[k]
+            past = outside_distance(centre[idx], r.plate.corners)
             surface = float(np.mean(r.plate.corners[:, 2]))
-            high = ajc[side][idx, 2] - surface
+            high = centre[idx, 2] - surface
             why = []
             fin = past[np.isfinite(past)]
             if fin.size and fin.max() > 0:
@@ -479,6 +482,48 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
         warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=3)
 
 
+def _strikes_off(mine: list[Contact], by_plate: Mapping[int, PlateReaction],
+                 ajc: NDArray[np.float64], covered: NDArray[np.bool_],
+                 missing: NDArray[np.bool_]) -> dict[int, NDArray[np.int64]]:
+    """The frames of each strike given to a foot whose force (> 5 N, not saturated) is
+    neither the foot's nor the other foot's and that have no joint kinetics (``covered``
+    False): those with the ankle centre missing are set in ``missing`` (lost frames);
+    the others are returned, ``{position in mine: sorted 0-based frames}`` for the strikes
+    that have any.
+
+    Each strike's own frames only (a whole-trial mask per strike made this quadratic in
+    the trial's length), every strike of a plate in one pass over the concatenation of
+    their frames (not a pass per strike)."""
+    n = missing.size
+    out: dict[int, NDArray[np.int64]] = {}
+    for plate in dict.fromkeys(c.plate for c in mine):
+        r = by_plate.get(plate)
+        if r is None:
+            continue
+        ks = np.array([k for k, c in enumerate(mine) if c.plate == plate], dtype=np.int64)
+        starts = np.array([mine[k].first for k in ks], dtype=np.int64)
+        stops = np.array([min(mine[k].last + 1, n) for k in ks], dtype=np.int64)
+        lengths = np.maximum(stops - starts, 0)
+        owner = np.repeat(ks, lengths)
+        # the frames of every strike, one after the other
+        idx = (np.arange(int(lengths.sum()), dtype=np.int64)
+               + np.repeat(starts - (np.cumsum(lengths) - lengths), lengths))
+        with np.errstate(invalid="ignore"):
+            off: NDArray[np.bool_] = np.asarray(
+                (np.linalg.norm(np.nan_to_num(r.force[idx]), axis=1) > 5.0)
+                & ~r.saturated[idx], dtype=bool)
+        off &= ~covered[idx]
+        gap = off & np.isnan(ajc[idx]).any(axis=1)
+        missing[idx[gap]] = True
+        off &= ~gap
+        hit, who = idx[off], owner[off]  # ``who`` ascending: each strike's frames in a run
+        if hit.size:
+            ks_hit, at = np.unique(who, return_index=True)
+            for k, frames in zip(ks_hit.tolist(), np.split(hit, at[1:]), strict=True):
+                out[k] = frames
+    return out
+
+
 def _check_missing_samples(where: object, reactions: list[PlateReaction],
                            first_frame: int) -> None:
     """Missing analog samples (NaN: not recorded, or deleted) of the plates' channels:
@@ -486,7 +531,8 @@ def _check_missing_samples(where: object, reactions: list[PlateReaction],
     have no ground reaction)."""
     if not reactions:
         return
-    empty = [r for r in reactions if np.isnan(r.force).all()]
+    nan = [np.isnan(r.force) for r in reactions]
+    empty = [r for r, m in zip(reactions, nan, strict=True) if m.all()]
     if len(empty) == len(reactions):
         raise NoForcePlatesError(
             f"{where}: the analog channels of every force plate are empty (NaN: not "
@@ -497,8 +543,8 @@ def _check_missing_samples(where: object, reactions: list[PlateReaction],
         warnings.warn(KineticsWarning(
             f"{where}: force plate {r.plate.number}'s analog channels are empty (NaN): the "
             "plate is left out (re-export the trial with its analog data)"), stacklevel=3)
-    for r in reactions:
-        bad = np.isnan(r.force).any(axis=1)
+    for r, m in zip(reactions, nan, strict=True):
+        bad = m[:, 0] | m[:, 1] | m[:, 2]  # m.any(axis=1), column by column
         if r in empty or not bad.any():
             continue
         idx = np.flatnonzero(bad)
@@ -530,11 +576,12 @@ def _side_kinetics(
         by_plate[r.plate.number] = (r, frames if prev is None else prev[1] | frames)
     for r, frames in by_plate.values():
         use = frames & ~r.saturated
-        f = np.where(use[:, None], r.force, 0.0)
-        cop = np.where(use[:, None], r.cop, 0.0)
-        free = np.where(use[:, None], r.free_moment, 0.0)
-        force += f
-        moment += np.cross(cop, f) + free
+        # the plate's frames only: elsewhere it adds zero (a whole-trial pass per plate)
+        idx = np.flatnonzero(use)
+        f = np.take(r.force, idx, axis=0)  # np.take: the rows of r.force[idx], 4x faster
+        force[idx] += f
+        moment[idx] += (cross(np.take(r.cop, idx, axis=0), f)
+                        + np.take(r.free_moment, idx, axis=0))
         defined |= use
     rate = trial.rate
     mf, _, kf = DEMPSTER["foot"]
@@ -545,28 +592,37 @@ def _side_kinetics(
     # the shank carries minus the ankle's load, about the lab origin
     fk, mk, w_shank = solve_segment(g["R_shank"], g["c_shank"], g["L_shank"], g["kjc"],
                                     ms * bm, ks, rate, -fa,
-                                    -(ma + np.cross(g["ajc"], fa)), acceleration)
+                                    -(ma + cross(g["ajc"], fa)), acceleration)
     fh, mh, w_thigh = solve_segment(g["R_thigh"], g["c_thigh"], g["L_thigh"], g["hjc"],
                                     mt * bm, kt, rate, -fk,
-                                    -(mk + np.cross(g["kjc"], fk)), acceleration)
+                                    -(mk + cross(g["kjc"], fk)), acceleration)
     if w_pelvis is None:
         w_pelvis = _pelvis_omega(trial, rate)
     unknown = _stance_without_plate(trial, side, defined, detected)
 
-    def put(name: str, value: NDArray[np.float64], mask: NDArray[np.bool_]) -> None:
-        v = np.array(value, dtype=np.float64)
-        v[mask] = np.nan
+    # the frames each output leaves empty, as a mask of the (n, 3) outputs' flat values
+    # (found once, not per output; a flat mask is several times faster than rows)
+    no_grf = np.repeat(~defined, 3)
+    empty = np.repeat(unknown, 3)
+
+    def put(name: str, value: NDArray[np.float64], flat: NDArray[np.bool_]) -> None:
+        # ``value``, shape (n, 3), is a new array of the caller's, emptied in place (a view
+        # or a non-contiguous array is copied first)
+        v = np.asarray(value, dtype=np.float64)
+        if v.base is not None or not v.flags.c_contiguous:
+            v = np.array(v, order="C")
+        v.reshape(-1)[flat] = np.nan
         outputs[side + name] = v
 
-    put("GroundReactionForce", force / bm, ~defined)
+    put("GroundReactionForce", force / bm, no_grf)
     put("NormalisedGRF", _normalised_grf(trial, force, side, forward) / (bm * GRAVITY) * 100.0,
-        ~defined)
-    put("AnkleForce", express(g["R_foot"], fa / bm, f"{side}AnkleForce"), unknown)
-    put("KneeForce", express(g["R_shank"], fk / bm, f"{side}KneeForce"), unknown)
-    put("HipForce", express(g["R_thigh"], fh / bm, f"{side}HipForce"), unknown)
-    put("AnkleMoment", express(g["R_foot"], ma / bm, f"{side}AnkleMoment"), unknown)
-    put("KneeMoment", express(g["R_shank"], mk / bm, f"{side}KneeMoment"), unknown)
-    put("HipMoment", express(g["R_thigh"], mh / bm, f"{side}HipMoment"), unknown)
+        no_grf)
+    put("AnkleForce", express(g["R_foot"], fa / bm, f"{side}AnkleForce"), empty)
+    put("KneeForce", express(g["R_shank"], fk / bm, f"{side}KneeForce"), empty)
+    put("HipForce", express(g["R_thigh"], fh / bm, f"{side}HipForce"), empty)
+    put("AnkleMoment", express(g["R_foot"], ma / bm, f"{side}AnkleMoment"), empty)
+    put("KneeMoment", express(g["R_shank"], mk / bm, f"{side}KneeMoment"), empty)
+    put("HipMoment", express(g["R_thigh"], mh / bm, f"{side}HipMoment"), empty)
     for name, m_lab, w_rel in (
         ("AnklePower", ma, w_foot - w_shank),
         ("KneePower", mk, w_shank - w_thigh),
@@ -574,7 +630,7 @@ def _side_kinetics(
     ):
         p = np.zeros((n, 3))
         p[:, 2] = np.einsum("ni,ni->n", m_lab, w_rel) / 1000.0 / bm
-        put(name, p, unknown)
+        put(name, p, empty)
 
 
 #: How far a stance detected from the markers is widened at each end, s: the detected
@@ -597,21 +653,49 @@ def _detected_events(trial: Trial) -> tuple[Event, ...]:
 
 
 def _stances(trial: Trial, side: str, events: tuple[Event, ...] | list[Event],
-             ) -> list[tuple[int, int]]:
-    """(foot strike, next foot off) as 0-based frames, both inside the trial."""
+             ) -> NDArray[np.int64]:
+    """(foot strike, next foot off) as 0-based frames, both inside the trial: shape (k, 2),
+    by strike (a strike with no foot off after it inside the trial gives none).
+
+    By binary search of each strike in the sorted foot offs: O(k log k), not a scan of
+    every foot off per strike."""
     n = trial.n_frames
     context = "Left" if side == "L" else "Right"
-    strikes = sorted(e.frame - trial.first_frame for e in events
-                     if e.context == context and e.label == "Foot Strike")
-    offs = sorted(e.frame - trial.first_frame for e in events
-                  if e.context == context and e.label == "Foot Off")
-    out = []
-    for fs in strikes:
-        later = [fo for fo in offs if fo > fs]
-        if not 0 <= fs < n or not later or later[0] >= n:
-            continue  # a stance the events do not bracket inside the trial
-        out.append((fs, later[0]))
-    return out
+    strikes: list[int] = []
+    offs: list[int] = []
+    for e in events:
+        if e.context == context:
+            if e.label == "Foot Strike":
+                strikes.append(e.frame)
+            elif e.label == "Foot Off":
+                offs.append(e.frame)
+    fs = np.sort(np.array(strikes, dtype=np.int64)) - trial.first_frame
+    fo = np.sort(np.array(offs, dtype=np.int64)) - trial.first_frame
+    j = np.searchsorted(fo, fs, side="right")  # the first foot off after each strike
+    later = j < fo.size
+    nxt = fo[np.minimum(j, fo.size - 1)] if fo.size else np.zeros_like(fs)
+    # a stance the events do not bracket inside the trial is none
+    keep = (fs >= 0) & (fs < n) & later & (nxt < n)
+    return np.stack([fs[keep], nxt[keep]], axis=1).astype(np.int64)
+
+
+def _spans_mask(n: int, start: NDArray[np.int64], stop: NDArray[np.int64],
+                ) -> NDArray[np.bool_]:
+    """Shape (n,): True on every frame of ``start[k]:stop[k]`` (0-based, stop excluded,
+    ``0 <= start``, ``stop <= n``), empty spans allowed: a running count of the spans open
+    at each frame, O(n + k)."""
+    ok = stop > start
+    edges = (np.bincount(start[ok], minlength=n + 1)
+             - np.bincount(stop[ok], minlength=n + 1))
+    return np.asarray(np.cumsum(edges[:n]) > 0)
+
+
+def _any_between(mask: NDArray[np.bool_], start: NDArray[np.int64],
+                 stop: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Whether ``mask[start[k]:stop[k]]`` holds a True, for each k (0 <= start <= stop <= n),
+    from one running count of ``mask``."""
+    count = np.concatenate(([0], np.cumsum(mask, dtype=np.int64)))
+    return np.asarray(count[stop] > count[start])
 
 
 def _stance_without_plate(trial: Trial, side: str, defined: NDArray[np.bool_],
@@ -636,16 +720,27 @@ def _stance_without_plate(trial: Trial, side: str, defined: NDArray[np.bool_],
     there that the biomechZoo files no longer hold: HC030A05 frames 407-469). A stance
     neither brackets inside the trial is computed, as Nexus does."""
     n = trial.n_frames
-    stance = np.zeros(n, dtype=bool)
-    own = [e for e in trial.events if e.context == ("Left" if side == "L" else "Right")
-           and e.label in ("Foot Strike", "Foot Off")]
-    for fs, fo in _stances(trial, side, own):
-        # a stance on a plate: from the frame after the strike (Nexus computes the
-        # strike's frame there); on none: from the strike's frame
-        on_plate = bool(defined[fs : fo + 1].any())
-        stance[fs + on_plate : fo + 1] = True
+    own = _stances(trial, side, trial.events)
+    fs, fo = own[:, 0], own[:, 1]
+    # a stance on a plate: from the frame after the strike (Nexus computes the strike's
+    # frame there); on none: from the strike's frame
+    on_plate = _any_between(defined, fs, fo + 1)
+    stance = _spans_mask(n, fs + on_plate, fo + 1)
     stance |= _detected_stances(trial, side, defined, detected)
     return stance & ~defined
+
+
+def _events_reach(trial: Trial, side: str) -> tuple[int, int] | None:
+    """The 0-based frames of the side's first and last foot event in the file (strike or
+    off), or None when they reach over the whole trial (no detected stance is needed)."""
+    n = trial.n_frames
+    frames = [e.frame - trial.first_frame for e in trial.events
+              if e.context == ("Left" if side == "L" else "Right")
+              and e.label in ("Foot Strike", "Foot Off")]
+    lo, hi = (min(frames), max(frames)) if frames else (n, -1)
+    if frames and lo <= 0 and hi >= n - 1:
+        return None
+    return lo, hi
 
 
 def _detected_stances(trial: Trial, side: str, defined: NDArray[np.bool_],
@@ -653,24 +748,20 @@ def _detected_stances(trial: Trial, side: str, defined: NDArray[np.bool_],
     """The part of :func:`_stance_without_plate` that comes from the stances detected
     from the markers (outside the reach of the file's events, on no plate)."""
     n = trial.n_frames
-    out = np.zeros(n, dtype=bool)
-    frames = [e.frame - trial.first_frame for e in trial.events
-              if e.context == ("Left" if side == "L" else "Right")
-              and e.label in ("Foot Strike", "Foot Off")]
-    lo, hi = (min(frames), max(frames)) if frames else (n, -1)
-    if frames and lo <= 0 and hi >= n - 1:
-        return out  # the file's events reach over the whole trial
+    reach = _events_reach(trial, side)
+    if reach is None:
+        return np.zeros(n, dtype=bool)  # the file's events reach over the whole trial
+    lo, hi = reach
     if detected is None:
         detected = _detected_events(trial)
     pad = int(round(DETECTED_MARGIN * trial.rate))
-    for fs, fo in _stances(trial, side, detected):
-        if lo <= fo and fs <= hi:
-            continue  # where the file's events reach, they decide
-        a, b = max(fs - pad, 0), min(fo + pad, n - 1)
-        if defined[a : b + 1].any():
-            continue  # a stance on a plate
-        out[a : b + 1] = True
-    return out & ~defined
+    st = _stances(trial, side, detected)
+    fs, fo = st[:, 0], st[:, 1]
+    # where the file's events reach, they decide
+    keep = ~((lo <= fo) & (fs <= hi))
+    a, b = np.maximum(fs - pad, 0), np.minimum(fo + pad, n - 1)
+    keep &= ~_any_between(defined, a, b + 1)  # a stance on a plate
+    return _spans_mask(n, a[keep], b[keep] + 1) & ~defined
 
 
 def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
@@ -682,8 +773,13 @@ def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
     toe, foo = m.get(f"{side}TOE"), m.get(f"{side}FOO")
     if toe is None or foo is None or f"{side}HEE" not in m:
         return None
+    d = np.asarray(toe, dtype=np.float64) - np.asarray(foo, dtype=np.float64)
+    # |d| as np.linalg.norm sums the squares (x, then y, then z), column by column
+    sq = d[:, 0] * d[:, 0]
+    sq += d[:, 1] * d[:, 1]
+    sq += d[:, 2] * d[:, 2]
     with np.errstate(invalid="ignore"):
-        gap = np.nanmedian(np.linalg.norm(np.asarray(toe) - np.asarray(foo), axis=1))
+        gap = np.nanmedian(np.sqrt(sq))
     if not gap < 1e-6:  # Nexus's xFOO lies 10-30 mm from the toe marker
         return None
     diameter = float(trial.subject.get("MarkerDiameter", 14.0) or 14.0)
@@ -695,11 +791,22 @@ def progression_direction(trial: Trial) -> NDArray[np.float64]:
     frame, the one the pelvis and foot progression angles use
     (:func:`gaitangles.plugin_gait.nexus.progression_axis`, from the pelvis bones when the
     trial has them)."""
-    from ..plugin_gait.nexus import progression_axis
+    return _progression(trial, _pelvis_frame(trial))
+
+
+def _pelvis_frame(trial: Trial) -> NDArray[np.float64] | None:
+    """The pelvis bones' frame, shape (n, 3, 3), or None without them."""
     from .dynamics import segment_frame
 
-    pelvis = (segment_frame(trial.markers, "PEL")
-              if all(f"PEL{k}" in trial.markers for k in "OALP") else None)
+    if all(f"PEL{k}" in trial.markers for k in "OALP"):
+        return np.asarray(segment_frame(trial.markers, "PEL"), dtype=np.float64)
+    return None
+
+
+def _progression(trial: Trial, pelvis: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """:func:`progression_direction` from the pelvis frame (:func:`_pelvis_frame`)."""
+    from ..plugin_gait.nexus import progression_axis
+
     return np.asarray(progression_axis(trial.markers, pelvis), dtype=np.float64)
 
 
@@ -741,9 +848,14 @@ def _normalised_grf(trial: Trial, force: NDArray[np.float64], side: str,
     return out
 
 
-def _pelvis_omega(trial: Trial, rate: float) -> NDArray[np.float64]:
-    from .dynamics import angular_velocity_pig, segment_frame
+def _pelvis_omega(trial: Trial, rate: float,
+                 pelvis: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """The pelvis's angular velocity, shape (n, 3), rad/s (NaN without the pelvis bones);
+    ``pelvis`` its frame when already computed (:func:`_pelvis_frame`)."""
+    from .dynamics import angular_velocity_pig
 
-    if all(f"PEL{k}" in trial.markers for k in "OALP"):
-        return angular_velocity_pig(segment_frame(trial.markers, "PEL"), rate)
+    if pelvis is None:
+        pelvis = _pelvis_frame(trial)
+    if pelvis is not None:
+        return angular_velocity_pig(pelvis, rate)
     return np.full((trial.n_frames, 3), np.nan)
