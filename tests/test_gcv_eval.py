@@ -186,3 +186,23 @@ def test_spline_at_samples_short_is_the_sparse_product() -> None:
     b = woltring.smoothing_matrices(n)[0]
     coef = np.random.default_rng(3).normal(size=(n + 4, 2))
     assert np.array_equal(woltring.spline_at_samples(coef), b @ coef)
+
+
+def test_steady_solve_takes_any_memory_order() -> None:
+    """A Fortran-ordered right-hand side gives the C-ordered one's solution bit for bit
+    (the backward pass writes through a flat view of its output, which must be C order:
+    with ``empty_like`` of an F-ordered input the write went to a copy and the interior
+    rows stayed uninitialised)."""
+    from gaitangles.preprocess.woltring import (
+        FAST_SOLVE_N,
+        smoothing_matrices,
+        solve_penalised,
+    )
+
+    n = FAST_SOLVE_N + 900
+    b, c, g = smoothing_matrices(n)
+    y = np.cumsum(np.random.default_rng(5).normal(size=(n, 3)), axis=0)
+    rhs = np.asarray(b.T @ y)
+    ref = solve_penalised(c, g, 0.2, np.ascontiguousarray(rhs))
+    assert np.array_equal(solve_penalised(c, g, 0.2, np.asfortranarray(rhs)), ref)
+    assert np.array_equal(solve_penalised(c, g, 0.2, rhs[::-1][::-1]), ref)

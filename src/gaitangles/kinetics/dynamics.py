@@ -449,8 +449,9 @@ def angular_velocity_pig(R: Array, rate: float, step: int = 2) -> Array:
     s = int(step)
     if n < 2 * s + 1:
         return out
-    # the axes as contiguous (n, 3) copies: einsum is 3x slower on the strided columns
-    x, y, z = (np.ascontiguousarray(R[:, :, k]) for k in range(3))
+    # the axes as strided views: einsum sums contiguous rows in another order (the last
+    # bit differs), and these are the figures the validation tables were made with
+    x, y, z = R[:, :, 0], R[:, :, 1], R[:, :, 2]
     local = np.empty((n - 2 * s, 3))
     local[:, 0] = np.einsum("ni,ni->n", y[2 * s :], z[: -2 * s])
     local[:, 1] = np.einsum("ni,ni->n", z[2 * s :], x[: -2 * s])
@@ -596,7 +597,7 @@ def solve_segment(
     alpha = central_derivative(omega, rate, 2)
     lever2 = (np.asarray(length) * gyration / 1000.0) ** 2 + (
         norm(proximal - com) / 1000.0) ** 2
-    z = np.ascontiguousarray(R[:, :, 2])
+    z = R[:, :, 2]  # a strided view (see angular_velocity_pig)
     scale = (mass * lever2)[:, None]
 
     # I v = m r^2 (v - z (z . v)): a rod about x and y, nothing about z

@@ -325,7 +325,7 @@ def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
     t0 = nb - h  # the first row of the tail block
     # U^T z = r: the head, the interior (forwards), the tail (its first rows lean on the
     # interior's last five)
-    z = np.empty_like(r)
+    z = np.empty(r.shape)  # C order, whatever r's: the flat views below need it
     z[:h] = dtbtrs(u[:, :h], r[:h], trans="T")[0]
     z[h:t0] = lfilter([1.0], a, r[h:t0], axis=0,
                       zi=_initial_state(an, z[h - 1:h - DEGREE - 1:-1]))[0]
@@ -337,7 +337,7 @@ def solve_penalised(c: NDArray[np.float64], g: NDArray[np.float64], p: float,
     z[t0:] = dtbtrs(u[:, h:], rt, trans="T")[0]
     # U x = z: the tail, the interior (backwards), the head (its last rows lean on the
     # interior's first five)
-    x = np.empty_like(r)
+    x = np.empty(r.shape)
     x[t0:] = dtbtrs(u[:, h:], z[t0:], trans="N")[0]
     # backwards through the interior: the rows reversed as the flat block reversed (the
     # columns then come reversed too, and each is filtered on its own), so the result is
