@@ -389,3 +389,27 @@ def test_plate_geometry_on_fewer_frames_as_on_main(rel: str) -> None:
         quirks[0] |= bool((b0 == np.finfo(np.float64).max).any())
         quirks[1] |= bool(np.isinf(b0).any())
     assert quirks == [True, True]
+
+
+def test_plate_reactions_raw_bits_where_fz_is_an_arithmetic_nan() -> None:
+    """A plate whose Fz samples alternate +inf and -inf (their mean an arithmetic NaN):
+    the centre of pressure and the free moment hold the old code's NaNs to the raw bits
+    (+NaN; the faster code's in-place division kept the arithmetic -NaN: second review)."""
+    import gaitangles as ga
+
+    t = read_trial(ga.example_path(), analogs=True)
+    assert t.analogs is not None
+    a = t.analogs.copy()
+    fz = int(np.asarray(t.force_plates[0].channels)[2]) - 1
+    a[0::2, fz] = np.inf
+    a[1::2, fz] = -np.inf
+    import warnings
+
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the units check has no loaded sample to go by
+        new = plate_reactions(t.force_plates, a, t.analog_rate, t.rate, t.n_frames)
+        old = old_plate_reactions(t.force_plates, a, t.analog_rate, t.rate, t.n_frames)
+    for field in ("force", "cop", "free_moment"):
+        x, y = getattr(new[0], field), getattr(old[0], field)
+        assert np.isnan(x).any()
+        assert x.tobytes() == y.tobytes(), field

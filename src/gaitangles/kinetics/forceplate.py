@@ -499,7 +499,7 @@ def _ground_reaction(plate: ForcePlate, analogs: Array, samples_per_frame: int,
     with np.errstate(invalid="ignore", divide="ignore"):
         np.divide(h * f[:, 0] - m[:, 1], fz, out=x)  # x = (h * fx - my) / fz
         np.divide(m[:, 0] + h * f[:, 1], fz, out=y)  # y = (mx + h * fy) / fz
-    local[np.abs(fz) <= 1e-9, :2] = np.nan  # no CoP where no vertical force
+    local[~(np.abs(fz) > 1e-9), :2] = np.nan  # no CoP where no vertical force (or NaN)
     local[:, 2] = h
     tz = m[:, 2] - x * f[:, 1] + y * f[:, 0]
     cop = _rows_times(local, R.T)
