@@ -659,3 +659,14 @@ def test_a_plate_given_by_hand_that_is_never_struck_warns() -> None:
         warnings.simplefilter("always")
         compute_kinetics(t, plates="4=L")
     assert not any("never loaded" in str(x.message) for x in w)
+    # a plate whose samples are all NaN is left out with a warning of its own: not also
+    # "never loaded ... check the plate's number" (its number is right, its data missing)
+    assert t.analogs is not None
+    a = t.analogs.copy()
+    a[:, np.asarray(t.force_plates[2].channels) - 1] = np.nan
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        compute_kinetics(t.with_changes(analogs=a), plates="3=R")
+    said = [str(x.message) for x in w]
+    assert any("force plate 3's analog channels are empty" in m for m in said), said
+    assert not any("never loaded" in m for m in said), said

@@ -264,7 +264,7 @@ def test_plates_at_different_heights_are_warned() -> None:
 
 def test_rejection_names_a_foot_too_high_above_the_plate() -> None:
     """A strike on which every foot marker is more than ANKLE_HEIGHT above the plate is
-    rejected naming that, not the largest float as a distance (it printed
+    rejected saying so, naming no marker, not the largest float as a distance (it printed
     "1797693134862315708...mm off it"). PiGKadMed_Motion2 with the whole body lifted by
     2 m on plate 5's loaded frames."""
     import dataclasses
@@ -287,5 +287,6 @@ def test_rejection_names_a_foot_too_high_above_the_plate() -> None:
         after = compute_kinetics(t2)
     (again,) = [c for c in after.contacts if c.plate == 5 and c.first == five.first]
     assert again.side is None
-    assert "more than 300 mm above the plate" in again.reason, again.reason
+    assert "every foot marker more than 300 mm above it" in again.reason, again.reason
+    assert "HEE" not in again.reason  # no marker named as the nearest: none is near
     assert "e+" not in again.reason and len(again.reason) < 400, again.reason

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import EventError, MissingMarkerError, NoGaitWarning
-from .geometry import frames_cf
+from .geometry import frames_cf, rows_finite
 from .trial import Event, Trial
 
 __all__ = [
@@ -245,22 +245,12 @@ def events_table(events: Sequence[Event]) -> dict[str, NDArray[np.generic]]:
 # --------------------------------------------------------------------------------------
 
 
-def _rows_finite(x: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """``np.isfinite(x).all(axis=1)`` for shape (n, k), column by column: a reduction along
-    the short rows is several times slower than k elementwise passes."""
-    fin = np.isfinite(x)
-    ok = fin[:, 0].copy()
-    for k in range(1, fin.shape[1]):
-        ok &= fin[:, k]
-    return ok
-
-
 def _first(markers: dict[str, NDArray[np.float64]], names: Sequence[str]) -> str | None:
     for n in names:
         a = markers.get(n)
         # the first frame seen decides most trials without a pass over all of them
         if a is not None and len(a) and (bool(np.isfinite(a[0]).all())
-                                         or bool(_rows_finite(a).any())):
+                                         or bool(rows_finite(a).any())):
             return n
     return None
 
@@ -271,7 +261,7 @@ def _fill_gaps(x: NDArray[np.float64], max_gap: int) -> NDArray[np.float64]:
     or no row without)."""
     x = np.asarray(x, dtype=np.float64)
     n = x.shape[0]
-    ok = _rows_finite(x)
+    ok = rows_finite(x)
     if ok.all() or not ok.any():
         return x
     x = x.copy()
@@ -416,7 +406,7 @@ def walking_motion(
     m = trial.markers
     pts = [m[k] for k in ("LASI", "RASI") if k in m]
     centre = np.mean(pts, axis=0) if pts else np.full((trial.n_frames, 3), np.nan)
-    ok = np.flatnonzero(_rows_finite(centre))
+    ok = np.flatnonzero(rows_finite(centre))
     travel = speed = 0.0
     if ok.size >= 2:
         d = centre[ok[-1], :2] - centre[ok[0], :2]

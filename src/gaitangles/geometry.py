@@ -79,10 +79,30 @@ def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.einsum("ij,ij->i", a, b)
 
 
+def rows_finite(a: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """``np.isfinite(a).all(axis=1)``, column by column (numpy's reduction along short
+    rows is several times slower than one elementwise pass per column).
+
+    Parameters
+    ----------
+    a : ndarray, shape (n, k), k >= 1
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+    """
+    a = np.asarray(a)
+    ok = np.isfinite(a[:, 0])
+    for k in range(1, a.shape[1]):
+        ok &= np.isfinite(a[:, k])
+    return ok
+
+
 def norm(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise Euclidean length: ``np.linalg.norm(a, axis=1)`` to the last bit (the
-    same sequential sum of the three squares, column by column), in a fifth of its time
-    on (n, 3) rows (numpy's reduction over an axis of three is slow).
+    """Row-wise Euclidean length: ``np.linalg.norm(a, axis=1)`` to the last bit for float64
+    rows (the same sequential sum of the three squares, column by column; other dtypes
+    are converted to float64 first), in a fifth of its time on (n, 3) rows (numpy's
+    reduction over an axis of three is slow).
 
     Parameters
     ----------

@@ -24,7 +24,7 @@ from ..errors import (
     NoKineticsError,
     PlateSpecError,
 )
-from ..geometry import cross
+from ..geometry import cross, norm, rows_finite
 from ..trial import Event, Trial
 from .assign import STRIKE_FORCE, Contact, assign_contacts, parse_plates
 from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
@@ -243,7 +243,7 @@ def compute_kinetics(
         for line in c.cautions(trial.first_frame):
             warnings.warn(KineticsWarning(f"{where}: {line}"), stacklevel=2)
     _check_plate_heights(where, trial, contacts, plates or {})
-    _check_manual_plates(where, contacts, plates or {})
+    _check_manual_plates(where, contacts, reactions, plates or {})
     outputs: dict[str, NDArray[np.float64]] = {}
     # the pelvis's angular velocity and the progression direction serve both sides
     pelvis = _pelvis_frame(trial)  # computed once for both
@@ -260,7 +260,7 @@ def compute_kinetics(
     _check_lost_frames(where, trial, sides, contacts, reactions, outputs,
                        {s: geo[s]["ajc"] for s in sides})
     for side in sides:
-        grf = _rows_finite(outputs[side + "GroundReactionForce"])
+        grf = rows_finite(outputs[side + "GroundReactionForce"])
         gone = np.flatnonzero(_detected_stances(trial, side, grf, detected))
         if gone.size:
             warnings.warn(KineticsWarning(
@@ -293,13 +293,16 @@ def compute_kinetics(
 
 
 def _check_manual_plates(where: object, contacts: list[Contact],
+                         reactions: list[PlateReaction],
                          manual: Mapping[int, str | None]) -> None:
     """Warn when a plate given to a foot by hand has no strike: the assignment does
     nothing (a wrong plate number, or a foot that missed the plate), and the foot's
-    kinetics come from its other plates or are empty."""
+    kinetics come from its other plates or are empty. A plate left out (its type not
+    read, or its samples all NaN) has its own warning already."""
     struck = {c.plate for c in contacts}
+    recorded = {r.plate.number for r in reactions if not np.isnan(r.force).all()}
     for number, side in sorted(manual.items()):
-        if side and int(number) not in struck:
+        if side and int(number) in recorded and int(number) not in struck:
             warnings.warn(KineticsWarning(
                 f"{where}: plates='{number}={side}' gives plate {number} to the "
                 f"{'left' if side == 'L' else 'right'} foot, but plate {number} is never "
@@ -332,15 +335,6 @@ def _check_plate_heights(where: object, trial: Trial, contacts: list[Contact],
         "the assignment is not Nexus's (on the one stair trial measured Nexus rejected the "
         "middle treads for a reason not found); check the contacts and set the plates by "
         "hand with plates='2=-,3=-'"), stacklevel=3)
-
-
-def _rows_finite(x: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """``np.isfinite(x).all(axis=1)`` for shape (n, 3), column by column (numpy's reduction
-    along rows of three is several times slower than three elementwise passes)."""
-    ok = np.isfinite(x[:, 0])
-    ok &= np.isfinite(x[:, 1])
-    ok &= np.isfinite(x[:, 2])
-    return ok
 
 
 def _frame_ranges(frames: NDArray[np.int64], first_frame: int) -> str:
@@ -386,10 +380,10 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
         if not mine:
             continue
         leg = "left" if side == "L" else "right"
-        have = _rows_finite(outputs[side + "AnkleMoment"])
-        window = _rows_finite(outputs[side + "GroundReactionForce"])
+        have = rows_finite(outputs[side + "AnkleMoment"])
+        window = rows_finite(outputs[side + "GroundReactionForce"])
         other = "R" if side == "L" else "L"
-        theirs = _rows_finite(outputs[other + "GroundReactionForce"])
+        theirs = rows_finite(outputs[other + "GroundReactionForce"])
         # strike frames the foot was given whose force is not the foot's: with the ankle
         # centre missing they are lost frames (the bones named below), else it is off
         # the plate
@@ -774,12 +768,8 @@ def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
     if toe is None or foo is None or f"{side}HEE" not in m:
         return None
     d = np.asarray(toe, dtype=np.float64) - np.asarray(foo, dtype=np.float64)
-    # |d| as np.linalg.norm sums the squares (x, then y, then z), column by column
-    sq = d[:, 0] * d[:, 0]
-    sq += d[:, 1] * d[:, 1]
-    sq += d[:, 2] * d[:, 2]
     with np.errstate(invalid="ignore"):
-        gap = np.nanmedian(np.sqrt(sq))
+        gap = np.nanmedian(norm(d))
     if not gap < 1e-6:  # Nexus's xFOO lies 10-30 mm from the toe marker
         return None
     diameter = float(trial.subject.get("MarkerDiameter", 14.0) or 14.0)

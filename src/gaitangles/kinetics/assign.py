@@ -352,8 +352,8 @@ def _partial_feet(
                 foot = f"{name[k][1:]} of the {'left' if side[k] == 'L' else 'right'} foot"
                 if not np.isfinite(far):
                     where = "none"
-                elif far >= _FAR:  # every marker of either foot too high above the plate
-                    where = f"{foot}, more than {ANKLE_HEIGHT:.0f} mm above the plate"
+                elif far >= _FAR:  # every marker of both feet too high above the plate
+                    where = f"none: every foot marker more than {ANKLE_HEIGHT:.0f} mm above it"
                 else:
                     where = f"{foot}, {far:.0f} mm off it"
                 rejected[key] = (f"loaded ({float(vertical[first + off].max()):.0f} N) on "
