@@ -1,6 +1,6 @@
 """The batch dataset of this checkout equals another checkout's, value for value.
 
-    python benchmarks/check_batch_same.py --compare-src DIR [--copies 1] [--cycles]
+    python benchmarks/check_batch_same.py --compare-src DIR [--copies 1] [--cycles] [--kinetics]
 
 A speed change to the reader, the angles or the batch must not change what the batch
 writes. This runs ``process_chunk`` (one worker, in this process, the chunks
@@ -11,7 +11,8 @@ every C3D of ``../shared/data``) with this checkout's ``gaitangles`` and with
 with pyarrow and compares them: the same part files, each table equal
 (``pyarrow.Table.equals``, schema metadata included; NaN-free columns compare by value,
 missing angles are nulls), the files byte for byte, and every outcome (status, frames,
-gap frames, cycles, warnings, error type and message) equal. Exit code 1 when anything differs.
+gap frames, cycles, warnings, error type and message) equal. ``--kinetics`` adds the
+``kinetics/`` tables (``batch --kinetics``). Exit code 1 when anything differs.
 """
 
 from __future__ import annotations
@@ -28,14 +29,16 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).parent))
 
 
-def run(mod: str, files: list[Path], folder: Path, out: Path, cycles: bool) -> list[Any]:
+def run(mod: str, files: list[Path], folder: Path, out: Path, cycles: bool,
+        kinetics: bool = False) -> list[Any]:
     batch = importlib.import_module(f"{mod}.batch")
     chunks = batch.plan_chunks([(f, str(f.relative_to(folder))) for f in files], 1)
     outcomes = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for chunk in chunks:
-            outcomes += batch.process_chunk(chunk, str(out), "seed", cycles, "fast")
+            outcomes += batch.process_chunk(chunk, str(out), "seed", cycles, "fast",
+                                            kinetics=kinetics)
     return [dataclasses.astuple(o) for o in outcomes]
 
 
@@ -44,6 +47,7 @@ def main() -> int:
     ap.add_argument("--compare-src", type=Path, required=True)
     ap.add_argument("--copies", type=int, default=1)
     ap.add_argument("--cycles", action="store_true")
+    ap.add_argument("--kinetics", action="store_true")
     args = ap.parse_args()
     import pyarrow.parquet as pq
     from bench_trial_cost import archive
@@ -53,8 +57,8 @@ def main() -> int:
     problems: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
         now_dir, base_dir = Path(tmp) / "now", Path(tmp) / "base"
-        now = run("gaitangles", files, folder, now_dir, args.cycles)
-        base = run("gaitangles_base", files, folder, base_dir, args.cycles)
+        now = run("gaitangles", files, folder, now_dir, args.cycles, args.kinetics)
+        base = run("gaitangles_base", files, folder, base_dir, args.cycles, args.kinetics)
         if now != base:
             for a, b in zip(now, base, strict=True):
                 if a != b:
