@@ -872,3 +872,26 @@ def test_plan_chunks_has_a_minimum_chunk_size(tmp_path: Path) -> None:
     few = trials(20)  # 20 MiB of work: 4 chunks, 2 a worker, below the minimum
     assert len(plan_chunks(few, n_workers=2)) == 4
     assert len(plan_chunks(few, n_workers=1)) == 1
+
+
+def test_forkserver_preload_holds_what_a_chunk_imports(tmp_path: Path) -> None:
+    """A worker forked from the server imports nothing more for its first chunk of an
+    angle batch (cycles and gait parameters included): every module it needs is in
+    ``_forkserver.PRELOAD`` (a module left out is imported again by every worker of every
+    run: pyarrow.compute alone is 45 ms; a fresh worker's first chunk took 88-117 ms
+    against 6-9 ms for its second). Run in a fresh interpreter, as the server is."""
+    import gaitangles as ga
+
+    code = (
+        "import importlib, sys\n"
+        "from gaitangles import _forkserver\n"
+        "for m in _forkserver.PRELOAD: importlib.import_module(m)\n"
+        "before = set(sys.modules)\n"
+        "from gaitangles.batch import process_chunk\n"
+        f"process_chunk([({str(ga.example_path())!r}, 'a')], {str(tmp_path)!r}, cycles=True,"
+        " gait_params=True)\n"
+        "print(sorted(m for m in set(sys.modules) - before))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]", out.stdout

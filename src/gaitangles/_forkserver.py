@@ -14,9 +14,19 @@ from __future__ import annotations
 
 from typing import Any
 
-#: Modules the forkserver imports before it forks the workers.
+#: Modules the forkserver imports before it forks the workers: everything a worker's
+#: first chunk of an angle batch imports (measured with ``sys.modules`` in a worker;
+#: tests/test_batch.py keeps it so): the cycles and events, the gait parameters
+#: (``--gait-params``, and the ``numpy.ma`` they use), the model, ``report.subject_of``
+#: for the trial rows, and ``pyarrow.compute``, which the trial column's ``cast``
+#: imports (45 ms alone). No worker
+#: pays them again: a fresh worker's first chunk took 88-117 ms against 6-9 ms for its
+#: second, and a one-file run 0.10 s against 0.04 s now. The kinetics' scipy is not
+#: preloaded (0.9-1.3 s more for the server of every batch, most without ``--kinetics``).
 PRELOAD = ["gaitangles.batch", "gaitangles.io.c3d_fast", "gaitangles.pipeline",
-           "pyarrow.parquet"]
+           "gaitangles.cycles", "gaitangles.events", "gaitangles.gait_params",
+           "gaitangles.plugin_gait", "gaitangles.plugin_gait.nexus", "gaitangles.report",
+           "numpy.ma", "pyarrow.parquet", "pyarrow.compute"]
 #: Also imported by the server when it starts for a Dask local cluster.
 DASK_PRELOAD = ["distributed"]
 
