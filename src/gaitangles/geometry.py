@@ -112,10 +112,8 @@ def norm(a: NDArray[np.float64]) -> NDArray[np.float64]:
     -------
     ndarray, shape (n,)
     """
-    a = np.asarray(a, dtype=np.float64)
-    out = a[:, 0] * a[:, 0]
-    out += a[:, 1] * a[:, 1]
-    out += a[:, 2] * a[:, 2]
+    a = np.asarray(a, dtype=np.float64).T
+    out = _dot_cf(a, a)
     return np.sqrt(out, out=out)
 
 
