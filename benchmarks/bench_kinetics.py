@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/bench_kinetics.py [--frames real 10000 100000] [--repeat 5] [--cpu]
-        [--no-kinetics] [--parts]
+        [--no-kinetics] [--parts] [--accelerations]
 
 The input is the shipped real trial (gaitangles.example_path(): 4 force plates, 1000 Hz
 analogs) with its markers and analog samples tiled to n frames (``real``: the trial's own
@@ -22,7 +22,11 @@ were O(n_events^2) until issue 15 item 5: 0.73 at 10^4 frames, 3.95 at 10^5).
 ``--no-kinetics`` leaves the kinetics out (the slowest row). ``--parts`` adds two of the
 kinetics' steps as rows of their own: the force plates' ground reactions
 (``plate_reactions``) and the plate assignment (``assign_contacts``, on those reactions and
-the ankle centres, computed once beforehand).
+the ankle centres, computed once beforehand). ``--accelerations`` adds kinetics with the
+two other ways of differentiating the centres of mass (``acceleration="five-point"`` and
+``"quintic-spline"``): faster at length, but off Nexus by up to 0.9 and 3.9 of an output's
+range on the validation files (docs/validation-kinetics.md), so not an option of the
+commands; their difference from the default row is the cost of the GCV searches.
 """
 
 from __future__ import annotations
@@ -109,6 +113,9 @@ def main() -> None:
     ap.add_argument("--no-kinetics", action="store_true", help="leave the kinetics out")
     ap.add_argument("--parts", action="store_true",
                     help="time plate_reactions and assign_contacts as rows of their own")
+    ap.add_argument("--accelerations", action="store_true",
+                    help="also time kinetics with acceleration='five-point' and "
+                    "'quintic-spline' (what the default's GCV searches cost)")
     ap.add_argument("--cpu", action="store_true",
                     help="median process CPU time of the rounds instead of the best wall time")
     args = ap.parse_args()
@@ -130,6 +137,10 @@ def main() -> None:
         }
         if args.no_kinetics:
             del fns["kinetics"]
+        if args.accelerations and not args.no_kinetics:
+            for acc in ("five-point", "quintic-spline"):
+                fns[f"kinetics, {acc}"] = (
+                    lambda t=trial, a=acc: compute_kinetics(t, acceleration=a))
         if args.parts:
             fns.update(_parts(trial))
         with warnings.catch_warnings():
