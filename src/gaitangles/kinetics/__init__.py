@@ -27,7 +27,14 @@ from ..errors import (
 from ..geometry import cross, norm, rows_finite
 from ..trial import Event, Trial
 from .assign import STRIKE_FORCE, Contact, assign_contacts, parse_plates
-from .dynamics import DEMPSTER, GRAVITY, express, leg_geometry, solve_segment
+from .dynamics import (
+    DEMPSTER,
+    GRAVITY,
+    com_accelerations,
+    express,
+    leg_geometry,
+    solve_segment,
+)
 from .forceplate import PlateReaction, plate_reactions
 
 __all__ = [
@@ -252,9 +259,14 @@ def compute_kinetics(
     # the stances detected from the markers serve where the file's events do not reach
     detected = (_detected_events(trial)
                 if any(_events_reach(trial, s) is not None for s in sides) else ())
+    # the six segments' accelerations together: their GCV walks share their solves
+    segments = ("foot", "shank", "thigh")
+    found = iter(com_accelerations([geo[s][f"c_{seg}"] for s in sides for seg in segments],
+                                   trial.rate, acceleration))
+    accs = {s: {seg: next(found) for seg in segments} for s in sides}
     for side in sides:
         _side_kinetics(trial, side, geo[side], per_side[side], bm, outputs, acceleration,
-                       w_pelvis, forward, detected)
+                       w_pelvis, forward, detected, accs[side])
     names = [side + name for side in "LR" for name in KINETIC_OUTPUTS + KINETIC_POWERS]
     outputs = {k: outputs[k] if k in outputs else np.full((n, 3), np.nan) for k in names}
     _check_lost_frames(where, trial, sides, contacts, reactions, outputs,
@@ -559,8 +571,10 @@ def _side_kinetics(
     w_pelvis: NDArray[np.float64] | None = None,
     forward: NDArray[np.float64] | None = None,
     detected: tuple[Event, ...] | None = None,
+    accs: Mapping[str, NDArray[np.float64]] | None = None,
 ) -> None:
     n = trial.n_frames
+    acc = accs or {}
     force = np.zeros((n, 3))
     moment = np.zeros((n, 3))  # about the lab origin
     defined = np.zeros(n, dtype=bool)
@@ -582,14 +596,16 @@ def _side_kinetics(
     ms, _, ks = DEMPSTER["shank"]
     mt, _, kt = DEMPSTER["thigh"]
     fa, ma, w_foot = solve_segment(g["R_foot"], g["c_foot"], g["L_foot"], g["ajc"], mf * bm,
-                                   kf, rate, force, moment, acceleration)
+                                   kf, rate, force, moment, acceleration, acc.get("foot"))
     # the shank carries minus the ankle's load, about the lab origin
     fk, mk, w_shank = solve_segment(g["R_shank"], g["c_shank"], g["L_shank"], g["kjc"],
                                     ms * bm, ks, rate, -fa,
-                                    -(ma + cross(g["ajc"], fa)), acceleration)
+                                    -(ma + cross(g["ajc"], fa)), acceleration,
+                                    acc.get("shank"))
     fh, mh, w_thigh = solve_segment(g["R_thigh"], g["c_thigh"], g["L_thigh"], g["hjc"],
                                     mt * bm, kt, rate, -fk,
-                                    -(mk + cross(g["kjc"], fk)), acceleration)
+                                    -(mk + cross(g["kjc"], fk)), acceleration,
+                                    acc.get("thigh"))
     if w_pelvis is None:
         w_pelvis = _pelvis_omega(trial, rate)
     unknown = _stance_without_plate(trial, side, defined, detected)

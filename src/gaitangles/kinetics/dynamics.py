@@ -32,7 +32,8 @@ reproduce Nexus (docs/kinetics.md):
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import math
+from collections.abc import Callable, Generator, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +49,7 @@ __all__ = [
     "second_derivative",
     "spline_second_derivative",
     "ACCELERATIONS",
+    "com_accelerations",
     "angular_velocity",
     "angular_velocity_pig",
     "segment_frame",
@@ -229,33 +231,60 @@ def gcvspl_search(gcv: Callable[[float], float], n: int, refine: str = "brent") 
     reaches, not the lowest: Nexus's choice on the three feet of the data with two
     (PiG_Motion-FlatFoot-Full left and right, -One right; docs/kinetics.md).
     """
-    import math
+    walk = _gcvspl_walk(n)
+    logp = next(walk)
+    try:
+        while True:
+            logp = walk.send(gcv(logp))
+    except StopIteration as stop:
+        done, r1, r2 = stop.value
+    return done if done is not None else _gcvspl_refine(gcv, r1, r2, refine)
 
-    def f(r: float) -> float:
-        return gcv(math.log10(r))
 
-    ratio, tau, tol = GCVSPL_RATIO, GCVSPL_TAU, GCVSPL_TOL
+def _gcvspl_walk(n: int) -> Generator[float, float, tuple[float | None, float, float]]:
+    """GCVSPL's walk (:func:`gcvspl_search`) for ``n`` samples, as a generator.
+
+    It yields each ``log10 p`` whose GCV it needs and is sent that GCV; it returns
+    ``(log10 p, r1, r2)``: the result when the walk ends at :data:`GCV_P_MIN` or
+    :data:`GCV_P_MAX` (then ``r1 = r2`` is that ``p``), else None and the bracket
+    ``[r1, r2]`` of ``p`` that holds the first local minimum reached downhill. One
+    walk, driven by one evaluator (:func:`gcvspl_search`) or by several signals'
+    evaluations side by side (:func:`_gcv_searches`).
+    """
+    ratio = GCVSPL_RATIO
     r1 = gcvspl_start(n)
     r2 = r1 * ratio
-    gf2 = f(r2)
+    gf2 = yield math.log10(r2)
     while True:  # towards interpolation while no worse
-        gf1 = f(r1)
+        gf1 = yield math.log10(r1)
         if gf1 > gf2:
             break
         if r1 <= GCV_P_MIN:
-            return math.log10(r1)
+            return math.log10(r1), r1, r1
         r2, gf2 = r1, gf1
         r1 /= ratio
     r3 = r2 * ratio
     while True:  # towards the polynomial while no worse
-        gf3 = f(r3)
+        gf3 = yield math.log10(r3)
         if gf3 > gf2:
             break
         if r3 >= GCV_P_MAX:
-            return math.log10(r3)
+            return math.log10(r3), r3, r3
         r2, gf2 = r3, gf3
         r3 *= ratio
-    r2 = r3  # the bracket [r1, r2] holds a minimum
+    return None, r1, r3  # the bracket [r1, r3] holds a minimum
+
+
+def _gcvspl_refine(gcv: Callable[[float], float], r1: float, r2: float,
+                   refine: str) -> float:
+    """``log10 p`` of the minimum of ``gcv`` (of ``log10 p``) inside the walk's bracket
+    ``[r1, r2]`` of ``p``, by Brent's method on ``log10 p`` or GCVSPL's golden section
+    (:func:`gcvspl_search`)."""
+
+    def f(r: float) -> float:
+        return gcv(math.log10(r))
+
+    tau, tol = GCVSPL_TAU, GCVSPL_TOL
     if refine == "brent":
         from scipy.optimize import minimize_scalar
 
@@ -310,6 +339,28 @@ def _gcv_evaluator(y: Array, fast_from: int | None = None):  # type: ignore[no-u
     (``fast_from`` its threshold, default its own) and the residual ``y - B c``
     (:func:`~gaitangles.preprocess.woltring.spline_at_samples`).
     """
+    many, trace = _gcv_evaluator_many([y], fast_from)
+
+    def gcv(logp: float) -> tuple[float, Array]:
+        return many(logp, [0])[0]  # type: ignore[no-any-return]
+
+    return gcv, trace
+
+
+def _gcv_evaluator_many(ys: Sequence[Array],  # type: ignore[no-untyped-def]
+                        fast_from: int | None = None):
+    """GCV of Woltring's spline of each of ``ys`` (n, k_j), all of one length ``n``.
+
+    Returns ``(gcv, trace)``: ``gcv(logp, which)`` gives ``[(GCV_j(p), coefficients
+    (n + 4, k_j)) for j in which]``, ``trace`` as :func:`_gcv_evaluator`'s. The signals'
+    systems share their matrix ``C + p G``, so the signals of ``which`` are one
+    :func:`~gaitangles.preprocess.woltring.solve_penalised` of all their columns and one
+    :func:`~gaitangles.preprocess.woltring.spline_at_samples`; below ``STENCIL_N`` samples
+    (LAPACK ``dpbsv``, whose solves run column by column, and scipy's sparse product,
+    row by row over every column) each column's figures are those of its signal alone,
+    bit for bit (tests/test_gcv_eval.py), and each residual is summed over its own
+    signal's ``(n, k_j)`` as :func:`_gcv_evaluator` sums it.
+    """
     from ..preprocess.woltring import (
         FAST_SOLVE_N,
         influence_trace,
@@ -318,10 +369,13 @@ def _gcv_evaluator(y: Array, fast_from: int | None = None):  # type: ignore[no-u
         spline_at_samples,
     )
 
-    y = np.asarray(y, dtype=np.float64)
-    n, k = y.shape
+    ys = [np.asarray(y, dtype=np.float64) for y in ys]
+    n = ys[0].shape[0]
     b, c, g = smoothing_matrices(n)
-    bty = np.asarray(b.T @ y)  # type: ignore[attr-defined]
+    joined = ys[0] if len(ys) == 1 else np.concatenate(ys, axis=1)
+    bty = np.asarray(b.T @ joined)  # type: ignore[attr-defined]
+    edges = np.cumsum([0] + [y.shape[1] for y in ys])
+    everyone = list(range(len(ys)))
     threshold = FAST_SOLVE_N if fast_from is None else int(fast_from)
     traces: dict[float, float] = {}
 
@@ -330,13 +384,50 @@ def _gcv_evaluator(y: Array, fast_from: int | None = None):  # type: ignore[no-u
             traces[logp] = influence_trace(n, logp)
         return traces[logp]
 
-    def gcv(logp: float) -> tuple[float, Array]:
-        coef = solve_penalised(c, g, 10.0**logp, bty, fast_from=threshold)
+    def gcv(logp: float, which: Sequence[int]) -> list[tuple[float, Array]]:
+        rhs = bty if list(which) == everyone else bty[:, np.concatenate(
+            [np.arange(edges[j], edges[j + 1]) for j in which])]
+        coef = solve_penalised(c, g, 10.0**logp, rhs, fast_from=threshold)
         s = spline_at_samples(coef)
         dof = 1.0 - trace(logp) / n
-        return float(np.sum((y - s) ** 2)) / (n * k) / max(dof, 1e-300) ** 2, coef
+        out = []
+        at = 0
+        for j in which:
+            y = ys[j]
+            k = y.shape[1]
+            if len(which) == 1:  # the whole solve is this signal's
+                cj, sj = coef, s
+            else:
+                cj, sj = np.array(coef[:, at:at + k]), s[:, at:at + k]
+            at += k
+            out.append((float(np.sum((y - sj) ** 2)) / (n * k) / max(dof, 1e-300) ** 2, cj))
+        return out
 
     return gcv, trace
+
+
+class _Lowest:
+    """One signal's GCV by ``log10 p``, each ``p`` evaluated once (GCVSPL's walk, when it
+    first halves ``p`` and then turns back up, asks again for the ``p`` it turned at: 3 %
+    of the evaluations on the real files), and the coefficients of the lowest seen."""
+
+    __slots__ = ("best", "seen")
+
+    def __init__(self) -> None:
+        self.seen: dict[float, float] = {}
+        self.best: tuple[float, float, Array] | None = None  # log10 p, GCV, coefficients
+
+    def add(self, logp: float, out: float, coef: Array) -> None:
+        self.seen[logp] = out
+        if self.best is None or out <= self.best[1]:
+            self.best = (logp, out, coef)
+
+    def coefficients(self, y: Array, logp: float) -> Array:
+        """The spline's coefficients at the chosen ``logp``: those of its evaluation
+        when it was the lowest seen, else a fresh solve at that ``p``."""
+        if self.best is not None and self.best[0] == logp:
+            return self.best[2]
+        return _woltring_coefficients(y, 10.0**logp)
 
 
 def gcv_log10p(y: Array) -> float:
@@ -367,29 +458,74 @@ def _gcv_search(y: Array) -> tuple[float, Array]:
     :func:`gcvspl_search` chooses ``p`` from its values; the coefficients of the chosen
     ``p`` are those of its GCV evaluation when it was the lowest seen, else a fresh
     solve at that ``p`` (the same solve as :func:`_woltring_coefficients`). Each ``p`` is
-    evaluated once: GCVSPL's walk, when it first halves ``p`` and then turns back up,
-    asks again for the ``p`` it turned at (3 % of the evaluations on the real files).
+    evaluated once (:class:`_Lowest`).
     """
     y = np.asarray(y, dtype=np.float64)
-    n = len(y)
-    evaluate, trace = _gcv_evaluator(y)
-    solved: dict[float, tuple[float, Array]] = {}  # the lowest GCV seen: its coefficients
-    seen: dict[float, float] = {}  # a walk that turns back asks for a p it has evaluated
+    evaluate, _ = _gcv_evaluator(y)
+    memo = _Lowest()
 
     def gcv(logp: float) -> float:
-        if logp in seen:
-            return seen[logp]
-        out, coef = evaluate(logp)
-        seen[logp] = out
-        if not solved or out <= next(iter(solved.values()))[0]:
-            solved.clear()
-            solved[logp] = (out, coef)
-        return out
+        if logp not in memo.seen:
+            memo.add(logp, *evaluate(logp))
+        return memo.seen[logp]
 
-    best = gcvspl_search(gcv, n, refine=GCV_REFINE)
-    if best in solved:
-        return best, solved[best][1]
-    return best, _woltring_coefficients(y, 10.0**best)
+    best = gcvspl_search(gcv, len(y), refine=GCV_REFINE)
+    return best, memo.coefficients(y, best)
+
+
+def _gcv_searches(ys: Sequence[Array]) -> list[tuple[float, Array]]:
+    """:func:`_gcv_search` of each of ``ys`` (n, k_j), all of one length: the same
+    results, bit for bit.
+
+    Below ``STENCIL_N`` samples (every real trial here) GCVSPL's walks
+    (:func:`_gcvspl_walk`) run side by side: they all start at :func:`gcvspl_start` and
+    halve or double ``p``, so at each step the walks asking for one ``p`` are evaluated
+    together (:func:`_gcv_evaluator_many`: one LAPACK solve and one sparse product for
+    all their columns instead of one each; at 300 frames a solve's cost is mostly its
+    call, and the six segments' walks are about 17 evaluations each, most of them down
+    to :data:`GCV_P_MIN`). Then each signal's refinement runs on its own. From
+    ``STENCIL_N`` samples on, each signal is searched alone (a solve there costs by the
+    sample, not by the call).
+    """
+    from ..preprocess.woltring import STENCIL_N
+
+    ys = [np.asarray(y, dtype=np.float64) for y in ys]
+    if len(ys) < 2 or len(ys[0]) >= STENCIL_N:
+        return [_gcv_search(y) for y in ys]
+    evaluate, _ = _gcv_evaluator_many(ys)
+    memos = [_Lowest() for _ in ys]
+    walks = [_gcvspl_walk(len(ys[0])) for _ in ys]
+    asked = {j: next(w) for j, w in enumerate(walks)}
+    ends: dict[int, tuple[float | None, float, float]] = {}
+    while asked:
+        need: dict[float, list[int]] = {}
+        for j, logp in asked.items():
+            if logp not in memos[j].seen:
+                need.setdefault(logp, []).append(j)
+        for logp, which in need.items():
+            for j, (out, coef) in zip(which, evaluate(logp, which), strict=True):
+                memos[j].add(logp, out, coef)
+        going = {}
+        for j, logp in asked.items():
+            try:
+                going[j] = walks[j].send(memos[j].seen[logp])
+            except StopIteration as stop:
+                ends[j] = stop.value
+        asked = going
+    found = []
+    for j, y in enumerate(ys):
+        done, r1, r2 = ends[j]
+        if done is None:
+            memo = memos[j]
+
+            def gcv(logp: float, j: int = j, memo: _Lowest = memo) -> float:
+                if logp not in memo.seen:
+                    memo.add(logp, *evaluate(logp, [j])[0])
+                return memo.seen[logp]
+
+            done = _gcvspl_refine(gcv, r1, r2, GCV_REFINE)
+        found.append((done, memos[j].coefficients(y, done)))
+    return found
 
 
 def gcv_spline_second_derivative(x: Array, rate: float) -> Array:
@@ -411,18 +547,29 @@ def gcv_spline_second_derivative(x: Array, rate: float) -> Array:
     ndarray, shape (n, k)
         Per second squared.
     """
+    return gcv_spline_second_derivatives([x], rate)[0]
+
+
+def gcv_spline_second_derivatives(xs: Sequence[Array], rate: float) -> list[Array]:
+    """:func:`gcv_spline_second_derivative` of each of ``xs`` (n_i, k): the same arrays,
+    bit for bit, with the runs of one length searched side by side
+    (:func:`_gcv_searches`: the six segments of a trial's legs share one walk's solves)."""
     from scipy.interpolate import BSpline
 
-    y = np.asarray(x, dtype=np.float64)
-    out = np.full_like(y, np.nan)
-    for a, b in _finite_runs(y):
-        n = int(b - a)
-        if n < 6:
-            continue
-        coef = _gcv_search(y[a:b])[1]
+    ys = [np.asarray(x, dtype=np.float64) for x in xs]
+    outs = [np.full_like(y, np.nan) for y in ys]
+    runs: dict[int, list[tuple[int, int, int]]] = {}
+    for i, y in enumerate(ys):
+        for a, b in _finite_runs(y):
+            if b - a >= 6:
+                runs.setdefault(int(b - a), []).append((i, int(a), int(b)))
+    for n, group in runs.items():
+        found = _gcv_searches([ys[i][a:b] for i, a, b in group])
         knots = np.concatenate((np.zeros(6), np.arange(1.0, n - 1.0), np.full(6, n - 1.0)))
-        out[a:b] = BSpline(knots, coef, 5)(np.arange(n, dtype=np.float64), 2) * rate * rate
-    return out
+        at = np.arange(n, dtype=np.float64)
+        for (i, a, b), (_, coef) in zip(group, found, strict=True):
+            outs[i][a:b] = BSpline(knots, coef, 5)(at, 2) * rate * rate
+    return outs
 
 
 def angular_velocity(R: Array, rate: float) -> Array:
@@ -534,6 +681,34 @@ def leg_geometry(markers: Mapping[str, Array], side: str,
     }
 
 
+def com_accelerations(coms: Sequence[Array], rate: float,
+                      acceleration: str = "gcv-spline") -> list[Array]:
+    """The accelerations of centres of mass as :func:`solve_segment` takes them, m/s^2.
+
+    Parameters
+    ----------
+    coms : sequence of ndarray, shape (n, 3), mm
+    rate : float, Hz
+    acceleration : {"gcv-spline", "five-point", "quintic-spline"}
+        As :func:`solve_segment`'s. The gcv-spline's searches of all ``coms`` run side by
+        side (:func:`gcv_spline_second_derivatives`), the same figures as one by one.
+
+    Returns
+    -------
+    list of ndarray, shape (n, 3)
+    """
+    if acceleration == "quintic-spline":
+        return [spline_second_derivative(c, rate) / 1000.0 for c in coms]
+    if acceleration == "gcv-spline":
+        accs = [a / 1000.0 for a in gcv_spline_second_derivatives(coms, rate)]
+        for a in accs:
+            a[:4] = a[len(a) - 4:] = np.nan  # Nexus's outputs start at the fifth frame
+        return accs
+    if acceleration == "five-point":
+        return [derivative(derivative(c, rate), rate) / 1000.0 for c in coms]
+    raise ValueError(f"acceleration={acceleration!r}: use one of {ACCELERATIONS}")
+
+
 def solve_segment(
     R: Array,
     com: Array,
@@ -545,6 +720,7 @@ def solve_segment(
     f_dist: Array,
     m_dist_origin: Array,
     acceleration: str = "gcv-spline",
+    acc: Array | None = None,
 ) -> tuple[Array, Array, Array]:
     """Newton-Euler for one segment: the proximal joint's force and moment.
 
@@ -570,6 +746,9 @@ def solve_segment(
         applied twice, or the natural quintic spline through it
         (:func:`spline_second_derivative`). The first and last four frames of the
         gcv-spline and five-point accelerations are NaN, as Nexus leaves them.
+    acc : ndarray, shape (n, 3), m/s^2, optional
+        That acceleration already computed (:func:`com_accelerations`, which does the
+        segments of a trial together); default computed here.
 
     Returns
     -------
@@ -583,15 +762,8 @@ def solve_segment(
     g = np.array([0.0, 0.0, -GRAVITY])
     # Nexus's outputs are defined from the fifth frame to the fifth-last (the five-point
     # differences applied twice give exactly that; the gcv-spline is cut to it)
-    if acceleration == "quintic-spline":
-        acc = spline_second_derivative(com, rate) / 1000.0  # m/s^2
-    elif acceleration == "gcv-spline":
-        acc = gcv_spline_second_derivative(com, rate) / 1000.0  # m/s^2
-        acc[:4] = acc[len(acc) - 4:] = np.nan  # Nexus's outputs start at the fifth frame
-    elif acceleration == "five-point":
-        acc = derivative(derivative(com, rate), rate) / 1000.0  # m/s^2
-    else:
-        raise ValueError(f"acceleration={acceleration!r}: use one of {ACCELERATIONS}")
+    if acc is None:
+        acc = com_accelerations([com], rate, acceleration)[0]
     force = mass * acc - mass * g - f_dist
     omega = angular_velocity_pig(R, rate, 2)
     alpha = central_derivative(omega, rate, 2)
