@@ -217,15 +217,11 @@ def force_plates_from_parameters(
     to_mm = float(UNIT_TO_MM.get(unit.strip().lower() or "mm", 1.0))
     plates = []
     for j in range(used):
-        if j >= types.size or int(types[j]) not in CHANNELS_PER_TYPE:
+        if _plate_problem(j, types, corners, origin, channel) is not None:
             continue
         kind = int(types[j])
         n_ch = CHANNELS_PER_TYPE[kind]
-        if corners.ndim != 3 or corners.shape[:2] != (3, 4) or corners.shape[2] <= j:
-            continue
-        if channel.ndim != 2 or channel.shape[1] <= j or channel.shape[0] < n_ch:
-            continue
-        orig = origin[:, j] if origin.ndim == 2 and origin.shape[1] > j else np.zeros(3)
+        orig = origin[:, j]
         matrix = None
         if kind == 4 and cal.ndim == 3 and cal.shape[2] > j and cal.shape[0] >= 6:
             # CAL_MATRIX(6, 6, n) is stored column-major (first index fastest), as ezc3d
@@ -246,27 +242,66 @@ def force_plates_from_parameters(
     return tuple(plates)
 
 
+def _plate_problem(j: int, types: NDArray[np.int64], corners: NDArray[np.float64],
+                   origin: NDArray[np.float64], channel: NDArray[np.float64]) -> str | None:
+    """Why plate ``j`` (0-based) of the FORCE_PLATFORM arrays (shaped as in
+    :func:`force_plates_from_parameters`) cannot be read, or None. Every array must hold
+    the plate: ORIGIN too (a missing ORIGIN is no transducer at the surface's centre: it
+    would move the centre of pressure by the plate's depth, silently), and the corners
+    must span a plate (finite, not coincident nor on one line)."""
+    if j >= types.size:
+        return "FORCE_PLATFORM:TYPE has no entry for it"
+    kind = int(types[j])
+    if kind not in CHANNELS_PER_TYPE:
+        return (f"TYPE {kind}, which gaitangles does not read (types 1-4 of the C3D "
+                "standard)")
+    if corners.ndim != 3 or corners.shape[:2] != (3, 4) or corners.shape[2] <= j:
+        return "its FORCE_PLATFORM:CORNERS entry is missing (4 corners x 3 coordinates)"
+    n_ch = CHANNELS_PER_TYPE[kind]
+    if channel.ndim != 2 or channel.shape[1] <= j:
+        return "its FORCE_PLATFORM:CHANNEL entry is missing"
+    if channel.shape[0] < n_ch:
+        return (f"TYPE {kind} reads {n_ch} analog channels, but FORCE_PLATFORM:CHANNEL "
+                f"lists {channel.shape[0]} per plate")
+    if origin.ndim != 2 or origin.shape[0] < 3 or origin.shape[1] <= j:
+        return "its FORCE_PLATFORM:ORIGIN entry is missing"
+    if not np.isfinite(origin[:3, j]).all():
+        return "its FORCE_PLATFORM:ORIGIN is not a number"
+    c = corners[:, :, j].T
+    if not np.isfinite(c).all():
+        return "its FORCE_PLATFORM:CORNERS are not numbers"
+    x = (c[0] - c[1]) + (c[3] - c[2])
+    y = (c[0] - c[3]) + (c[1] - c[2])
+    area = float(np.linalg.norm(np.cross(x, y)))
+    if not area > 0.1 * float(np.linalg.norm(x)) * float(np.linalg.norm(y)) or area == 0:
+        return ("its FORCE_PLATFORM:CORNERS span no plate (corners that coincide or lie "
+                "on one line)")
+    return None
+
+
 def unread_plates(params: Mapping[str, Mapping[str, Any]]) -> tuple[tuple[int, str], ...]:
     """The plates FORCE_PLATFORM:USED declares that :func:`force_plates_from_parameters`
-    cannot read: ``(number, why)`` each (a TYPE other than 1-4, or arrays too short)."""
+    cannot read: ``(number, why)`` each (a TYPE other than 1-4, arrays too short, an
+    ORIGIN missing, corners that span no plate)."""
     fp = params.get("FORCE_PLATFORM", {})
     used = int(_first(fp.get("USED"), 0.0))
     if used <= 0:
         return ()
-    read = {p.number for p in force_plates_from_parameters(params)}
     types = np.asarray(fp.get("TYPE", []), dtype=float).ravel().astype(int)
+    corners = np.asarray(fp.get("CORNERS", []), dtype=float)
+    origin = np.asarray(fp.get("ORIGIN", []), dtype=float)
+    channel = np.asarray(fp.get("CHANNEL", []), dtype=float)
+    if corners.ndim == 2:
+        corners = corners[:, :, None]
+    if origin.ndim == 1:
+        origin = origin[:, None]
+    if channel.ndim == 1:
+        channel = channel[:, None]
     out = []
     for j in range(used):
-        if j + 1 in read:
-            continue
-        if j >= types.size:
-            why = "FORCE_PLATFORM:TYPE has no entry for it"
-        elif int(types[j]) not in CHANNELS_PER_TYPE:
-            why = (f"TYPE {int(types[j])}, which gaitangles does not read (types 1-4 of "
-                   "the C3D standard)")
-        else:
-            why = "its FORCE_PLATFORM CORNERS or CHANNEL entries are missing"
-        out.append((j + 1, why))
+        why = _plate_problem(j, types, corners, origin, channel)
+        if why is not None:
+            out.append((j + 1, why))
     return tuple(out)
 
 

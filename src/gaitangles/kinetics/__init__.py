@@ -178,6 +178,8 @@ def compute_kinetics(
         raise NoForcePlatesError(
             f"{where}: no force plate gaitangles can read: "
             + "; ".join(f"plate {k}: {why}" for k, why in unread)
+            + " (kinetics need a plate of TYPE 1-4 with its FORCE_PLATFORM CORNERS, "
+            "ORIGIN and CHANNEL: re-export the trial with its force plate set-up)"
         )
     for k, why in unread:
         warnings.warn(KineticsWarning(
@@ -228,13 +230,17 @@ def compute_kinetics(
     except InvalidFileError as exc:
         raise InvalidFileError(f"{where}: {exc}") from None
     _check_missing_samples(where, reactions, trial.first_frame)
+    _check_downward(where, reactions)
     n = trial.n_frames
     sides = [s for s in "LR" if not any(m.startswith(s) for m in missing)]
     geo = {s: leg_geometry(trial.markers, s, _model_foot_scale(trial, s)) for s in sides}
     contacts, per_side = assign_contacts(
-        reactions, trial.markers, {s: geo[s]["ajc"] for s in sides}, plates)
+        reactions, trial.markers, {s: geo[s]["ajc"] for s in sides}, plates,
+        stand_in=_foot_stand_ins(trial))
     if not any(per_side[s] for s in sides):
-        detail = "; ".join(c.describe(trial.first_frame) for c in contacts) or "no strike"
+        detail = ("; ".join(c.describe(trial.first_frame) for c in contacts) or (
+            f"no strike: no plate is loaded above {STRIKE_FORCE:g} N on any frame (a trial "
+            "with nobody on the plates, or plates that recorded nothing)"))
         raise NoContactError(
             f"{where}: no valid foot contact on any force plate ({detail}); assign the "
             "plates by hand with plates='1=L,2=R'"
@@ -259,6 +265,8 @@ def compute_kinetics(
     outputs = {k: outputs[k] if k in outputs else np.full((n, 3), np.nan) for k in names}
     _check_lost_frames(where, trial, sides, contacts, reactions, outputs,
                        {s: geo[s]["ajc"] for s in sides})
+    _check_hip_power(where, trial, sides, outputs)
+    _check_body_mass(where, bm, sides, outputs)
     for side in sides:
         grf = rows_finite(outputs[side + "GroundReactionForce"])
         gone = np.flatnonzero(_detected_stances(trial, side, grf, detected))
@@ -290,6 +298,76 @@ def compute_kinetics(
                 "lower the plate's amplifier gain for the next capture"), stacklevel=2)
     return KineticsResult(outputs=outputs, contacts=contacts, reactions=reactions,
                           frames=trial.frames, times=trial.times)
+
+
+#: The plates' largest vertical force over the body weight that a body mass can give:
+#: 0.53-1.63 on every real file of ../shared/data (standing: about 0.5 a foot; walking
+#: and stairs: 1-1.6). Outside it, the mass is not the mass of whoever loads the plates
+#: (grams or tenths of kilograms typed as kg, another subject's).
+PLAUSIBLE_LOAD: tuple[float, float] = (0.2, 5.0)
+
+
+def _check_body_mass(where: object, bm: float, sides: list[str],
+                     outputs: Mapping[str, NDArray[np.float64]]) -> None:
+    """Warn when the body mass is not that of the load on the plates: the peak vertical
+    ground reaction of the valid contacts outside :data:`PLAUSIBLE_LOAD` body weights
+    (every kinetic output is divided by the mass, so all of them would be off by the
+    same factor)."""
+    z = [outputs[s + "GroundReactionForce"][:, 2] for s in sides]
+    if not z:
+        return
+    vz = np.concatenate(z)
+    vz = vz[np.isfinite(vz)]
+    if vz.size == 0:
+        return
+    ratio = float(vz.max()) / GRAVITY
+    lo, hi = PLAUSIBLE_LOAD
+    if lo <= ratio <= hi:
+        return
+    warnings.warn(KineticsWarning(
+        f"{where}: the body mass used, {bm:g} kg, does not fit the plates' load: their "
+        f"largest vertical force of a foot, {ratio * bm * GRAVITY:.0f} N, is {ratio:.3g} "
+        f"times its weight (standing gives about 0.5, walking 1-1.6); every kinetic "
+        "output is divided by the mass: check PROCESSING:Bodymass, or give the mass with "
+        "body_mass=KG"), stacklevel=3)
+
+
+def _foot_stand_ins(trial: Trial) -> dict[str, NDArray[np.float64]]:
+    """Per foot, shape (n, 3): its ankle marker, else its heel's, else its toe's, frame by
+    frame (NaN where it has none): where the foot is when its ankle centre is unknown, for
+    the plate assignment's decision only (:func:`assign.assign_contacts`)."""
+    out = {}
+    for s in "LR":
+        have = [np.asarray(trial.markers[s + m], dtype=np.float64)
+                for m in ("ANK", "HEE", "TOE") if s + m in trial.markers]
+        if not have:
+            continue
+        p = have[0].copy()
+        for q in have[1:]:
+            gap = ~np.isfinite(p).all(axis=1)
+            p[gap] = q[gap]
+        out[s] = p
+    return out
+
+
+def _check_hip_power(where: object, trial: Trial, sides: list[str],
+                     outputs: Mapping[str, NDArray[np.float64]]) -> None:
+    """Warn where a hip moment has a value and the hip power none: the power needs the
+    pelvis's angular velocity (``PELO``, ``PELA``, ``PELL``, ``PELP``), missing there."""
+    for side in sides:
+        moment = rows_finite(outputs[side + "HipMoment"])
+        lost = np.flatnonzero(moment & ~np.isfinite(outputs[side + "HipPower"][:, 2]))
+        if lost.size == 0:
+            continue
+        bones = [f"PEL{k}" for k in "OALP" if f"PEL{k}" not in trial.markers
+                 or np.isnan(np.asarray(trial.markers[f"PEL{k}"])[lost]).any()]
+        cause = (f"the pelvis bones {', '.join(bones)} are missing there or beside them"
+                 if bones else "the pelvis's angular velocity is unknown there")
+        warnings.warn(KineticsWarning(
+            f"{where}: the {'left' if side == 'L' else 'right'} hip power is empty on "
+            f"frame(s) {_frame_ranges(lost, trial.first_frame)}, where the hip moment has "
+            f"a value: {cause} (the power is the moment times the thigh's angular velocity "
+            "relative to the pelvis's)"), stacklevel=3)
 
 
 def _check_manual_plates(where: object, contacts: list[Contact],
@@ -516,6 +594,32 @@ def _strikes_off(mine: list[Contact], by_plate: Mapping[int, PlateReaction],
             for k, frames in zip(ks_hit.tolist(), np.split(hit, at[1:]), strict=True):
                 out[k] = frames
     return out
+
+
+#: A vertical ground reaction this far below zero (N) is a load read upside down: no
+#: plate of ../shared/data goes below -71 N (gait-pig-nz plate 3's offset), a foot loads
+#: a plate with hundreds of newtons.
+DOWNWARD_FORCE: float = 200.0
+
+
+def _check_downward(where: object, reactions: list[PlateReaction]) -> None:
+    """Warn about a plate whose vertical force points down, pulling the foot into the
+    floor, by more than :data:`DOWNWARD_FORCE` and more than it ever points up: its
+    channels' sign (ANALOG:SCALE or GEN_SCALE negated) or the order of its CORNERS (which
+    sets the plate's axes) is wrong, and its strikes (an upward force above 20 N) are
+    never found: its contacts are lost."""
+    for r in reactions:
+        z = r.force[:, 2]
+        if not np.isfinite(z).any():
+            continue
+        low, high = float(np.nanmin(z)), float(np.nanmax(z))
+        if low < -DOWNWARD_FORCE and -low > high:
+            warnings.warn(KineticsWarning(
+                f"{where}: force plate {r.plate.number}'s vertical force points down, to "
+                f"{low:.0f} N (up to {high:.0f} N only): a load read upside down; its "
+                "strikes are not found. Check the sign of its channels (ANALOG:SCALE, "
+                "GEN_SCALE) and the order of its FORCE_PLATFORM:CORNERS (corner 1 in the "
+                "plate's +x +y quadrant, then -x +y, -x -y, +x -y)"), stacklevel=3)
 
 
 def _check_missing_samples(where: object, reactions: list[PlateReaction],
@@ -768,8 +872,11 @@ def _model_foot_scale(trial: Trial, side: str) -> NDArray[np.float64] | None:
     if toe is None or foo is None or f"{side}HEE" not in m:
         return None
     d = np.asarray(toe, dtype=np.float64) - np.asarray(foo, dtype=np.float64)
+    dist = norm(d)
+    if not np.isfinite(dist).any():  # the foot's bones or its toe marker missing throughout
+        return None
     with np.errstate(invalid="ignore"):
-        gap = np.nanmedian(norm(d))
+        gap = np.nanmedian(dist)
     if not gap < 1e-6:  # Nexus's xFOO lies 10-30 mm from the toe marker
         return None
     diameter = float(trial.subject.get("MarkerDiameter", 14.0) or 14.0)

@@ -388,6 +388,7 @@ def assign_contacts(
     markers: Mapping[str, NDArray[np.float64]],
     ajc: Mapping[str, NDArray[np.float64]],
     manual: Mapping[int, str | None] | None = None,
+    stand_in: Mapping[str, NDArray[np.float64]] | None = None,
 ) -> tuple[list[Contact], dict[str, list[tuple[PlateReaction, NDArray[np.bool_]]]]]:
     """Assign every strike on every plate to a foot (or reject it).
 
@@ -401,6 +402,13 @@ def assign_contacts(
     manual : mapping of int to "L" / "R" / None, optional
         Plate number -> foot, from ``--plates``; plates not named are assigned
         automatically.
+    stand_in : mapping ``{"L": (n, 3), "R": (n, 3)}``, optional
+        Where a foot's ankle centre is unknown (NaN, or the side absent from ``ajc``:
+        its bones missing), a point that stands for it in the decision only (its ankle,
+        heel or toe marker), never in the frames of a window. A strike whose peak finds a foot with
+        neither is invalid: the foot over the plate then may be in swing above another
+        foot's load (the other foot's position unknown), and which foot loads the plate
+        cannot be told.
 
     Returns
     -------
@@ -414,11 +422,23 @@ def assign_contacts(
     partial, spill, marginal = _partial_feet(reactions, markers, ajc)
     contacts: list[Contact] = []
     per_side: dict[str, list[tuple[PlateReaction, NDArray[np.bool_]]]] = {"L": [], "R": []}
+    n_all = reactions[0].force.shape[0] if reactions else 0
+    # the frames where each foot's ankle centre is unknown, and where its stand-in is too
+    unknown: dict[str, NDArray[np.bool_]] = {
+        s: np.asarray(~np.isfinite(np.asarray(ajc[s])).all(axis=1) if s in ajc
+                      else np.ones(n_all, dtype=bool), dtype=bool) for s in ("L", "R")}
+    stand = {s: np.asarray(stand_in[s], dtype=np.float64) for s in ("L", "R")
+             if stand_in is not None and s in stand_in and unknown[s].any()}
+    blind: dict[str, NDArray[np.bool_]] = {
+        s: (unknown[s] & ~np.isfinite(stand[s]).all(axis=1)) if s in stand else unknown[s]
+        for s in ("L", "R")}
     for r in reactions:
         n = r.force.shape[0]
         vertical = np.nan_to_num(r.force[:, 2])
         strike = vertical > STRIKE_FORCE
         over = {s: _over(ajc[s], r.plate.corners) for s in ("L", "R") if s in ajc}
+        # a foot whose ankle centre is unknown, over the plate by its stand-in
+        maybe = {s: _over(stand[s], r.plate.corners) & unknown[s] for s in stand}
         # |force| above the contact threshold, on the frames where it is asked about (an
         # ankle over the plate, or a strike): every use is under one of them
         need = strike.copy()
@@ -431,6 +451,11 @@ def assign_contacts(
         spans = {s: _spans(m) for s, m in over.items()}
         only = {s: over[s] & ~over["R" if s == "L" else "L"] for s in over
                 if ("R" if s == "L" else "L") in over}
+        for s in over:  # not where the other foot may be over the plate too
+            o = "R" if s == "L" else "L"
+            if unknown[o].any():
+                mine = only.get(s, over[s]) & ~blind[o]
+                only[s] = mine & ~maybe[o] if o in maybe else mine
         only_spans = {s: _spans(m) for s, m in only.items()}
         # one frames mask per foot on this plate, the union of its contacts' frames (each
         # contact's work is confined to the frames it spans, not the whole trial)
@@ -452,8 +477,18 @@ def assign_contacts(
                 reason = "manual" if side else "set invalid by hand"
             elif (r.plate.number, first) in partial:
                 side, reason = None, partial[(r.plate.number, first)]
+            elif any(blind[s][peak] for s in ("L", "R")):
+                legs = " and ".join("left" if s == "L" else "right"
+                                    for s in ("L", "R") if blind[s][peak])
+                side, reason = None, (
+                    f"the {legs} foot's position is unknown at the strike's peak (its "
+                    "bones and its ANK, HEE and TOE markers missing there): which foot "
+                    "loads the plate cannot be told; give the plate's foot by hand")
             else:
-                at_peak = [s for s, m in over.items() if m[peak]]
+                for s, m in maybe.items():
+                    counts[s] = counts.get(s, 0) + int(np.count_nonzero(m[first : last + 1]))
+                at_peak = [s for s in ("L", "R")
+                           if (s in over and over[s][peak]) or (s in maybe and maybe[s][peak])]
                 if len(at_peak) == 1:
                     side, reason = at_peak[0], "auto"
                 elif any(counts.values()):
@@ -476,8 +511,9 @@ def assign_contacts(
                 if r.plate.number in manual and (own is None
                                                  or not own[first : last + 1].any()):
                     lo, piece = first, np.ones(last + 1 - first, dtype=bool)  # the strike
+                elif own is None:  # given by its stand-in: a leg without bones, no window
+                    lo, piece = first, np.zeros(0, dtype=bool)
                 else:
-                    assert own is not None
                     lo, piece = _runs_touching_span(own, first, last, spans[side])
                 loaded_piece = piece & loaded[lo : lo + piece.size]
                 mask_of(side)[lo : lo + piece.size] |= loaded_piece
@@ -485,13 +521,14 @@ def assign_contacts(
                     idx = np.flatnonzero(piece)
                     window = (lo + int(idx[0]), lo + int(idx[-1]))
                 other = "R" if side == "L" else "L"
-                if r.plate.number not in manual and other in over:
+                if r.plate.number not in manual and other in over and other in only:
                     # the other foot takes the strike's frames where only its ankle is over
-                    assert own is not None
                     lo2, extra = _runs_touching_span(only[other], first, last,
                                                      only_spans[other])
                     a, b = max(lo2, max(first - 1, 0)), min(lo2 + extra.size, last + 2)
-                    extra = extra[a - lo2 : max(b - lo2, 0)] & loaded[a:b] & ~own[a:b]
+                    extra = extra[a - lo2 : max(b - lo2, 0)] & loaded[a:b]
+                    if own is not None:
+                        extra &= ~own[a:b]
                     if extra.any():
                         mask_of(other)[a:b] |= extra
                         idx = np.flatnonzero(extra)

@@ -538,11 +538,20 @@ def plate_reactions(
     ------
     InvalidFileError
         A plate that does not lie in the lab's horizontal (X-Y) plane
-        (:func:`check_horizontal`).
+        (:func:`check_horizontal`); two plates naming the same analog channel.
     """
     spf = int(round(analog_rate / rate)) if rate > 0 else 1
     out = []
     used = [p for p in plates if p.type in CHANNELS_PER_TYPE]
+    for k, p in enumerate(used):
+        for q in used[:k]:
+            shared = sorted(set(p.channels) & set(q.channels))
+            if shared:
+                raise InvalidFileError(
+                    f"force plates {q.number} and {p.number} both name analog channel(s) "
+                    f"{shared} in FORCE_PLATFORM:CHANNEL: one plate's forces would be "
+                    "read as the other's; the file's force plate set-up is damaged: "
+                    "re-export it from Nexus")
     # one pass over the samples for every plate's reaction and (type 2) the counts
     # moment_scale decides on (type 4's moments go through the calibration's matrix
     # product: moment_scale takes them from the rows)

@@ -1,0 +1,354 @@
+"""``gaitangles kinetics`` (and ``angles``, ``compare --json``) on real trials damaged the
+ways labs' files are: each case a file that gave a traceback, a misleading message or a
+silently wrong number before.
+
+Every damaged file is a real trial (gaitalytics' ``test_small.c3d``: Nexus 2.10, four
+AMTI plates, events) re-written by ezc3d into ``tmp_path`` with one thing changed; the
+oracle is the kinetics of the unchanged file (ezc3d's rewrite of it gives the same CSV
+bit for bit, checked below).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from conftest import shared_file
+
+import gaitangles as ga
+from gaitangles.errors import KineticsWarning
+from gaitangles.kinetics import NoForcePlatesError, compute_kinetics
+
+pytestmark = pytest.mark.reference
+
+SMALL = "gaitalytics/test_small.c3d"
+
+
+def _rewrite(tmp: Path, name: str, edit: Callable[[Any], None]) -> Path:
+    ezc3d = pytest.importorskip("ezc3d")
+    c = ezc3d.c3d(str(shared_file(SMALL)))
+    edit(c)
+    out = tmp / name
+    c.write(str(out))
+    return out
+
+
+def _cli(*args: object) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "gaitangles", *map(str, args)],
+                          capture_output=True, text=True, timeout=600)
+
+
+def _kinetics(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
+    t = ga.read_trial(path, analogs=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cols = compute_kinetics(t).columns()
+    return cols, [str(w.message) for w in caught if issubclass(w.category, KineticsWarning)]
+
+
+@pytest.fixture(scope="module")
+def original() -> dict[str, np.ndarray]:
+    return _kinetics(shared_file(SMALL))[0]
+
+
+def _error_line(r: subprocess.CompletedProcess[str], path: Path) -> str:
+    """The one error line: exit 1, no traceback, naming the file."""
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr and "unexpected" not in r.stderr, r.stderr
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("gaitangles: error:")]
+    assert len(errors) == 1, r.stderr
+    assert str(path) in errors[0]
+    return errors[0]
+
+
+def _set(c: Any, group: str, name: str, value: Any) -> None:
+    c["parameters"][group][name]["value"] = value
+
+
+def _nan_points(c: Any, keep: Callable[[str], bool]) -> None:
+    labels = [s.strip() for s in c["parameters"]["POINT"]["LABELS"]["value"]]
+    p = c["data"]["points"].copy()
+    for i, label in enumerate(labels):
+        if keep(label):
+            p[:3, i, :] = np.nan
+    c["data"]["points"] = p
+
+
+# --- FORCE_PLATFORM damaged -------------------------------------------------------------
+
+
+def test_missing_origin_is_one_line_and_keeps_the_output(tmp_path: Path) -> None:
+    """ORIGIN missing: was ``unexpected IndexError``; a zero ORIGIN instead would put the
+    transducer on the surface (the centre of pressure 43 mm off), silently."""
+    bad = _rewrite(tmp_path, "no_origin.c3d",
+                   lambda c: c["parameters"]["FORCE_PLATFORM"].pop("ORIGIN"))
+    out = tmp_path / "out.csv"
+    out.write_text("keep me\n")
+    line = _error_line(_cli("kinetics", bad, "-o", out), bad)
+    assert "FORCE_PLATFORM:ORIGIN entry is missing" in line
+    assert "re-export" in line
+    assert out.read_text() == "keep me\n"
+
+
+def test_rewrite_itself_changes_nothing(tmp_path: Path) -> None:
+    """The oracle's premise: ezc3d's rewrite of the undamaged file gives the same CSV."""
+    same = _rewrite(tmp_path, "same.c3d", lambda c: None)
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert _cli("kinetics", same, "-o", a).returncode == 0
+    assert _cli("kinetics", shared_file(SMALL), "-o", b).returncode == 0
+    assert a.read_bytes() == b.read_bytes()
+
+
+@pytest.mark.parametrize("how", ["nan", "line"])
+def test_plate_with_degenerate_corners_is_left_out_naming_corners(
+        tmp_path: Path, original: dict[str, np.ndarray], how: str) -> None:
+    """Plate 1's CORNERS NaN, or two pairs of corners equal (a line): was "its analog
+    channels are empty (NaN)" (the wrong cause) or numpy's "invalid value encountered in
+    divide" without a file name; now the plate is left out naming CORNERS, every other
+    value as before."""
+    def edit(c: Any) -> None:
+        v = np.array(c["parameters"]["FORCE_PLATFORM"]["CORNERS"]["value"], dtype=float)
+        if how == "nan":
+            v[:, :, 0] = np.nan
+        else:
+            v[:, 1, 0], v[:, 2, 0] = v[:, 0, 0], v[:, 3, 0]
+        _set(c, "FORCE_PLATFORM", "CORNERS", v)
+
+    cols, caught = _kinetics(_rewrite(tmp_path, f"corners_{how}.c3d", edit))
+    assert any("force plate 1 is left out" in w and "FORCE_PLATFORM:CORNERS" in w
+               for w in caught), caught
+    assert not any("analog channels are empty" in w for w in caught), caught
+    for name, ref in original.items():
+        both = np.isfinite(ref) & np.isfinite(cols[name])
+        assert np.array_equal(cols[name][both], ref[both]), name
+        assert not (np.isfinite(cols[name]) & ~np.isfinite(ref)).any(), name
+    # plate 1 held the right foot's first stance (frames 290-355): its GRF is gone
+    frames = ga.read_trial(shared_file(SMALL)).frames
+    on1 = (frames >= 300) & (frames <= 340)
+    assert np.isfinite(original["RGroundReactionForceZ"][on1]).all()
+    assert np.isnan(cols["RGroundReactionForceZ"][on1]).all()
+
+
+def test_every_plate_degenerate_is_one_line(tmp_path: Path) -> None:
+    def edit(c: Any) -> None:
+        v = np.asarray(c["parameters"]["FORCE_PLATFORM"]["CORNERS"]["value"], dtype=float)
+        _set(c, "FORCE_PLATFORM", "CORNERS", np.zeros_like(v))
+
+    bad = _rewrite(tmp_path, "corners_zero.c3d", edit)
+    r = _cli("kinetics", bad, "-o", tmp_path / "out.csv")
+    line = _error_line(r, bad)
+    assert "CORNERS span no plate" in line
+    assert "invalid value" not in r.stderr  # numpy's own words, with no file name
+    assert not (tmp_path / "out.csv").exists()
+
+
+def test_type3_with_six_channels_names_the_channel_count(tmp_path: Path) -> None:
+    """TYPE 3 (Kistler, 8 channels) over a 6-row CHANNEL: was "its CORNERS or CHANNEL
+    entries are missing" (both present); now the count."""
+    bad = _rewrite(tmp_path, "type3.c3d", lambda c: _set(c, "FORCE_PLATFORM", "TYPE",
+                                                        [3, 3, 3, 3]))
+    t = ga.read_trial(bad, analogs=True)
+    with pytest.raises(NoForcePlatesError, match="TYPE 3 reads 8 analog channels, but "
+                       "FORCE_PLATFORM:CHANNEL lists 6 per plate"):
+        compute_kinetics(t)
+
+
+# --- bones missing ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("side", ["L", "R"])
+def test_one_legs_bones_missing_give_its_load_to_no_other_foot(
+        tmp_path: Path, original: dict[str, np.ndarray], side: str) -> None:
+    """One leg's bones (xFEx, xTIx, xFOx) all NaN: its ankle centre is unknown, so the
+    other foot, in swing over that leg's plate, was given the plate's force (the right
+    ankle moment 1780 N.mm/kg off on frames 367-382 with the left bones missing; the
+    left foot given plate 4 with the right's missing), with no warning saying so. Now
+    the foot over the plate at the peak by its ankle marker (LANK / RANK) takes it, and
+    the other leg's kinetics are the original's bit for bit."""
+    def edit(c: Any) -> None:
+        _nan_points(c, lambda lb: len(lb) == 4 and lb[0] == side
+                    and lb[1:3] in ("FE", "TI", "FO"))
+
+    cols, caught = _kinetics(_rewrite(tmp_path, f"{side}_bones.c3d", edit))
+    other = "R" if side == "L" else "L"
+    for name, ref in original.items():
+        if name.startswith(other):
+            assert np.array_equal(cols[name], ref, equal_nan=True), name
+        else:  # the leg without bones has no joint kinetics
+            assert "GRF" in name or "GroundReaction" in name or np.isnan(cols[name]).all()
+    leg = "left" if side == "L" else "right"
+    assert any(f"the {leg} foot's contact" in w and "missing" in w for w in caught), caught
+
+
+def test_a_foot_nowhere_makes_every_strike_undecidable(tmp_path: Path) -> None:
+    """The left leg's bones and its LANK, LHEE and LTOE markers all missing: no strike
+    can be told apart from one of the left foot's (plate 2, the left's, was given to the
+    right foot in swing above it). Exit 1, one line giving every strike's reason; the
+    fix, ``--plates``, gives the right foot its plates back."""
+    def edit(c: Any) -> None:
+        _nan_points(c, lambda lb: (len(lb) == 4 and lb[0] == "L"
+                                   and lb[1:3] in ("FE", "TI", "FO"))
+                    or lb in ("LANK", "LHEE", "LTOE"))
+
+    bad = _rewrite(tmp_path, "L_blind.c3d", edit)
+    line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
+    # plates 1 and 4 (the right foot's): undecidable; plate 2 (the left's): loaded with
+    # no foot marker over it
+    assert line.count("the left foot's position is unknown at the strike's peak") == 2
+    assert "plate 2 frames 343-410: invalid (loaded" in line
+    assert "All-NaN" not in line
+    assert "--plates" in line
+    out = tmp_path / "out.csv"
+    r = _cli("kinetics", bad, "-o", out, "--plates", "1=R,4=R,2=-")
+    assert r.returncode == 0, r.stderr
+    assert out.exists()
+
+
+def test_ankle_marker_stands_in_for_a_missing_ankle_centre(
+        tmp_path: Path, original: dict[str, np.ndarray]) -> None:
+    """The left bones and LANK missing, LHEE there: the heel marker places the left foot,
+    plate 2 stays the left's and the right foot keeps exactly its own kinetics."""
+    def edit(c: Any) -> None:
+        _nan_points(c, lambda lb: (len(lb) == 4 and lb[0] == "L"
+                                   and lb[1:3] in ("FE", "TI", "FO")) or lb == "LANK")
+
+    bad = _rewrite(tmp_path, "L_heel.c3d", edit)
+    r = _cli("kinetics", bad, "-o", tmp_path / "out.csv")
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.splitlines()
+    assert any("plate 2 frames 343-410: L (auto)" in ln for ln in lines), r.stderr
+    assert any("plate 1 frames 290-355: R (auto)" in ln for ln in lines), r.stderr
+    assert any("plate 4 frames 399-460: R (auto)" in ln for ln in lines), r.stderr
+    cols, _ = _kinetics(bad)
+    for name, ref in original.items():
+        if name.startswith("R"):
+            assert np.array_equal(cols[name], ref, equal_nan=True), name
+
+
+def test_pelvis_bones_missing_warn_about_the_hip_power(
+        tmp_path: Path, original: dict[str, np.ndarray]) -> None:
+    """PELO/PELA/PELL/PELP missing: the hip powers were empty on every frame with no
+    warning. Now a warning names the pelvis bones; every other value as before."""
+    bad = _rewrite(tmp_path, "no_pelvis.c3d",
+                   lambda c: _nan_points(c, lambda lb: len(lb) == 4 and lb[:3] == "PEL"))
+    cols, caught = _kinetics(bad)
+    for side in "LR":
+        assert np.isnan(cols[f"{side}HipPower"]).all()
+        leg = "left" if side == "L" else "right"
+        assert any(f"the {leg} hip power is empty" in w and "PELO" in w for w in caught)
+    for name, ref in original.items():
+        if not name.endswith("HipPower"):
+            assert np.array_equal(cols[name], ref, equal_nan=True), name
+
+
+# --- body mass, plates never loaded ----------------------------------------------------
+
+
+@pytest.mark.parametrize("mass", [63600.0, 6.36])
+def test_body_mass_that_does_not_fit_the_load_is_warned(tmp_path: Path, mass: float) -> None:
+    """PROCESSING:Bodymass in grams (63600) or a tenth of the mass: every output was off
+    by 1000x or 10x with no word. The plates' largest vertical force of a foot is 665 N,
+    1.07 body weights at the file's 63.6 kg (0.53-1.63 on every real file)."""
+    bad = _rewrite(tmp_path, "bm.c3d",
+                   lambda c: _set(c, "PROCESSING", "Bodymass", [mass]))
+    r = _cli("kinetics", bad, "-o", tmp_path / "out.csv")
+    assert r.returncode == 0, r.stderr
+    ratio = 63.6 / mass * 1.0675  # 665 N over the weight
+    lines = [ln for ln in r.stderr.splitlines() if "does not fit the plates' load" in ln]
+    assert len(lines) == 1, r.stderr
+    assert f"{mass:g} kg" in lines[0] and f"is {ratio:.3g} times its weight" in lines[0]
+    assert "--body-mass KG" in lines[0] and str(bad) in lines[0]
+
+
+def test_true_body_mass_gives_no_such_warning() -> None:
+    r = _cli("kinetics", shared_file(SMALL))  # CSV to stdout
+    assert r.returncode == 0, r.stderr
+    assert "does not fit the plates' load" not in r.stderr
+
+
+def test_plates_never_loaded_say_so(tmp_path: Path) -> None:
+    """Every plate's channels 0 (nobody on the plates): the error said only "no strike"."""
+    def edit(c: Any) -> None:
+        a = c["data"]["analogs"].copy()
+        a[:, :24, :] = 0.0
+        c["data"]["analogs"] = a
+
+    bad = _rewrite(tmp_path, "unloaded.c3d", edit)
+    line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
+    assert "no plate is loaded above 20 N on any frame" in line
+
+
+@pytest.mark.parametrize("how", ["fz", "corners"])
+def test_plate_read_upside_down_is_warned(
+        tmp_path: Path, original: dict[str, np.ndarray], how: str) -> None:
+    """Plate 1's Fz channel negated, or its CORNERS listed in reverse order (the plate's
+    z axis up): its load points down (-665 N), no strike is found, and the right foot's
+    first stance was lost with no word. Now a warning names the plate and the two causes;
+    every other value as before."""
+    def edit(c: Any) -> None:
+        if how == "fz":
+            a = c["data"]["analogs"].copy()
+            a[:, 2, :] = -a[:, 2, :]
+            c["data"]["analogs"] = a
+        else:
+            v = np.array(c["parameters"]["FORCE_PLATFORM"]["CORNERS"]["value"], dtype=float)
+            v[:, :, 0] = v[:, ::-1, 0]
+            _set(c, "FORCE_PLATFORM", "CORNERS", v)
+
+    cols, caught = _kinetics(_rewrite(tmp_path, f"down_{how}.c3d", edit))
+    down = [w for w in caught if "force plate 1's vertical force points down, to -665 N" in w]
+    assert len(down) == 1, caught
+    assert "ANALOG:SCALE" in down[0] and "CORNERS" in down[0]
+    assert not any("plate 2's vertical" in w or "plate 4's vertical" in w for w in caught)
+    for name, ref in original.items():
+        both = np.isfinite(ref) & np.isfinite(cols[name])
+        assert np.array_equal(cols[name][both], ref[both]), name
+
+
+def test_no_real_plate_points_down() -> None:
+    """The threshold's measure: the lowest vertical force of any plate of ../shared/data
+    is -71 N (gait-pig-nz plate 3), far from -200 N; no real file gets the warning."""
+    import glob
+
+    from conftest import SHARED_DATA
+
+    from gaitangles.kinetics import DOWNWARD_FORCE
+    from gaitangles.kinetics.forceplate import plate_reactions
+
+    files = sorted(glob.glob(str(SHARED_DATA / "**" / "*.c3d"), recursive=True))
+    if not files:
+        pytest.skip("../shared/data is absent on this machine")
+    lowest = np.inf
+    for f in files:
+        t = ga.read_trial(f, analogs=True)
+        if not t.force_plates or t.analogs is None:
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for r in plate_reactions(t.force_plates, t.analogs, t.analog_rate, t.rate,
+                                     t.n_frames, limits=t.analog_limits,
+                                     units=t.analog_units):
+                z = r.force[:, 2]
+                if np.isfinite(z).any():
+                    lowest = min(lowest, float(np.nanmin(z)))
+    assert -72.0 < lowest < -71.0
+    assert lowest > -DOWNWARD_FORCE / 2
+
+
+def test_two_plates_on_the_same_channels_are_refused(tmp_path: Path) -> None:
+    """Plate 2's CHANNEL a copy of plate 1's: plate 1's forces were read as plate 2's
+    too (the left foot lost its contact, silently)."""
+    def edit(c: Any) -> None:
+        v = np.array(c["parameters"]["FORCE_PLATFORM"]["CHANNEL"]["value"])
+        v[:, 1] = v[:, 0]
+        _set(c, "FORCE_PLATFORM", "CHANNEL", v)
+
+    bad = _rewrite(tmp_path, "same_channels.c3d", edit)
+    line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
+    assert "force plates 1 and 2 both name analog channel(s) [1, 2, 3, 4, 5, 6]" in line
