@@ -352,3 +352,48 @@ def test_two_plates_on_the_same_channels_are_refused(tmp_path: Path) -> None:
     bad = _rewrite(tmp_path, "same_channels.c3d", edit)
     line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
     assert "force plates 1 and 2 both name analog channel(s) [1, 2, 3, 4, 5, 6]" in line
+
+
+# --- the EVENT group damaged --------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("name", "cut", "said"), [
+    ("LABELS", 5, "LABELS holds 5, TIMES holds 13, CONTEXTS holds 13: 5 events are read"),
+    ("CONTEXTS", 5, "LABELS holds 13, TIMES holds 13, CONTEXTS holds 5: 13 events are "
+     "read, the last 8 without a side"),
+    ("TIMES", 4, "LABELS holds 13, TIMES holds 4, CONTEXTS holds 13: 4 events are read"),
+])
+def test_event_arrays_of_different_lengths_are_warned(
+        tmp_path: Path, name: str, cut: int, said: str) -> None:
+    """EVENT:LABELS, CONTEXTS or TIMES shorter than EVENT:USED (13): the events past the
+    shortest were dropped (or lost their side) with no word, and the kinetics computed
+    the stances they bounded as swing (67 frames of the left foot's stance 449-515 with
+    LABELS cut to 5)."""
+    def edit(c: Any) -> None:
+        v = c["parameters"]["EVENT"][name]["value"]
+        v = np.asarray(v)[:, :cut] if name == "TIMES" else v[:cut]
+        _set(c, "EVENT", name, v)
+
+    bad = _rewrite(tmp_path, f"ev_{name}.c3d", edit)
+    for engine in ("fast", "ezc3d"):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ga.read_trial(bad, engine=engine)
+        lines = [str(w.message) for w in caught if "EVENT" in str(w.message)]
+        assert len(lines) == 1 and str(bad) in lines[0], (engine, lines)
+        assert f"EVENT:USED says 13 events, but EVENT:{said}" in " ".join(lines[0].split())
+
+
+def test_real_event_groups_give_no_such_warning() -> None:
+    import glob
+
+    from conftest import SHARED_DATA
+
+    files = sorted(glob.glob(str(SHARED_DATA / "**" / "*.c3d"), recursive=True))
+    if not files:
+        pytest.skip("../shared/data is absent on this machine")
+    for f in files:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ga.read_trial(f)
+        assert not [w for w in caught if "EVENT:" in str(w.message)], f

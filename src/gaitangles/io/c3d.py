@@ -142,6 +142,46 @@ def _events(params: Mapping[str, Mapping[str, Any]], rate: float) -> tuple[Event
     return make_events(labels[:n], contexts[:n], secs[:n].tolist(), rate)
 
 
+def _event_problem(params: Mapping[str, Mapping[str, Any]]) -> str | None:
+    """Why the EVENT group's arrays do not describe the same events (LABELS, CONTEXTS and
+    TIMES of different lengths, or shorter than EVENT:USED), or None: :func:`_events`
+    reads the events all of them describe, and the others are lost."""
+    ev = params.get("EVENT", {})
+    labels = _texts(ev, "LABELS")
+    raw = ev.get("TIMES")
+    if not labels or raw is None:
+        return None
+    times = np.asarray(raw, dtype=float)
+    n_times = (times.shape[1] if times.ndim == 2 and times.shape[0] == 2
+               else times.shape[0] if times.ndim == 2 and times.shape[1] == 2
+               else times.size // 2)
+    sizes = {"LABELS": len(labels), "TIMES": n_times}
+    contexts = _texts(ev, "CONTEXTS")
+    if contexts:
+        sizes["CONTEXTS"] = len(contexts)
+    used = None
+    if "USED" in ev:
+        scalar = getattr(ev, "scalar", None)
+        used = scalar("USED") if scalar is not None else _scalar(ev.get("USED"))
+    n = min(sizes.values())
+    if used is not None and np.isfinite(used) and used >= 0:
+        if int(used) <= n:
+            return None  # USED says how many: the arrays may be longer (padding)
+        head = f"EVENT:USED says {int(used)} events, but "
+        n_read = min(int(used), sizes["LABELS"], n_times)
+    elif len(set(sizes.values())) == 1:
+        return None
+    else:
+        head = ""
+        n_read = min(sizes["LABELS"], n_times)
+    counts = ", ".join(f"{k} holds {v}" for k, v in sizes.items())
+    sideless = n_read - sizes.get("CONTEXTS", n_read)
+    what = (f"{n_read} events are read" + (f", the last {sideless} without a side (no "
+                                           "CONTEXTS: General)" if sideless > 0 else ""))
+    return (f"{head}EVENT:{counts}: {what}; the EVENT group is damaged: check the events "
+            "(the stances and cycles follow them)")
+
+
 def read_c3d(
     path: str | os.PathLike[str],
     *,
@@ -322,6 +362,9 @@ def assemble_trial(
         from ..errors import UnitsWarning
 
         warnings.warn(UnitsWarning(f"{path}: {problem}"), stacklevel=3)
+    event_problem = _event_problem({"EVENT": params.get("EVENT", {})})
+    if event_problem is not None:
+        warnings.warn(GaitAnglesWarning(f"{path}: {event_problem}"), stacklevel=3)
     return Trial(
         markers=markers,
         outputs=outputs,
