@@ -253,16 +253,24 @@ def test_pelvis_bones_missing_warn_about_the_hip_power(
 @pytest.mark.parametrize("mass", [63600.0, 6.36])
 def test_body_mass_that_does_not_fit_the_load_is_warned(tmp_path: Path, mass: float) -> None:
     """PROCESSING:Bodymass in grams (63600) or a tenth of the mass: every output was off
-    by 1000x or 10x with no word. The plates' largest vertical force of a foot is 665 N,
-    1.07 body weights at the file's 63.6 kg (0.53-1.63 on every real file)."""
+    by 1000x or 10x with no word. The contacts peak at 637-665 N, about 1.05 body weights
+    at the file's 63.6 kg (the largest peak: 0.53-1.63 on every real file)."""
     bad = _rewrite(tmp_path, "bm.c3d",
                    lambda c: _set(c, "PROCESSING", "Bodymass", [mass]))
     r = _cli("kinetics", bad, "-o", tmp_path / "out.csv")
     assert r.returncode == 0, r.stderr
-    ratio = 63.6 / mass * 1.0675  # 665 N over the weight
+    import re
+
     lines = [ln for ln in r.stderr.splitlines() if "does not fit the plates' load" in ln]
     assert len(lines) == 1, r.stderr
-    assert f"{mass:g} kg" in lines[0] and f"is {ratio:.3g} times its weight" in lines[0]
+    assert f"the body mass used, {mass:g} kg" in lines[0]
+    which = "the largest of" if mass > 63.6 else "the median over"
+    m = re.search(rf"peaks at (\d+) N \({which} \d+ contact\(s\)\), (\S+) times",
+                  lines[0])
+    assert m is not None, lines[0]
+    # the three strikes peak at 637-665 N (plates 1, 2, 4 of the original); 3 digits
+    assert 630 <= int(m.group(1)) <= 670
+    assert float(m.group(2)) == pytest.approx(int(m.group(1)) / (mass * 9.81), rel=6e-3)
     assert "--body-mass KG" in lines[0] and str(bad) in lines[0]
 
 
@@ -397,3 +405,68 @@ def test_real_event_groups_give_no_such_warning() -> None:
             warnings.simplefilter("always")
             ga.read_trial(f)
         assert not [w for w in caught if "EVENT:" in str(w.message)], f
+
+
+# --- ANALOG scaling damaged in the file's bytes (ezc3d rescales the samples it writes) ---
+
+
+def _patch_parameter(src: Path, dst: Path, group: str, name: str,
+                     values: list[float]) -> Path:
+    """A byte copy of the Intel C3D ``src`` with the first ``len(values)`` numbers of
+    parameter GROUP:NAME (float32) replaced: the samples stay the words recorded."""
+    import struct
+
+    buf = bytearray(src.read_bytes())
+    p = (buf[0] - 1) * 512 + 4
+    groups: dict[int, str] = {}
+    while True:
+        nchar, gid = struct.unpack("bb", buf[p : p + 2])
+        label = buf[p + 2 : p + 2 + abs(nchar)].decode("latin1")
+        q = p + 2 + abs(nchar)
+        (step,) = struct.unpack("<h", buf[q : q + 2])
+        if gid < 0:
+            groups[-gid] = label
+        elif groups.get(gid) == group and label == name:
+            assert buf[q + 2] == 4  # float32
+            start = q + 4 + buf[q + 3]
+            for i, v in enumerate(values):
+                buf[start + 4 * i : start + 4 * i + 4] = struct.pack("<f", v)
+            dst.write_bytes(bytes(buf))
+            return dst
+        assert nchar != 0 and step != 0, f"{group}:{name} not found"
+        p = q + step
+
+
+def test_zero_scale_of_a_plates_channels_is_named(
+        tmp_path: Path, original: dict[str, np.ndarray]) -> None:
+    """ANALOG:SCALE 0 on plate 1's six channels: the plate read 0, its contact was lost
+    with no word (every plate: "no strike" only). Now a warning names the plate, its
+    channels and the parameter; the other plates' contacts are as before."""
+    bad = _patch_parameter(shared_file(SMALL), tmp_path / "scale0.c3d", "ANALOG", "SCALE",
+                           [0.0] * 6)
+    cols, caught = _kinetics(bad)
+    named = [w for w in caught if "force plate 1's analog channel(s) [1, 2, 3, 4, 5, 6] "
+             "have ANALOG:SCALE x ANALOG:GEN_SCALE = 0" in w]
+    assert len(named) == 1, caught
+    assert not any("force plate 2's analog" in w for w in caught)
+    for name, ref in original.items():
+        both = np.isfinite(ref) & np.isfinite(cols[name])
+        assert np.array_equal(cols[name][both], ref[both]), name
+    # every plate: the CLI says why before its one error line
+    allz = _patch_parameter(shared_file(SMALL), tmp_path / "gen0.c3d", "ANALOG",
+                            "GEN_SCALE", [0.0])
+    r = _cli("kinetics", allz, "-o", tmp_path / "out.csv")
+    _error_line(r, allz)
+    assert r.stderr.count("ANALOG:SCALE x ANALOG:GEN_SCALE = 0") == 4
+
+
+def test_analog_rate_not_a_multiple_of_the_point_rate(tmp_path: Path) -> None:
+    """ANALOG:RATE 1050 over 100 Hz frames (the header's 10 samples per frame): the
+    samples per frame come from the rates rounded, as the file's words are laid out; the
+    kinetics are the original's bit for bit (measured, not assumed)."""
+    bad = _patch_parameter(shared_file(SMALL), tmp_path / "rate.c3d", "ANALOG", "RATE",
+                           [1050.0])
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert _cli("kinetics", bad, "-o", a).returncode == 0
+    assert _cli("kinetics", shared_file(SMALL), "-o", b).returncode == 0
+    assert a.read_bytes() == b.read_bytes()

@@ -45,6 +45,7 @@ __all__ = [
     "channel_parameter",
     "CHANNELS_PER_TYPE",
     "converter_limits",
+    "channel_scales",
     "clipped_samples",
     "plateau_samples",
     "saturated_samples",
@@ -339,6 +340,15 @@ def analog_block(
         force_plates=force_plates_from_parameters(params),
         limits=converter_limits(params, values),
     )
+
+
+def channel_scales(params: Mapping[str, Mapping[str, Any]], n_channels: int,
+                   ) -> NDArray[np.float64]:
+    """``ANALOG:SCALE[i] * ANALOG:GEN_SCALE`` per channel, shape (n_channels,): what a
+    channel's words are multiplied by (0: the channel reads 0 whatever was recorded)."""
+    analog = params.get("ANALOG", {})
+    return _padded(channel_parameter(analog, "SCALE"), n_channels, 1.0) * _first(
+        analog.get("GEN_SCALE"), 1.0)
 
 
 def converter_limits(

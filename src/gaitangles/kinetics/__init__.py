@@ -222,6 +222,7 @@ def compute_kinetics(
             f"{where}: no Plug-in Gait leg bones (LFOO..RFEP); compute them from the "
             "physical markers with model='plugingait' or a static trial"
         )
+    _check_zero_scales(where, trial)
     try:
         reactions = plate_reactions(trial.force_plates, trial.analogs, trial.analog_rate,
                                     trial.rate, trial.n_frames,
@@ -300,36 +301,49 @@ def compute_kinetics(
                           frames=trial.frames, times=trial.times)
 
 
-#: The plates' largest vertical force over the body weight that a body mass can give:
-#: 0.53-1.63 on every real file of ../shared/data (standing: about 0.5 a foot; walking
-#: and stairs: 1-1.6). Outside it, the mass is not the mass of whoever loads the plates
-#: (grams or tenths of kilograms typed as kg, another subject's).
+#: The feet's contacts' peak vertical forces over the body weight that a body mass can
+#: give. Measured on every real file of ../shared/data with a Bodymass: the largest peak
+#: 0.53-1.63 body weights, the median peak 0.50-1.63 (standing: about 0.5 a foot; walking
+#: and stairs: 1-1.6). Outside, the mass is not that of whoever loads the plates (grams
+#: or tenths of kilograms typed as kg, another subject's).
 PLAUSIBLE_LOAD: tuple[float, float] = (0.2, 5.0)
 
 
 def _check_body_mass(where: object, bm: float, sides: list[str],
                      outputs: Mapping[str, NDArray[np.float64]]) -> None:
-    """Warn when the body mass is not that of the load on the plates: the peak vertical
-    ground reaction of the valid contacts outside :data:`PLAUSIBLE_LOAD` body weights
-    (every kinetic output is divided by the mass, so all of them would be off by the
-    same factor)."""
-    z = [outputs[s + "GroundReactionForce"][:, 2] for s in sides]
-    if not z:
+    """Warn when the body mass is not that of the load on the plates: the feet's
+    contacts' (the runs of frames with a ground reaction reaching the strike force) peak
+    vertical forces outside :data:`PLAUSIBLE_LOAD` body weights, all below its lower
+    bound or their median above its upper one (every kinetic output is divided by the
+    mass, so all of them would be off by the same factor)."""
+    from .assign import runs
+
+    peaks = []
+    for s in sides:
+        vz = outputs[s + "GroundReactionForce"][:, 2]
+        peaks += [float(np.max(vz[a : b + 1])) for a, b in runs(np.isfinite(vz))]
+    # the runs a strike holds (a run of a few frames below the strike force is a piece
+    # of a strike another foot took, or a plate's unloaded edge: no load to weigh)
+    peaks = [p for p in peaks if p * bm > STRIKE_FORCE]
+    if not peaks:
         return
-    vz = np.concatenate(z)
-    vz = vz[np.isfinite(vz)]
-    if vz.size == 0:
-        return
-    ratio = float(vz.max()) / GRAVITY
     lo, hi = PLAUSIBLE_LOAD
-    if lo <= ratio <= hi:
+    # each bound by the statistic a damaged contact cannot push past it: a mass too
+    # large by the largest peak (a foot barely on a plate lowers the median), too small
+    # by the median (one contact's spike raises the largest)
+    top, mid = max(peaks) / GRAVITY, float(np.median(peaks)) / GRAVITY
+    if top < lo:
+        ratio, which = top, "the largest of"
+    elif mid > hi:
+        ratio, which = mid, "the median over"
+    else:
         return
     warnings.warn(KineticsWarning(
-        f"{where}: the body mass used, {bm:g} kg, does not fit the plates' load: their "
-        f"largest vertical force of a foot, {ratio * bm * GRAVITY:.0f} N, is {ratio:.3g} "
-        f"times its weight (standing gives about 0.5, walking 1-1.6); every kinetic "
-        "output is divided by the mass: check PROCESSING:Bodymass, or give the mass with "
-        "body_mass=KG"), stacklevel=3)
+        f"{where}: the body mass used, {bm:g} kg, does not fit the plates' load: a "
+        f"foot's contact peaks at {ratio * bm * GRAVITY:.0f} N ({which} {len(peaks)} "
+        f"contact(s)), {ratio:.3g} times its weight (standing gives about 0.5, walking "
+        "1-1.6); every kinetic output is divided by the mass: check PROCESSING:Bodymass, "
+        "or give the mass with body_mass=KG"), stacklevel=3)
 
 
 def _foot_stand_ins(trial: Trial) -> dict[str, NDArray[np.float64]]:
@@ -600,6 +614,25 @@ def _strikes_off(mine: list[Contact], by_plate: Mapping[int, PlateReaction],
 #: plate of ../shared/data goes below -71 N (gait-pig-nz plate 3's offset), a foot loads
 #: a plate with hundreds of newtons.
 DOWNWARD_FORCE: float = 200.0
+
+
+def _check_zero_scales(where: object, trial: Trial) -> None:
+    """Warn about plate channels whose ANALOG:SCALE x GEN_SCALE is 0: they read 0 whatever
+    the plate recorded (a plate that seems never loaded, its contacts lost)."""
+    from ..io.analog import channel_scales
+
+    if trial.analogs is None:
+        return
+    n = trial.analogs.shape[1]
+    scales = channel_scales(trial.parameters, n)
+    for fp in trial.force_plates:
+        zero = [c for c in fp.channels if 0 < c <= n and scales[c - 1] == 0]
+        if zero:
+            warnings.warn(KineticsWarning(
+                f"{where}: force plate {fp.number}'s analog channel(s) {zero} have "
+                "ANALOG:SCALE x ANALOG:GEN_SCALE = 0: they read 0 whatever the plate "
+                "recorded, so its loads are lost; the file's analog scaling is damaged: "
+                "re-export it from Nexus"), stacklevel=3)
 
 
 def _check_downward(where: object, reactions: list[PlateReaction]) -> None:
