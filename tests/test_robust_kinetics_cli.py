@@ -413,7 +413,8 @@ def test_real_event_groups_give_no_such_warning() -> None:
 def _patch_parameter(src: Path, dst: Path, group: str, name: str,
                      values: list[float]) -> Path:
     """A byte copy of the Intel C3D ``src`` with the first ``len(values)`` numbers of
-    parameter GROUP:NAME (float32) replaced: the samples stay the words recorded."""
+    parameter GROUP:NAME (float32 or int16) replaced: the samples stay the words
+    recorded."""
     import struct
 
     buf = bytearray(src.read_bytes())
@@ -427,10 +428,12 @@ def _patch_parameter(src: Path, dst: Path, group: str, name: str,
         if gid < 0:
             groups[-gid] = label
         elif groups.get(gid) == group and label == name:
-            assert buf[q + 2] == 4  # float32
+            fmt = {4: "<f", 2: "<h"}[buf[q + 2]]
+            size = struct.calcsize(fmt)
             start = q + 4 + buf[q + 3]
             for i, v in enumerate(values):
-                buf[start + 4 * i : start + 4 * i + 4] = struct.pack("<f", v)
+                word = v if fmt == "<f" else int(v)
+                buf[start + size * i : start + size * (i + 1)] = struct.pack(fmt, word)
             dst.write_bytes(bytes(buf))
             return dst
         assert nchar != 0 and step != 0, f"{group}:{name} not found"
@@ -470,3 +473,22 @@ def test_analog_rate_not_a_multiple_of_the_point_rate(tmp_path: Path) -> None:
     assert _cli("kinetics", bad, "-o", a).returncode == 0
     assert _cli("kinetics", shared_file(SMALL), "-o", b).returncode == 0
     assert a.read_bytes() == b.read_bytes()
+
+
+def test_integer_plates_with_no_offset_removed_say_so(tmp_path: Path) -> None:
+    """PlugInC3D.c3d (Vicon Workstation, integer words, OFFSET about 2048, ZERO 1-10):
+    ANALOG:OFFSET alone zeroed is harmless (ZERO's baseline removes it: the same CSV);
+    with FORCE_PLATFORM:ZERO [0, 0] too, both plates carry about 1.5 kN on every frame.
+    That error said "a foot partly on the plate" only; it now names the likely cause."""
+    src = shared_file("c3d.org/sample09/PlugInC3D.c3d")
+    no_off = _patch_parameter(src, tmp_path / "nooff.c3d", "ANALOG", "OFFSET", [0.0] * 12)
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert _cli("kinetics", no_off, "--body-mass", "66.2", "-o", a).returncode == 0
+    assert _cli("kinetics", src, "--body-mass", "66.2", "-o", b).returncode == 0
+    assert a.read_bytes() == b.read_bytes()
+    both = _patch_parameter(no_off, tmp_path / "both.c3d", "FORCE_PLATFORM", "ZERO",
+                            [0.0, 0.0])
+    line = _error_line(_cli("kinetics", both, "--body-mass", "66.2", "-o", a), both)
+    assert line.count("loaded on every frame of the trial: an offset never removed? "
+                      "(check ANALOG:OFFSET and FORCE_PLATFORM:ZERO)") == 2
+    assert a.read_bytes() == b.read_bytes()  # the output of the failed run untouched

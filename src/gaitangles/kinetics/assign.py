@@ -359,6 +359,11 @@ def _partial_feet(
                 rejected[key] = (f"loaded ({float(vertical[first + off].max()):.0f} N) on "
                                  f"{off.size} frame(s) with no foot marker over it: a foot "
                                  f"partly on the plate (nearest marker {where})")
+                if first == 0 and first + size == vertical.size:
+                    # loaded on every frame, nobody on it: an offset never removed
+                    rejected[key] += (
+                        "; it is loaded on every frame of the trial: an offset never "
+                        "removed? (check ANALOG:OFFSET and FORCE_PLATFORM:ZERO)")
                 near = best[off] <= FOOT_REACH
                 if near.any():
                     j = off[near]
