@@ -492,3 +492,34 @@ def test_integer_plates_with_no_offset_removed_say_so(tmp_path: Path) -> None:
     assert line.count("loaded on every frame of the trial: an offset never removed? "
                       "(check ANALOG:OFFSET and FORCE_PLATFORM:ZERO)") == 2
     assert a.read_bytes() == b.read_bytes()  # the output of the failed run untouched
+
+
+def test_capture_frames_past_the_headers_16_bits(tmp_path: Path) -> None:
+    """A trial cut from a long capture: first capture frame 100249 (TRIAL's
+    ACTUAL_START_FIELD words [34713, 1], the header's 16-bit first frame 100249 mod
+    65536), the events 1000 s later: frames numbered 100249..., the contact lines in
+    capture frames, every value the original's bit for bit."""
+    def s16(x: int) -> int:
+        return x - 65536 if x > 32767 else x
+
+    def edit(c: Any) -> None:
+        start, end = 100249, 100585
+        c["header"]["points"]["first_frame"] = (start - 1) % 65536
+        _set(c, "TRIAL", "ACTUAL_START_FIELD", np.array([s16(start & 0xFFFF), start >> 16]))
+        _set(c, "TRIAL", "ACTUAL_END_FIELD", np.array([s16(end & 0xFFFF), end >> 16]))
+        t = np.array(c["parameters"]["EVENT"]["TIMES"]["value"], dtype=float)
+        t[1] += 1000.0
+        _set(c, "EVENT", "TIMES", t)
+
+    late = _rewrite(tmp_path, "late.c3d", edit)
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    r = _cli("kinetics", late, "-o", a)
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+    assert "plate 1 frames 100290-100355: R (auto)" in r.stderr
+    assert _cli("kinetics", shared_file(SMALL), "-o", b).returncode == 0
+    ra, rb = a.read_text().splitlines(), b.read_text().splitlines()
+    assert ra[0] == rb[0] and len(ra) == len(rb) == 338
+    for x, y in zip(ra[1:], rb[1:], strict=True):
+        fx, rest_x = x.split(",", 1)
+        fy, rest_y = y.split(",", 1)
+        assert int(fx) == int(fy) + 100000 and rest_x == rest_y
