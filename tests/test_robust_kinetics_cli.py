@@ -523,3 +523,26 @@ def test_capture_frames_past_the_headers_16_bits(tmp_path: Path) -> None:
         fx, rest_x = x.split(",", 1)
         fy, rest_y = y.split(",", 1)
         assert int(fx) == int(fy) + 100000 and rest_x == rest_y
+
+
+def test_plates_declared_without_analog_channels(tmp_path: Path) -> None:
+    """FORCE_PLATFORM:USED 4 but no analog channel (ANALOG:USED 0, an export without its
+    analog data): the CLI told the user to "read it with read_trial(path, analogs=True)",
+    Python advice that does not apply (it had). Now it says the file holds none."""
+    def edit(c: Any) -> None:
+        c["data"]["analogs"] = np.zeros((1, 0, c["data"]["points"].shape[2] * 10))
+        an = c["parameters"]["ANALOG"]
+        for k in ("LABELS", "DESCRIPTIONS", "UNITS"):
+            an[k]["value"] = []
+        for k in ("SCALE", "OFFSET", "GAIN"):
+            an[k]["value"] = np.array([])
+        an["USED"]["value"] = [0]
+
+    bad = _rewrite(tmp_path, "no_analogs.c3d", edit)
+    line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
+    assert "holds no analog channels (ANALOG:USED 0)" in line and "re-export" in line
+    assert "read_trial" not in line
+    # the library's own advice stays for a trial read without them
+    t = ga.read_trial(shared_file(SMALL))
+    with pytest.raises(NoForcePlatesError, match=r"read_trial\(path, analogs=True\)"):
+        compute_kinetics(t)

@@ -46,6 +46,7 @@ __all__ = [
     "CHANNELS_PER_TYPE",
     "converter_limits",
     "channel_scales",
+    "declared_channels",
     "clipped_samples",
     "plateau_samples",
     "saturated_samples",
@@ -340,6 +341,11 @@ def analog_block(
         force_plates=force_plates_from_parameters(params),
         limits=converter_limits(params, values),
     )
+
+
+def declared_channels(params: Mapping[str, Mapping[str, Any]]) -> int:
+    """``ANALOG:USED``: how many analog channels the file declares (0 without the group)."""
+    return int(_first(params.get("ANALOG", {}).get("USED"), 0.0))
 
 
 def channel_scales(params: Mapping[str, Mapping[str, Any]], n_channels: int,

@@ -167,6 +167,13 @@ def compute_kinetics(
         raise ValueError(f"acceleration={acceleration!r}: use one of {ACCELERATIONS}")
     if trial.fmt == "c3d" and trial.analogs is None and trial.parameters.get(
             "FORCE_PLATFORM", {}).get("USED") not in (None, 0, [0], (0,)):
+        from ..io.analog import declared_channels
+
+        if declared_channels(trial.parameters) <= 0:
+            raise NoForcePlatesError(
+                f"{where}: the FORCE_PLATFORM group declares force plates, but the file "
+                "holds no analog channels (ANALOG:USED 0): the plates' samples were not "
+                "exported; re-export the trial from Nexus with its analog data")
         raise NoForcePlatesError(
             f"{where}: the trial was read without its analog channels; read it with "
             "read_trial(path, analogs=True) to compute kinetics"
