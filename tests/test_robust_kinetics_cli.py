@@ -198,10 +198,9 @@ def test_a_foot_nowhere_makes_every_strike_undecidable(tmp_path: Path) -> None:
 
     bad = _rewrite(tmp_path, "L_blind.c3d", edit)
     line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
-    # plates 1 and 4 (the right foot's): undecidable; plate 2 (the left's): loaded with
-    # no foot marker over it
-    assert line.count("the left foot's position is unknown at the strike's peak") == 2
-    assert "plate 2 frames 343-410: invalid (loaded" in line
+    # every strike, the left's own plate 2 too (it said "a foot partly on the plate")
+    assert line.count("the left foot's position is unknown at the strike's peak") == 3
+    assert "partly on the plate" not in line
     assert "All-NaN" not in line
     assert "--plates" in line
     out = tmp_path / "out.csv"
@@ -546,3 +545,18 @@ def test_plates_declared_without_analog_channels(tmp_path: Path) -> None:
     t = ga.read_trial(shared_file(SMALL))
     with pytest.raises(NoForcePlatesError, match=r"read_trial\(path, analogs=True\)"):
         compute_kinetics(t)
+
+
+def test_no_marker_anywhere_is_not_called_too_high(tmp_path: Path) -> None:
+    """Every point NaN (a trial whose markers were deleted): each strike was "a foot
+    partly on the plate (nearest marker none: every foot marker more than 300 mm above
+    it)", the wrong cause (a missing marker was taken for one too high)."""
+    def edit(c: Any) -> None:
+        p = c["data"]["points"].copy()
+        p[:3] = np.nan
+        c["data"]["points"] = p
+
+    bad = _rewrite(tmp_path, "no_points.c3d", edit)
+    line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
+    assert "300 mm above" not in line and "partly on the plate" not in line
+    assert line.count("both feet's positions are unknown at the strike's peak") == 3

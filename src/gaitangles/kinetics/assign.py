@@ -287,11 +287,11 @@ def _nearest_foot(markers: Mapping[str, NDArray[np.float64]],
                 continue
             q = np.asarray(p, dtype=np.float64)[frames]
             d = outside_distance(q, corners)
-            # as ``np.nan_to_num(np.where(low, d, np.inf), nan=np.inf)`` has it: a
-            # marker without a position is infinitely far, one too high the largest float
+            # a marker without a position is infinitely far, one too high the largest
+            # float (a missing one is not too high: it is nowhere)
             d[np.isnan(d)] = np.inf
             with np.errstate(invalid="ignore"):
-                d[~(q[:, 2] - surface < ANKLE_HEIGHT)] = _FAR
+                d[q[:, 2] - surface >= ANKLE_HEIGHT] = _FAR
             closer = d < best
             best[closer] = d[closer]
             which[closer] = len(labels)
@@ -351,14 +351,22 @@ def _partial_feet(
                 far = float(best[k])
                 foot = f"{name[k][1:]} of the {'left' if side[k] == 'L' else 'right'} foot"
                 if not np.isfinite(far):
-                    where = "none"
+                    where = "none on some of those frames: no foot marker has a position"
                 elif far >= _FAR:  # every marker of both feet too high above the plate
                     where = f"none: every foot marker more than {ANKLE_HEIGHT:.0f} mm above it"
                 else:
                     where = f"{foot}, {far:.0f} mm off it"
-                rejected[key] = (f"loaded ({float(vertical[first + off].max()):.0f} N) on "
-                                 f"{off.size} frame(s) with no foot marker over it: a foot "
-                                 f"partly on the plate (nearest marker {where})")
+                load = float(vertical[first + off].max())
+                nowhere = int(np.count_nonzero(~np.isfinite(best[off])))
+                if nowhere == off.size:  # no marker of either foot known on those frames
+                    rejected[key] = (
+                        f"loaded ({load:.0f} N) on {off.size} frame(s) where no foot marker "
+                        "(HEE, TOE, ANK) nor ankle centre has a position: which foot loads "
+                        "it cannot be told")
+                else:
+                    rejected[key] = (f"loaded ({load:.0f} N) on {off.size} frame(s) with no "
+                                     f"foot marker over it: a foot partly on the plate "
+                                     f"(nearest marker {where})")
                 if first == 0 and first + size == vertical.size:
                     # loaded on every frame, nobody on it: an offset never removed
                     rejected[key] += (
@@ -480,15 +488,16 @@ def assign_contacts(
             if r.plate.number in manual:
                 side = manual[r.plate.number]
                 reason = "manual" if side else "set invalid by hand"
+            elif any(blind[s][peak] for s in ("L", "R")):
+                legs = ["left" if s == "L" else "right" for s in ("L", "R") if blind[s][peak]]
+                who, its = ((f"the {legs[0]} foot's position is", "its") if len(legs) == 1
+                            else ("both feet's positions are", "their"))
+                side, reason = None, (
+                    f"{who} unknown at the strike's peak ({its} bones and ANK, HEE and TOE "
+                    "markers missing there): which foot loads the plate cannot be told; "
+                    "give the plate's foot by hand")
             elif (r.plate.number, first) in partial:
                 side, reason = None, partial[(r.plate.number, first)]
-            elif any(blind[s][peak] for s in ("L", "R")):
-                legs = " and ".join("left" if s == "L" else "right"
-                                    for s in ("L", "R") if blind[s][peak])
-                side, reason = None, (
-                    f"the {legs} foot's position is unknown at the strike's peak (its "
-                    "bones and its ANK, HEE and TOE markers missing there): which foot "
-                    "loads the plate cannot be told; give the plate's foot by hand")
             else:
                 for s, m in maybe.items():
                     counts[s] = counts.get(s, 0) + int(np.count_nonzero(m[first : last + 1]))
