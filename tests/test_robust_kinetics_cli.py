@@ -560,3 +560,19 @@ def test_no_marker_anywhere_is_not_called_too_high(tmp_path: Path) -> None:
     line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
     assert "300 mm above" not in line and "partly on the plate" not in line
     assert line.count("both feet's positions are unknown at the strike's peak") == 3
+
+
+def test_body_mass_stored_as_no_number_is_named(tmp_path: Path) -> None:
+    """PROCESSING:Bodymass NaN, or the word 'sixty': the error said it was "absent"."""
+    nan = _patch_parameter(shared_file(SMALL), tmp_path / "nan.c3d", "PROCESSING",
+                           "Bodymass", [float("nan")])
+    line = _error_line(_cli("kinetics", nan, "-o", tmp_path / "out.csv"), nan)
+    assert "PROCESSING:Bodymass is nan, not a mass" in line and "--body-mass KG" in line
+
+    def edit(c: Any) -> None:
+        del c["parameters"]["PROCESSING"]["Bodymass"]
+        c.add_parameter("PROCESSING", "Bodymass", ["sixty"])
+
+    word = _rewrite(tmp_path, "word.c3d", edit)
+    line = _error_line(_cli("kinetics", word, "-o", tmp_path / "out.csv"), word)
+    assert "PROCESSING:Bodymass is 'sixty', not a mass" in line

@@ -111,9 +111,17 @@ def _body_mass(trial: Trial, body_mass: float | None) -> float:
         return float(body_mass)
     bm = trial.subject.get("Bodymass")
     if bm is None or not np.isfinite(bm) or bm <= 0:
+        stored = "absent" if bm is None else f"{bm}"
+        if bm is None:  # a stored value the subject reader could not take as a number
+            raw = trial.parameters.get("PROCESSING", {}).get("Bodymass")
+            if raw is not None and np.size(raw):
+                v = np.ravel(raw)[0]
+                shown = f"{float(v):g}" if isinstance(v, (int, float, np.number)) else repr(
+                    str(v).strip())
+                stored = f"{shown}, not a mass"
         raise MissingParameterError(
-            f"{where}: no body mass (PROCESSING:Bodymass is "
-            f"{'absent' if bm is None else bm}); give it with body_mass=KG"
+            f"{where}: no body mass (PROCESSING:Bodymass is {stored}); give it with "
+            "body_mass=KG"
         )
     return float(bm)
 
