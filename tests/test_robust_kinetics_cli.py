@@ -186,11 +186,16 @@ def test_one_legs_bones_missing_give_its_load_to_no_other_foot(
     assert any(f"the {leg} foot's contact" in w and "missing" in w for w in caught), caught
 
 
-def test_a_foot_nowhere_makes_every_strike_undecidable(tmp_path: Path) -> None:
-    """The left leg's bones and its LANK, LHEE and LTOE markers all missing: no strike
-    can be told apart from one of the left foot's (plate 2, the left's, was given to the
-    right foot in swing above it). Exit 1, one line giving every strike's reason; the
-    fix, ``--plates``, gives the right foot its plates back."""
+def test_a_foot_nowhere_makes_the_other_foots_strikes_undecidable(
+        tmp_path: Path, original: dict[str, np.ndarray]) -> None:
+    """The left leg's bones and its LANK, LHEE and LTOE markers all missing: the left
+    foot is nowhere. Plate 2, the left's, went to the right foot in swing beside it; the
+    partial-foot check then called it "a foot partly on the plate (nearest marker HEE of
+    the right foot, 255 mm off)". Now plate 2 is the left foot's by elimination (the
+    right foot is known and off it at the peak: the load is not its), and plates 1 and 4,
+    where the right ankle is over the plate at the peak, cannot be told from a left
+    foot's strike: invalid, said in the one error line. ``--plates 1=R,4=R`` gives the
+    right foot its kinetics back, the original's bit for bit."""
     def edit(c: Any) -> None:
         _nan_points(c, lambda lb: (len(lb) == 4 and lb[0] == "L"
                                    and lb[1:3] in ("FE", "TI", "FO"))
@@ -198,15 +203,20 @@ def test_a_foot_nowhere_makes_every_strike_undecidable(tmp_path: Path) -> None:
 
     bad = _rewrite(tmp_path, "L_blind.c3d", edit)
     line = _error_line(_cli("kinetics", bad, "-o", tmp_path / "out.csv"), bad)
-    # every strike, the left's own plate 2 too (it said "a foot partly on the plate")
-    assert line.count("the left foot's position is unknown at the strike's peak") == 3
-    assert "partly on the plate" not in line
-    assert "All-NaN" not in line
-    assert "--plates" in line
+    assert line.count("the left foot's position is unknown at the strike's peak") == 2
+    assert "plate 1 frames 290-355: invalid" in line and "plate 4 frames 399-460: invalid" in line
+    assert "partly on the plate" not in line and "All-NaN" not in line
     out = tmp_path / "out.csv"
-    r = _cli("kinetics", bad, "-o", out, "--plates", "1=R,4=R,2=-")
+    r = _cli("kinetics", bad, "-o", out, "--plates", "1=R,4=R")
     assert r.returncode == 0, r.stderr
-    assert out.exists()
+    assert "plate 2 frames 343-410: L (auto)" in r.stderr
+    t = ga.read_trial(bad, analogs=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cols = compute_kinetics(t, plates="1=R,4=R").columns()
+    for name, ref in original.items():
+        if name.startswith("R"):
+            assert np.array_equal(cols[name], ref, equal_nan=True), name
 
 
 def test_ankle_marker_stands_in_for_a_missing_ankle_centre(

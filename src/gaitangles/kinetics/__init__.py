@@ -573,9 +573,11 @@ def _check_lost_frames(where: object, trial: Trial, sides: list[str],
                     + (f", and bones {', '.join(near)} have a gap there" if near else ""))
         lost_lines.append(head + ": " + "; ".join(causes))
     if any_loaded and not any_kinetics:
+        invalid = [c.describe(first) for c in contacts if c.side is None]
         raise NoKineticsError(
             f"{where}: " + "; ".join(lost_lines) + "; nothing to compute: give a trial "
-            "whose bones cover the contacts and the frames around them")
+            "whose bones cover the contacts and the frames around them"
+            + (" (the other strikes: " + "; ".join(invalid) + ")" if invalid else ""))
     for line in lost_lines:
         warnings.warn(KineticsWarning(f"{where}: {line}; those frames are left empty"),
                       stacklevel=3)

@@ -300,6 +300,22 @@ def _nearest_foot(markers: Mapping[str, NDArray[np.float64]],
     return best, names, np.array([n[:1] for n in [*labels, ""]], dtype="<U1")[which]
 
 
+def _foot_nowhere(markers: Mapping[str, NDArray[np.float64]],
+                  ajc: Mapping[str, NDArray[np.float64]],
+                  frames: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """On the given frames (0-based indices): whether a foot is nowhere, none of its
+    :data:`FOOT_MARKERS` nor its ankle joint centre having a position (it may stand on
+    any plate)."""
+    nowhere = np.zeros(frames.size, dtype=bool)
+    for s in ("L", "R"):
+        seen = np.zeros(frames.size, dtype=bool)
+        for p in [markers.get(s + m) for m in FOOT_MARKERS] + [ajc.get(s)]:
+            if p is not None:
+                seen |= np.isfinite(np.asarray(p, dtype=np.float64)[frames]).all(axis=1)
+        nowhere |= ~seen
+    return nowhere
+
+
 def _partial_feet(
     reactions: Sequence[PlateReaction],
     markers: Mapping[str, NDArray[np.float64]],
@@ -339,11 +355,13 @@ def _partial_feet(
         ends = np.cumsum(sizes)
         frames = np.arange(int(ends[-1])) + np.repeat(spans[:, 0] - (ends - sizes), sizes)
         best_all, name_all, side_all = _nearest_foot(markers, ajc, r.plate.corners, frames)
+        nowhere_all = _foot_nowhere(markers, ajc, frames)
         for (first, _), stop, size in zip(strikes, ends.tolist(), sizes.tolist(),
                                           strict=True):
             cut = slice(stop - size, stop)
             best, name, side = best_all[cut], name_all[cut], side_all[cut]
-            off = np.flatnonzero(best > 0)
+            # a frame where a foot is nowhere may be that foot's: not "no foot over it"
+            off = np.flatnonzero((best > 0) & ~nowhere_all[cut])
             key = (r.plate.number, first)
             if off.size:
                 k = off[int(np.argmax(best[off]))]
@@ -351,22 +369,14 @@ def _partial_feet(
                 far = float(best[k])
                 foot = f"{name[k][1:]} of the {'left' if side[k] == 'L' else 'right'} foot"
                 if not np.isfinite(far):
-                    where = "none on some of those frames: no foot marker has a position"
+                    where = "none"
                 elif far >= _FAR:  # every marker of both feet too high above the plate
                     where = f"none: every foot marker more than {ANKLE_HEIGHT:.0f} mm above it"
                 else:
                     where = f"{foot}, {far:.0f} mm off it"
-                load = float(vertical[first + off].max())
-                nowhere = int(np.count_nonzero(~np.isfinite(best[off])))
-                if nowhere == off.size:  # no marker of either foot known on those frames
-                    rejected[key] = (
-                        f"loaded ({load:.0f} N) on {off.size} frame(s) where no foot marker "
-                        "(HEE, TOE, ANK) nor ankle centre has a position: which foot loads "
-                        "it cannot be told")
-                else:
-                    rejected[key] = (f"loaded ({load:.0f} N) on {off.size} frame(s) with no "
-                                     f"foot marker over it: a foot partly on the plate "
-                                     f"(nearest marker {where})")
+                rejected[key] = (f"loaded ({float(vertical[first + off].max()):.0f} N) on "
+                                 f"{off.size} frame(s) with no foot marker over it: a foot "
+                                 f"partly on the plate (nearest marker {where})")
                 if first == 0 and first + size == vertical.size:
                     # loaded on every frame, nobody on it: an offset never removed
                     rejected[key] += (
@@ -384,9 +394,10 @@ def _partial_feet(
                         f"mm off the plate; {MARGINAL:.0f} mm less and it would be kept "
                         "(the decision is marginal)")))
             else:
-                worst = int(np.argmax(best))
-                if best[worst] > -MARGINAL:
-                    edge = np.flatnonzero(best > -MARGINAL)
+                known = np.where(nowhere_all[cut], -np.inf, best)  # frames a foot is nowhere
+                worst = int(np.argmax(known))
+                if known[worst] > -MARGINAL:
+                    edge = np.flatnonzero(known > -MARGINAL)
                     marginal.setdefault(key, []).append((
                         first + int(edge[0]), first + int(edge[-1]),
                         f"the load is held by a foot whose nearest marker ({name[worst]}) is "
@@ -483,13 +494,18 @@ def assign_contacts(
 
         for first, last in runs(strike):
             peak = first + int(np.argmax(vertical[first : last + 1]))
+            blind_now = [s for s in ("L", "R") if blind[s][peak]]
+            seen_now = [s for s in ("L", "R") if (s in over and over[s][peak])
+                        or (s in maybe and maybe[s][peak])]
             counts = {s: int(np.count_nonzero(m[first : last + 1])) for s, m in over.items()}
             side: str | None
             if r.plate.number in manual:
                 side = manual[r.plate.number]
                 reason = "manual" if side else "set invalid by hand"
-            elif any(blind[s][peak] for s in ("L", "R")):
-                legs = ["left" if s == "L" else "right" for s in ("L", "R") if blind[s][peak]]
+            elif blind_now and (len(blind_now) == 2 or seen_now):
+                # a foot nowhere while the other is over the plate (or nowhere too): the
+                # load may be either's
+                legs = ["left" if s == "L" else "right" for s in blind_now]
                 who, its = ((f"the {legs[0]} foot's position is", "its") if len(legs) == 1
                             else ("both feet's positions are", "their"))
                 side, reason = None, (
@@ -501,10 +517,10 @@ def assign_contacts(
             else:
                 for s, m in maybe.items():
                     counts[s] = counts.get(s, 0) + int(np.count_nonzero(m[first : last + 1]))
-                at_peak = [s for s in ("L", "R")
-                           if (s in over and over[s][peak]) or (s in maybe and maybe[s][peak])]
-                if len(at_peak) == 1:
-                    side, reason = at_peak[0], "auto"
+                if len(seen_now) == 1:
+                    side, reason = seen_now[0], "auto"
+                elif blind_now:  # the other foot known and off the plate: the load is this one's
+                    side, reason = blind_now[0], "auto"
                 elif any(counts.values()):
                     side, reason = max(counts, key=lambda k: counts[k]), "auto"
                 else:
