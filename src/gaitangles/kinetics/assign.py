@@ -287,17 +287,33 @@ def _nearest_foot(markers: Mapping[str, NDArray[np.float64]],
                 continue
             q = np.asarray(p, dtype=np.float64)[frames]
             d = outside_distance(q, corners)
-            # as ``np.nan_to_num(np.where(low, d, np.inf), nan=np.inf)`` has it: a
-            # marker without a position is infinitely far, one too high the largest float
+            # a marker without a position is infinitely far, one too high the largest
+            # float (a missing one is not too high: it is nowhere)
             d[np.isnan(d)] = np.inf
             with np.errstate(invalid="ignore"):
-                d[~(q[:, 2] - surface < ANKLE_HEIGHT)] = _FAR
+                d[q[:, 2] - surface >= ANKLE_HEIGHT] = _FAR
             closer = d < best
             best[closer] = d[closer]
             which[closer] = len(labels)
             labels.append(label)
     names = np.array([*labels, ""], dtype="<U8")[which]  # -1: the last, no marker
     return best, names, np.array([n[:1] for n in [*labels, ""]], dtype="<U1")[which]
+
+
+def _foot_nowhere(markers: Mapping[str, NDArray[np.float64]],
+                  ajc: Mapping[str, NDArray[np.float64]],
+                  frames: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """On the given frames (0-based indices): whether a foot is nowhere, none of its
+    :data:`FOOT_MARKERS` nor its ankle joint centre having a position (it may stand on
+    any plate)."""
+    nowhere = np.zeros(frames.size, dtype=bool)
+    for s in ("L", "R"):
+        seen = np.zeros(frames.size, dtype=bool)
+        for p in [markers.get(s + m) for m in FOOT_MARKERS] + [ajc.get(s)]:
+            if p is not None:
+                seen |= np.isfinite(np.asarray(p, dtype=np.float64)[frames]).all(axis=1)
+        nowhere |= ~seen
+    return nowhere
 
 
 def _partial_feet(
@@ -339,11 +355,13 @@ def _partial_feet(
         ends = np.cumsum(sizes)
         frames = np.arange(int(ends[-1])) + np.repeat(spans[:, 0] - (ends - sizes), sizes)
         best_all, name_all, side_all = _nearest_foot(markers, ajc, r.plate.corners, frames)
+        nowhere_all = _foot_nowhere(markers, ajc, frames)
         for (first, _), stop, size in zip(strikes, ends.tolist(), sizes.tolist(),
                                           strict=True):
             cut = slice(stop - size, stop)
             best, name, side = best_all[cut], name_all[cut], side_all[cut]
-            off = np.flatnonzero(best > 0)
+            # a frame where a foot is nowhere may be that foot's: not "no foot over it"
+            off = np.flatnonzero((best > 0) & ~nowhere_all[cut])
             key = (r.plate.number, first)
             if off.size:
                 k = off[int(np.argmax(best[off]))]
@@ -359,6 +377,11 @@ def _partial_feet(
                 rejected[key] = (f"loaded ({float(vertical[first + off].max()):.0f} N) on "
                                  f"{off.size} frame(s) with no foot marker over it: a foot "
                                  f"partly on the plate (nearest marker {where})")
+                if first == 0 and first + size == vertical.size:
+                    # loaded on every frame, nobody on it: an offset never removed
+                    rejected[key] += (
+                        "; it is loaded on every frame of the trial: an offset never "
+                        "removed? (check ANALOG:OFFSET and FORCE_PLATFORM:ZERO)")
                 near = best[off] <= FOOT_REACH
                 if near.any():
                     j = off[near]
@@ -371,9 +394,10 @@ def _partial_feet(
                         f"mm off the plate; {MARGINAL:.0f} mm less and it would be kept "
                         "(the decision is marginal)")))
             else:
-                worst = int(np.argmax(best))
-                if best[worst] > -MARGINAL:
-                    edge = np.flatnonzero(best > -MARGINAL)
+                known = np.where(nowhere_all[cut], -np.inf, best)  # frames a foot is nowhere
+                worst = int(np.argmax(known))
+                if known[worst] > -MARGINAL:
+                    edge = np.flatnonzero(known > -MARGINAL)
                     marginal.setdefault(key, []).append((
                         first + int(edge[0]), first + int(edge[-1]),
                         f"the load is held by a foot whose nearest marker ({name[worst]}) is "
@@ -388,6 +412,7 @@ def assign_contacts(
     markers: Mapping[str, NDArray[np.float64]],
     ajc: Mapping[str, NDArray[np.float64]],
     manual: Mapping[int, str | None] | None = None,
+    stand_in: Mapping[str, NDArray[np.float64]] | None = None,
 ) -> tuple[list[Contact], dict[str, list[tuple[PlateReaction, NDArray[np.bool_]]]]]:
     """Assign every strike on every plate to a foot (or reject it).
 
@@ -401,6 +426,13 @@ def assign_contacts(
     manual : mapping of int to "L" / "R" / None, optional
         Plate number -> foot, from ``--plates``; plates not named are assigned
         automatically.
+    stand_in : mapping ``{"L": (n, 3), "R": (n, 3)}``, optional
+        Where a foot's ankle centre is unknown (NaN, or the side absent from ``ajc``:
+        its bones missing), a point that stands for it in the decision only (its ankle,
+        heel or toe marker), never in the frames of a window. A strike whose peak finds a foot with
+        neither is invalid: the foot over the plate then may be in swing above another
+        foot's load (the other foot's position unknown), and which foot loads the plate
+        cannot be told.
 
     Returns
     -------
@@ -414,11 +446,23 @@ def assign_contacts(
     partial, spill, marginal = _partial_feet(reactions, markers, ajc)
     contacts: list[Contact] = []
     per_side: dict[str, list[tuple[PlateReaction, NDArray[np.bool_]]]] = {"L": [], "R": []}
+    n_all = reactions[0].force.shape[0] if reactions else 0
+    # the frames where each foot's ankle centre is unknown, and where its stand-in is too
+    unknown: dict[str, NDArray[np.bool_]] = {
+        s: np.asarray(~np.isfinite(np.asarray(ajc[s])).all(axis=1) if s in ajc
+                      else np.ones(n_all, dtype=bool), dtype=bool) for s in ("L", "R")}
+    stand = {s: np.asarray(stand_in[s], dtype=np.float64) for s in ("L", "R")
+             if stand_in is not None and s in stand_in and unknown[s].any()}
+    blind: dict[str, NDArray[np.bool_]] = {
+        s: (unknown[s] & ~np.isfinite(stand[s]).all(axis=1)) if s in stand else unknown[s]
+        for s in ("L", "R")}
     for r in reactions:
         n = r.force.shape[0]
         vertical = np.nan_to_num(r.force[:, 2])
         strike = vertical > STRIKE_FORCE
         over = {s: _over(ajc[s], r.plate.corners) for s in ("L", "R") if s in ajc}
+        # a foot whose ankle centre is unknown, over the plate by its stand-in
+        maybe = {s: _over(stand[s], r.plate.corners) & unknown[s] for s in stand}
         # |force| above the contact threshold, on the frames where it is asked about (an
         # ankle over the plate, or a strike): every use is under one of them
         need = strike.copy()
@@ -431,6 +475,11 @@ def assign_contacts(
         spans = {s: _spans(m) for s, m in over.items()}
         only = {s: over[s] & ~over["R" if s == "L" else "L"] for s in over
                 if ("R" if s == "L" else "L") in over}
+        for s in over:  # not where the other foot may be over the plate too
+            o = "R" if s == "L" else "L"
+            if unknown[o].any():
+                mine = only.get(s, over[s]) & ~blind[o]
+                only[s] = mine & ~maybe[o] if o in maybe else mine
         only_spans = {s: _spans(m) for s, m in only.items()}
         # one frames mask per foot on this plate, the union of its contacts' frames (each
         # contact's work is confined to the frames it spans, not the whole trial)
@@ -445,17 +494,33 @@ def assign_contacts(
 
         for first, last in runs(strike):
             peak = first + int(np.argmax(vertical[first : last + 1]))
+            blind_now = [s for s in ("L", "R") if blind[s][peak]]
+            seen_now = [s for s in ("L", "R") if (s in over and over[s][peak])
+                        or (s in maybe and maybe[s][peak])]
             counts = {s: int(np.count_nonzero(m[first : last + 1])) for s, m in over.items()}
             side: str | None
             if r.plate.number in manual:
                 side = manual[r.plate.number]
                 reason = "manual" if side else "set invalid by hand"
+            elif blind_now and (len(blind_now) == 2 or seen_now):
+                # a foot nowhere while the other is over the plate (or nowhere too): the
+                # load may be either's
+                legs = ["left" if s == "L" else "right" for s in blind_now]
+                who, its = ((f"the {legs[0]} foot's position is", "its") if len(legs) == 1
+                            else ("both feet's positions are", "their"))
+                side, reason = None, (
+                    f"{who} unknown at the strike's peak ({its} bones and ANK, HEE and TOE "
+                    "markers missing there): which foot loads the plate cannot be told; "
+                    "give the plate's foot by hand")
             elif (r.plate.number, first) in partial:
                 side, reason = None, partial[(r.plate.number, first)]
             else:
-                at_peak = [s for s, m in over.items() if m[peak]]
-                if len(at_peak) == 1:
-                    side, reason = at_peak[0], "auto"
+                for s, m in maybe.items():
+                    counts[s] = counts.get(s, 0) + int(np.count_nonzero(m[first : last + 1]))
+                if len(seen_now) == 1:
+                    side, reason = seen_now[0], "auto"
+                elif blind_now:  # the other foot known and off the plate: the load is this one's
+                    side, reason = blind_now[0], "auto"
                 elif any(counts.values()):
                     side, reason = max(counts, key=lambda k: counts[k]), "auto"
                 else:
@@ -476,8 +541,9 @@ def assign_contacts(
                 if r.plate.number in manual and (own is None
                                                  or not own[first : last + 1].any()):
                     lo, piece = first, np.ones(last + 1 - first, dtype=bool)  # the strike
+                elif own is None:  # given by its stand-in: a leg without bones, no window
+                    lo, piece = first, np.zeros(0, dtype=bool)
                 else:
-                    assert own is not None
                     lo, piece = _runs_touching_span(own, first, last, spans[side])
                 loaded_piece = piece & loaded[lo : lo + piece.size]
                 mask_of(side)[lo : lo + piece.size] |= loaded_piece
@@ -485,13 +551,14 @@ def assign_contacts(
                     idx = np.flatnonzero(piece)
                     window = (lo + int(idx[0]), lo + int(idx[-1]))
                 other = "R" if side == "L" else "L"
-                if r.plate.number not in manual and other in over:
+                if r.plate.number not in manual and other in over and other in only:
                     # the other foot takes the strike's frames where only its ankle is over
-                    assert own is not None
                     lo2, extra = _runs_touching_span(only[other], first, last,
                                                      only_spans[other])
                     a, b = max(lo2, max(first - 1, 0)), min(lo2 + extra.size, last + 2)
-                    extra = extra[a - lo2 : max(b - lo2, 0)] & loaded[a:b] & ~own[a:b]
+                    extra = extra[a - lo2 : max(b - lo2, 0)] & loaded[a:b]
+                    if own is not None:
+                        extra &= ~own[a:b]
                     if extra.any():
                         mask_of(other)[a:b] |= extra
                         idx = np.flatnonzero(extra)
