@@ -114,6 +114,21 @@ def test_marker_diameter_default_warns() -> None:
         assert resolve_subject(cli=dict(LEGS, MarkerDiameter=10))["MarkerDiameter"] == 10.0
 
 
+def test_marker_diameter_default_names_the_trial() -> None:
+    """A batch or a report prints many trials' warnings: the default's names its trial
+    (the dynamic's, else the static's), and says nothing of one when none is given."""
+    from types import SimpleNamespace
+
+    walk = SimpleNamespace(source="lab/walk01.c3d", subject={})
+    still = SimpleNamespace(source="lab/static.c3d", subject={})
+    with pytest.warns(DefaultParameterWarning, match=r"^lab/walk01\.c3d: MarkerDiameter"):
+        resolve_subject(cli=LEGS, static=still, dynamic=walk)
+    with pytest.warns(DefaultParameterWarning, match=r"^lab/static\.c3d: MarkerDiameter"):
+        resolve_subject(cli=LEGS, static=still)
+    with pytest.warns(DefaultParameterWarning, match=r"^MarkerDiameter is not given"):
+        resolve_subject(cli=LEGS)
+
+
 def test_missing_parameter_names_it_and_its_sources() -> None:
     legs = dict(LEGS, MarkerDiameter=14.0)
     del legs["RAnkleWidth"]

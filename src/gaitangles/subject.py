@@ -425,9 +425,15 @@ def resolve_subject(
     for layer in reversed(explicit):
         out.update(layer)
     if not out.get("MarkerDiameter"):
+        # the trial it is for (the dynamic's name, else the static's), so that a batch's or
+        # a report's warnings say which trial
+        trial = next((str(w) for src in (dynamic, static)
+                      if (w := getattr(src, "source", None) or getattr(src, "name", None))),
+                     None)
         warnings.warn(
             DefaultParameterWarning(
-                "MarkerDiameter is not given by any source; using Nexus's default of "
+                (f"{trial}: " if trial else "")
+                + "MarkerDiameter is not given by any source; using Nexus's default of "
                 f"{DEFAULT_MARKER_DIAMETER:g} mm (set it with subject={{'MarkerDiameter': VALUE}})"
             ),
             stacklevel=2,
