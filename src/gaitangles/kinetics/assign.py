@@ -26,6 +26,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import rows_finite
 from .forceplate import PlateReaction
 
 __all__ = [
@@ -148,7 +149,7 @@ def inside_plate(points: NDArray[np.float64], corners: NDArray[np.float64],
             # BLAS's per-call cost over 10^5 rows
             for i in range(0, d.shape[0], 4096):
                 ok[i : i + 4096] &= d[i : i + 4096] @ normal <= margin
-    ok &= np.isfinite(p).all(axis=1)
+    ok &= rows_finite(p)
     return ok
 
 
@@ -168,7 +169,7 @@ def outside_distance(points: NDArray[np.float64],
         if (centre - a) @ normal > 0:
             normal = -normal  # outward
         out = np.maximum(out, (p - a) @ normal)
-    out[~np.isfinite(p).all(axis=1)] = np.nan
+    out[~rows_finite(p)] = np.nan
     return out
 
 
@@ -311,7 +312,7 @@ def _foot_nowhere(markers: Mapping[str, NDArray[np.float64]],
         seen = np.zeros(frames.size, dtype=bool)
         for p in [markers.get(s + m) for m in FOOT_MARKERS] + [ajc.get(s)]:
             if p is not None:
-                seen |= np.isfinite(np.asarray(p, dtype=np.float64)[frames]).all(axis=1)
+                seen |= rows_finite(np.asarray(p, dtype=np.float64)[frames])
         nowhere |= ~seen
     return nowhere
 
@@ -449,12 +450,12 @@ def assign_contacts(
     n_all = reactions[0].force.shape[0] if reactions else 0
     # the frames where each foot's ankle centre is unknown, and where its stand-in is too
     unknown: dict[str, NDArray[np.bool_]] = {
-        s: np.asarray(~np.isfinite(np.asarray(ajc[s])).all(axis=1) if s in ajc
+        s: np.asarray(~rows_finite(np.asarray(ajc[s], dtype=np.float64)) if s in ajc
                       else np.ones(n_all, dtype=bool), dtype=bool) for s in ("L", "R")}
     stand = {s: np.asarray(stand_in[s], dtype=np.float64) for s in ("L", "R")
              if stand_in is not None and s in stand_in and unknown[s].any()}
     blind: dict[str, NDArray[np.bool_]] = {
-        s: (unknown[s] & ~np.isfinite(stand[s]).all(axis=1)) if s in stand else unknown[s]
+        s: (unknown[s] & ~rows_finite(stand[s])) if s in stand else unknown[s]
         for s in ("L", "R")}
     for r in reactions:
         n = r.force.shape[0]
