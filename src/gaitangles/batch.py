@@ -54,6 +54,7 @@ from .errors import (
     BadPartWarning,
     DatasetBusyError,
     DatasetMismatchError,
+    DuplicateInputWarning,
     GaitAnglesError,
     GapWarning,
     KineticsWarning,
@@ -91,6 +92,10 @@ CHUNK_BYTES = 64 * 2**20
 TRIAL_COST_BYTES = 2**20
 #: Key of a part holding one frame range of a split trial: ``{"start", "stop", "frames"}``.
 META_RANGE = b"gaitangles.range"
+#: Key of a part recording the options that change its numbers beyond the definition
+#: (gap filling, filter, the kinetics' body mass, the sessions' model; JSON, absent when
+#: none was given), so that a resumed run with other options cannot mix two kinds of trial.
+META_OPTIONS = b"gaitangles.options"
 #: A trial larger than this (or than a chunk's share of the work) is split into frame
 #: ranges computed as separate tasks (when every output is a function of each frame
 #: alone); pieces are never smaller than PIECE_MIN_BYTES, nor more than MAX_PIECES.
@@ -175,7 +180,9 @@ def collect_trials(
     Returns
     -------
     files : list of Path
-        Absolute, sorted, without duplicates.
+        Absolute, sorted, without duplicates: a file reached through a symbolic link
+        inside a folder as well as under its own name (or through another link) is taken
+        once, with a :class:`DuplicateInputWarning` (hard links: warned about, kept).
     root : Path
         The common folder of the inputs: folders count themselves, files and pattern
         matches their parent folder. Trial names are relative to it.
@@ -223,7 +230,47 @@ def collect_trials(
             "name trial files, folders holding them, or a pattern such as 'data/**/*.c3d'"
         )
     root = Path(os.path.commonpath([str(r) for r in roots]))
-    return sorted(files), root
+    return _once(sorted(files)), root
+
+
+def _once(files: list[Path]) -> list[Path]:
+    """``files`` (sorted) with each file reached through a symbolic link once.
+
+    A symbolic link to a file that is also taken (under its own name, or through another
+    link) is left out, with a :class:`DuplicateInputWarning` naming both. Hard links
+    (several names of one file, none of them a link to another) stay separate trials, as
+    copies would: nothing tells which name is the file's, and archives of hard-linked
+    copies are a deliberate way to test at scale; one warning counts them.
+    """
+    seen: dict[tuple[int, int], list[Path]] = {}
+    for f in files:
+        try:
+            st = f.stat()
+        except OSError:  # gone or unreadable: that trial's failure, reported later
+            continue
+        seen.setdefault((st.st_dev, st.st_ino), []).append(f)
+    drop: set[Path] = set()
+    hard: list[list[Path]] = []
+    for names in seen.values():
+        if len(names) < 2:
+            continue
+        links = [f for f in names if f.is_symlink()]
+        plain = [f for f in names if not f.is_symlink()]
+        kept = plain or links[:1]
+        gone = [f for f in links if f not in kept]
+        if gone:
+            drop.update(gone)
+            warnings.warn(DuplicateInputWarning(
+                f"{', '.join(map(str, gone))}: a symbolic link to {kept[0]}, which is also "
+                f"an input; computed once, as {kept[0]}"), stacklevel=3)
+        if len(kept) > 1:
+            hard.append(kept)
+    if hard:
+        warnings.warn(DuplicateInputWarning(
+            f"{sum(len(k) - 1 for k in hard)} file(s) are hard links of other inputs (first: "
+            f"{hard[0][1]} is {hard[0][0]}); each name is written as its own trial: leave "
+            "the copies out of the inputs if they are not other trials"), stacklevel=3)
+    return [f for f in files if f not in drop]
 
 
 class _NoInput(GaitAnglesError, FileNotFoundError):
@@ -409,6 +456,14 @@ def _arrow_column(data: NDArray[Any]) -> Any:
                                  null_count=nulls)
 
 
+#: The type of a column of a part whose chunk gave no row (e.g. no trial of it had
+#: kinetics), so that every part of a table has one schema; other columns are float64.
+_EMPTY_TYPES: dict[str, Any] = {
+    "frame": np.int64, "cycle": np.int64, "percent": np.int64, "start_frame": np.int64,
+    "end_frame": np.int64, "gaps": np.bool_, "side": object, "parameter": object,
+    "unit": object}
+
+
 def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
               trials: list[str], cycles: bool, gait_params: bool = False,
               extra_meta: dict[bytes, bytes] | None = None) -> Any:
@@ -422,7 +477,8 @@ def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
     arrays["trial"] = pa.DictionaryArray.from_arrays(index, names).cast(pa.string())
     for col in columns[1:]:
         parts = [np.asarray(t[col]) for t in tables]
-        data = parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros(0)
+        data = (parts[0] if len(parts) == 1 else np.concatenate(parts) if parts
+                else np.zeros(0, dtype=_EMPTY_TYPES.get(col, np.float64)))
         arrays[col] = _arrow_column(data)
     meta = {META_TRIALS: json.dumps(trials).encode(), META_DEFINITION: definition.encode(),
             META_CYCLES: b"1" if cycles else b"0", META_ROWS: str(sum(lengths)).encode(),
@@ -698,14 +754,17 @@ def _compute_chunk(
                 if span is not None:  # the times of these frames in the whole trial
                     frames["time"] = np.round(
                         np.arange(span[0], span[1], dtype=np.float64) / trial.rate, 9)
+                params = None
                 if gait_params:
                     from .gait_params import trial_parameters_table
 
-                    param_tables.append({**trial_parameters_table(trial, name), "trial": name})
+                    params = {**trial_parameters_table(trial, name), "trial": name}
                 kin = _kinetics_table(trial, name, masses.get(name)) if kinetics else None
             except Exception as exc:
                 outcomes[name] = _failed(name, path, exc)
                 continue
+        if params is not None:  # only a trial that succeeded: a failed one is redone
+            param_tables.append(params)
         if span is None or span[1] == span[2]:  # a split trial's row: its last piece
             row = _trial_row(name, trial, definition,
                              session_of.get(path) if session_of else None)
@@ -735,6 +794,9 @@ def _compute_chunk(
     staged: list[tuple[str, str]] = []
     ranged = {META_RANGE: json.dumps(dict(zip(("start", "stop", "frames"), span,
                                               strict=True))).encode()} if span else {}
+    options = trial_options(fill_gaps, filter_spec, body_mass, kinetics, session_of is not None)
+    if options:  # what changes the numbers, so that a resume cannot mix them
+        ranged[META_OPTIONS] = json.dumps(options).encode()
     if done:
         key = hashlib.sha1("\n".join(done + ([f"@{span[0]}:{span[1]}"] if span else []))
                            .encode()).hexdigest()[:16]
@@ -1065,7 +1127,8 @@ def _part_trials(part: Path) -> tuple[list[str], dict[bytes, bytes]]:
 
 
 def done_trials(out_dir: Path, definition: str, cycles: bool,
-                gait_params: bool = False, kinetics: bool = False) -> set[str]:
+                gait_params: bool = False, kinetics: bool = False,
+                options: dict[str, Any] | None = None) -> set[str]:
     """Trials already in complete parts of ``out_dir/frames`` (read from the footers).
 
     Checks every part as it goes: a damaged one (not a complete Parquet file, no rows,
@@ -1076,11 +1139,15 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
     between the two renames) is removed: its trials are not done and will be written
     again.
 
+    ``options``: :func:`trial_options` of this run; a part recording others (gap
+    filling, filter, body mass, session model) is a mismatch.
+
     Raises
     ------
     DatasetMismatchError
-        A part was made with another definition, or without cycles (gait parameters,
-        kinetics) when they are asked.
+        A part was made with another definition, without cycles (gait parameters,
+        kinetics) when they are asked or with them when they are not, or with other
+        ``options``.
     """
     done: set[str] = set()
     frames = out_dir / "frames"
@@ -1156,6 +1223,24 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
             raise DatasetMismatchError(
                 f"{out_dir}: holds trials processed without kinetics (kinetics=True); use "
                 "another output folder for a dataset with kinetics"
+            )
+        # the other way round too: new trials would be left out of kinetics/
+        if not kinetics and part.name in kin_names:
+            raise DatasetMismatchError(
+                f"{out_dir}: holds trials processed with kinetics=True; resume with "
+                "kinetics=True, or use another output folder"
+            )
+        try:
+            made_options = json.loads(meta.get(META_OPTIONS, b"{}"))
+        except ValueError:
+            made_options = None
+        if made_options != (options or {}):
+            raise DatasetMismatchError(
+                f"{out_dir}: holds trials computed with "
+                + ("options that cannot be read" if made_options is None
+                   else _options_words(made_options))
+                + f", and this run asks for {_options_words(options or {})}; resume with "
+                "the options of the first run, or use another output folder"
             )
         if META_RANGE in meta:
             try:
@@ -1240,6 +1325,30 @@ def _can_split(definition: str, engine: str, **options: Any) -> bool:
     kinetics, gap filling, filters and the model need neighbouring frames or the whole
     trial: such trials are computed whole."""
     return definition == "seed" and engine == "fast" and not any(options.values())
+
+
+def trial_options(fill_gaps: int | None = None, filter_spec: str | None = None,
+                  body_mass: float | None = None, kinetics: bool = False,
+                  session: bool = False) -> dict[str, Any]:
+    """The options a part records (:data:`META_OPTIONS`): those given, of the ones that
+    change the numbers written (``body_mass`` only with ``kinetics``)."""
+    options: dict[str, Any] = {}
+    if fill_gaps is not None:
+        options["fill_gaps"] = int(fill_gaps)
+    if filter_spec is not None:
+        options["filter_spec"] = str(filter_spec)
+    if kinetics and body_mass is not None:
+        options["body_mass"] = float(body_mass)
+    if session:
+        options["model"] = "plugingait"
+    return options
+
+
+def _options_words(options: dict[str, Any]) -> str:
+    if not options:
+        return "no gap filling, filter, body mass or session model"
+    return " ".join(f"{k}={v!r}" if isinstance(v, str) else f"{k}={v:g}"
+                    if isinstance(v, float) else f"{k}={v}" for k, v in options.items())
 
 
 def plan_chunks(
@@ -1833,7 +1942,9 @@ def run_batch(
                 f.stat().st_size > (piece_bytes or PIECE_MIN_BYTES) for f in files))
             executor = _Pool(min(n_workers, len(files)) if few else n_workers)
         _cleanup_partial(out)
-        done = done_trials(out, definition, cycles, gait_params, kinetics)
+        done = done_trials(out, definition, cycles, gait_params, kinetics,
+                           trial_options(fill_gaps, filter_spec, body_mass, kinetics,
+                                         session_of is not None))
         named = [(f, trial_name(f, root)) for f in files]
         todo = [(f, n) for f, n in named if n not in done]
         if todo and new_root:

@@ -234,3 +234,8 @@ class KineticsWarning(GaitAnglesWarning):
 
 class BadPartWarning(GaitAnglesWarning):
     """A damaged or duplicate part of a batch dataset was set aside; its trials are redone."""
+
+
+class DuplicateInputWarning(GaitAnglesWarning):
+    """One file reached under two names (a symbolic or hard link in an archive) is taken
+    once; the message names both."""

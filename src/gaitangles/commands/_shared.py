@@ -327,6 +327,7 @@ PARAMETER_FLAGS: dict[str, str] = {
     "static_glob": "--static-glob",
     "vsk_glob": "--vsk-glob",
     "scheduler": "--scheduler",
+    "filter_spec": "--filter",
 }
 
 @functools.lru_cache(maxsize=1)

@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"gaitangles: warning: {twisted} trial(s) have a tibial torsion above 1 deg: "
               f"with --definition seed their {TORSION_NOTE}; --definition nexus gives the "
               "knee rotation Nexus writes", file=sys.stderr)
-    failed = result.failed
+    failed = sorted(result.failed, key=lambda o: o.trial)  # errors.csv's order: the same first
     gappy = sum(1 for o in result.outcomes if o.n_gap_frames)
     print(
         f"gaitangles batch: {result.n_done} trials written ({result.n_frames} frames), "

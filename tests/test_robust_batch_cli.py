@@ -1,0 +1,215 @@
+"""Robustness of ``batch`` (and the commands around it) on archives as labs keep them:
+failing trials among good ones, resumes with other options, links, empty parts.
+
+Each test here failed on main 11a7c2c, but the last (a regression test of a
+disagreement seen only on a 289-file archive with --workers 2)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import data_file, shared_file
+
+
+def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "gaitangles", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def _rows(folder: Path) -> dict[str, int]:
+    import pyarrow.parquet as pq
+
+    counts: dict[str, int] = {}
+    for part in sorted(folder.glob("part-*.parquet")):
+        for name in pq.read_table(part, columns=["trial"])["trial"].to_pylist():
+            counts[name] = counts.get(name, 0) + 1
+    return counts
+
+
+def test_a_failed_trial_leaves_no_gait_params_and_a_resume_duplicates_none(
+        tmp_path: Path) -> None:
+    """gait-pig.c3d has gait parameters but no body mass: with --kinetics it fails. Its
+    gait parameters were written anyway (a failed trial in the table), and again on every
+    run that retried it beside a new trial: 24 rows, then 48."""
+    src = tmp_path / "arch"
+    src.mkdir()
+    shutil.copy(data_file("c3d.org/sample03/gait-pig.c3d"), src / "gait-pig.c3d")
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), src / "motion3.c3d")
+    out = tmp_path / "ds"
+    args = ("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress",
+            "--gait-params", "--kinetics")
+    p = _cli(*args)
+    assert p.returncode == 1, p.stderr
+    assert "gait-pig.c3d,MissingParameterError" in (out / "errors.csv").read_text()
+    first = _rows(out / "gait_params")
+    assert "gait-pig.c3d" not in first and first["motion3.c3d"] > 0
+    # a new trial: the failed one is retried in the same chunk, fails again
+    shutil.copy(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"), src / "walk.c3d")
+    p = _cli(*args)
+    assert p.returncode == 1, p.stderr
+    assert "1 trials written" in p.stderr and "1 already done" in p.stderr
+    again = _rows(out / "gait_params")
+    assert "gait-pig.c3d" not in again
+    assert again["motion3.c3d"] == first["motion3.c3d"] and again["walk.c3d"] > 0
+    # the oracle: a fresh dataset of the same archive holds the same rows
+    fresh = tmp_path / "fresh"
+    assert _cli("batch", str(src), "-o", str(fresh), "--workers", "1", "--no-progress",
+                "--gait-params", "--kinetics").returncode == 1
+    assert _rows(fresh / "gait_params") == again
+    assert _rows(fresh / "frames") == _rows(out / "frames")
+
+
+def test_a_resume_without_kinetics_is_refused(tmp_path: Path) -> None:
+    """A dataset made with --kinetics, resumed without: the new trials had no kinetics
+    rows (left out of kinetics/ silently), and the next --kinetics run was refused."""
+    src = tmp_path / "arch"
+    src.mkdir()
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), src / "a.c3d")
+    out = tmp_path / "ds"
+    base = ("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress")
+    assert _cli(*base, "--kinetics").returncode == 0
+    shutil.copy(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"), src / "b.c3d")
+    p = _cli(*base)
+    assert p.returncode == 1
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "holds trials processed with --kinetics" in lines[0]
+    assert "resume with --kinetics" in lines[0] and "Traceback" not in p.stderr
+    assert _rows(out / "frames") == _rows(out / "kinetics") == {"a.c3d": 293}
+    p = _cli(*base, "--kinetics")  # the same options: it resumes
+    assert p.returncode == 0, p.stderr
+    assert set(_rows(out / "kinetics")) == set(_rows(out / "frames")) == {"a.c3d", "b.c3d"}
+
+
+@pytest.mark.parametrize("first, second, words", [
+    ((), ("--fill-gaps", "5"), "asks for --fill-gaps 5"),
+    (("--filter", "butterworth:6"), (), "computed with --filter butterworth:6"),
+    (("--kinetics", "--body-mass", "70"), ("--kinetics",), "--body-mass 70"),
+])
+def test_a_resume_with_other_preprocessing_is_refused(
+        tmp_path: Path, first: tuple[str, ...], second: tuple[str, ...], words: str) -> None:
+    """Gap filling, filtering and the kinetics' body mass change the numbers, but the
+    parts did not record them: a resume with other ones mixed two kinds of trial."""
+    import pandas as pd
+
+    src = tmp_path / "arch"
+    src.mkdir()
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), src / "a.c3d")
+    out = tmp_path / "ds"
+    base = ("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress")
+    p = _cli(*base, *first)
+    assert p.returncode == 0, p.stderr
+    before = pd.read_parquet(out / "frames")
+    shutil.copy(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"), src / "b.c3d")
+    p = _cli(*base, *second)
+    assert p.returncode == 1
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], p.stderr
+    assert "resume with the options of the first run" in lines[0]
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "frames"), before)  # nothing added
+    p = _cli(*base, *first)  # the first run's options: it resumes
+    assert p.returncode == 0, p.stderr
+    assert "1 trials written" in p.stderr and "1 already done" in p.stderr
+
+
+def test_options_recorded_for_the_library_too(tmp_path: Path) -> None:
+    from gaitangles.batch import DatasetMismatchError, run_batch
+
+    walk = data_file("BTKData/PiG/PiG_Motion3_FF.c3d")
+    out = tmp_path / "ds"
+    run_batch([walk], out, workers=1, fill_gaps=10)
+    with pytest.raises(DatasetMismatchError, match=r"fill_gaps=10.*asks for no gap filling"):
+        run_batch([walk], out, workers=1)
+    with pytest.raises(DatasetMismatchError, match=r"fill_gaps=10.*fill_gaps=3"):
+        run_batch([walk], out, workers=1, fill_gaps=3)
+    assert run_batch([walk], out, workers=1, fill_gaps=10).skipped == 1
+
+
+def test_a_part_without_rows_has_the_table_schema(tmp_path: Path) -> None:
+    """A chunk none of whose trials has kinetics (a Nexus CSV: no force plates) wrote a
+    kinetics part whose ``frame`` column was float64 (every other part: int64), and
+    strings as float64: the parts of one table did not share a schema."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from gaitangles.batch import run_batch
+
+    csv = shared_file("pyCGM/ROM/Sample_Static.csv")
+    walk = data_file("BTKData/PiG/PiG_Motion3_FF.c3d")
+    src = tmp_path / "arch"
+    src.mkdir()
+    shutil.copy(csv, src / "a_static.csv")
+    shutil.copy(walk, src / "b_walk.c3d")
+    out = tmp_path / "ds"
+    result = run_batch([src], out, workers=1, kinetics=True, chunk_trials=1)
+    assert {o.status for o in result.outcomes} == {"ok"}
+    parts = sorted((out / "kinetics").glob("part-*.parquet"))
+    assert len(parts) == 2
+    counts = sorted(pq.read_metadata(p).num_rows for p in parts)
+    assert counts[0] == 0 and counts[1] > 0
+    schemas = [pq.read_schema(p).remove_metadata() for p in parts]
+    assert schemas[0].equals(schemas[1]), (schemas[0], schemas[1])
+    assert schemas[0].field("frame").type == pa.int64()
+    pa.concat_tables([pq.read_table(p).replace_schema_metadata(None) for p in parts])
+    # the same rule for every table's empty columns
+    from gaitangles.batch import _to_arrow, cycle_columns
+
+    empty = _to_arrow([], cycle_columns("seed"), "seed", ["x"], True)
+    types = {f.name: f.type for f in empty.schema}
+    assert types["side"] == pa.string() and types["cycle"] == pa.int64()
+    assert types["gaps"] == pa.bool_() and types["percent"] == pa.int64()
+
+
+def test_a_symbolic_link_inside_a_folder_is_one_trial(tmp_path: Path) -> None:
+    """A symbolic link to a trial inside the archive made the batch write the same
+    recording twice under two names (given as two files, the link was already one)."""
+    import pandas as pd
+
+    src = tmp_path / "arch"
+    (src / "sub").mkdir(parents=True)
+    real = src / "walk.c3d"
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), real)
+    (src / "sub" / "link.c3d").symlink_to(real)
+    (src / "a_link.c3d").symlink_to(real)  # sorts before the file: still not the name kept
+    os.link(real, src / "z_hard.c3d")  # a hard link: another name, kept, warned about
+    other = tmp_path / "elsewhere.c3d"  # a link to a file outside: one trial, its name
+    shutil.copy(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"), other)
+    (src / "outside.c3d").symlink_to(other)
+    out = tmp_path / "ds"
+    p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress")
+    assert p.returncode == 0, p.stderr
+    assert (f"{src / 'a_link.c3d'}, {src / 'sub' / 'link.c3d'}: a symbolic link to {real}"
+            in p.stderr), p.stderr
+    assert f"1 file(s) are hard links of other inputs (first: {src / 'z_hard.c3d'} is {real})" \
+        in p.stderr
+    counts = pd.read_parquet(out / "frames").groupby("trial").size().to_dict()
+    assert counts == {"walk.c3d": 293, "z_hard.c3d": 293, "outside.c3d": 192}
+    # explicit files: the same file through a link is one trial as well (as before)
+    out2 = tmp_path / "ds2"
+    p = _cli("batch", str(real), str(src / "sub" / "link.c3d"), "-o", str(out2),
+             "--workers", "1", "--no-progress")
+    assert p.returncode == 0, p.stderr
+    assert pd.read_parquet(out2 / "frames").groupby("trial").size().to_dict() == {
+        "walk.c3d": 293}
+
+
+def test_the_first_failure_named_is_errors_csv_first(tmp_path: Path) -> None:
+    """The summary line named the first failure to come back from the workers, which
+    changed with --workers; it is now the first row of errors.csv."""
+    src = tmp_path / "arch"
+    src.mkdir()
+    for name in ("z_empty.c3d", "a_text.c3d", "m_text.c3d"):
+        (src / name).write_bytes(b"not a c3d\n" if "text" in name else b"")
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), src / "walk.c3d")
+    for workers in ("1", "2"):
+        out = tmp_path / f"ds{workers}"
+        p = _cli("batch", str(src), "-o", str(out), "--workers", workers, "--no-progress")
+        assert p.returncode == 1
+        rows = (out / "errors.csv").read_text().splitlines()
+        assert len(rows) == 4 and rows[1].startswith(str(src / "a_text.c3d"))
+        last = p.stderr.strip().splitlines()[-1]
+        assert "3 file(s) failed" in last and f"{src / 'a_text.c3d'}: not a C3D" in last
