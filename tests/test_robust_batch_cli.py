@@ -213,3 +213,44 @@ def test_the_first_failure_named_is_errors_csv_first(tmp_path: Path) -> None:
         assert len(rows) == 4 and rows[1].startswith(str(src / "a_text.c3d"))
         last = p.stderr.strip().splitlines()[-1]
         assert "3 file(s) failed" in last and f"{src / 'a_text.c3d'}: not a C3D" in last
+
+
+def test_an_earlier_dataset_inside_the_archive_is_not_read_as_trials(tmp_path: Path) -> None:
+    """``batch arch -o arch/dataset`` and later ``batch arch -o other``: the first
+    dataset's errors.csv was read as a trial and failed (exit 1, 'not a Nexus CSV')."""
+    src = tmp_path / "arch"
+    src.mkdir()
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), src / "walk.c3d")
+    (src / "bad.c3d").write_bytes(b"")  # a failure: the inner dataset gets an errors.csv row
+    inner = src / "dataset"
+    assert _cli("batch", str(src), "-o", str(inner), "--workers", "1",
+                "--no-progress").returncode == 1
+    assert (inner / "errors.csv").is_file()
+    (src / "bad.c3d").unlink()
+    own_csv = src / "sub" / "movement.csv"  # a real Nexus CSV beside it is still a trial
+    own_csv.parent.mkdir()
+    shutil.copy(data_file("pyCGM/ROM/Sample_Static.csv"), own_csv)
+    for inputs in ([str(src)], [str(src / "**" / "*.c3d"), str(src / "**" / "*.csv")]):
+        out = tmp_path / f"other{len(inputs)}"
+        p = _cli("batch", *inputs, "-o", str(out), "--workers", "1", "--no-progress")
+        assert p.returncode == 0, p.stderr
+        assert (out / "errors.csv").read_text() == "path,error_type,message\n"
+        assert set(_rows(out / "frames")) == {"walk.c3d", "sub/movement.csv"}
+    # a pattern that matches only a dataset's files says so
+    p = _cli("batch", str(inner / "*.csv"), "-o", str(tmp_path / "x"), "--no-progress")
+    assert p.returncode == 1 and "matches only files of batch datasets" in p.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_output_folder_as_the_input_folder_says_so(tmp_path: Path) -> None:
+    """``batch arch -o arch``: every file was left out as the output's, and the message
+    said that no trial was found in arch."""
+    src = tmp_path / "arch"
+    src.mkdir()
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), src / "walk.c3d")
+    p = _cli("batch", str(src), "-o", str(src), "--no-progress")
+    assert p.returncode == 1
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "is the output dataset folder" in lines[0]
+    assert "write the dataset to another folder" in lines[0]
+    assert sorted(x.name for x in src.iterdir()) == ["walk.c3d"]  # nothing created

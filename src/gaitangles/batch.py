@@ -173,7 +173,9 @@ def collect_trials(
     ----------
     inputs : sequence of path-like or str
         Files (any suffix: a wrong one is reported as that trial's failure), folders
-        (their ``.c3d`` / ``.csv`` files, recursively) and patterns (``data/**/*.c3d``).
+        (their ``.c3d`` / ``.csv`` files, recursively, except those of a batch dataset
+        inside them: a folder whose ``dataset.json`` records a root) and patterns
+        (``data/**/*.c3d``).
     exclude : Path, optional
         A folder whose files are never taken (the output dataset).
 
@@ -195,6 +197,7 @@ def collect_trials(
     files: set[Path] = set()
     roots: list[Path] = []
     ex = exclude.resolve() if exclude is not None else None
+    in_dataset: dict[Path, bool] = {}
 
     def keep(p: Path) -> bool:
         return ex is None or not p.is_relative_to(ex)
@@ -204,10 +207,22 @@ def collect_trials(
         p = Path(text)
         if p.is_dir():
             base = p.resolve()
+            if ex is not None and base.is_relative_to(ex):
+                raise _NoInput(f"{text}: is the output dataset folder {exclude} or inside it, "
+                               "whose files are never read as trials; write the dataset to "
+                               "another folder (it may be inside this one)")
             roots.append(base)
+            found: list[Path] = []
+            datasets: list[Path] = []
             for f in base.rglob("*"):
-                if f.suffix.lower() in TRIAL_SUFFIXES and f.is_file() and keep(f):
-                    files.add(f)
+                if f.name == DATASET_META:
+                    datasets.append(f.parent)
+                elif f.suffix.lower() in TRIAL_SUFFIXES and f.is_file() and keep(f):
+                    found.append(f)
+            # an earlier batch's dataset inside the folder: its errors.csv is no trial
+            datasets = [d for d in datasets if _is_dataset(d)]
+            files.update(f for f in found
+                         if not any(f.is_relative_to(d) for d in datasets))
         elif p.is_file():
             f = p.resolve()
             roots.append(f.parent)
@@ -215,6 +230,12 @@ def collect_trials(
         elif _is_pattern(text):
             matches = [Path(m).resolve() for m in glob.glob(text, recursive=True)]
             matches = [m for m in matches if m.is_file() and keep(m)]
+            outside = [m for m in matches if not _in_dataset(m, in_dataset)]
+            if matches and not outside:
+                raise _NoInput(f"{text}: matches only files of batch datasets (folders "
+                               f"holding {DATASET_META}, e.g. {matches[0].parent}), which "
+                               "are never read as trials; give a pattern matching trials")
+            matches = outside
             if not matches:
                 raise _NoInput(f"{text}: no file matches this pattern; check the quotes and "
                                "the folder")
@@ -271,6 +292,25 @@ def _once(files: list[Path]) -> list[Path]:
             f"{hard[0][1]} is {hard[0][0]}); each name is written as its own trial: leave "
             "the copies out of the inputs if they are not other trials"), stacklevel=3)
     return [f for f in files if f not in drop]
+
+
+def _is_dataset(folder: Path) -> bool:
+    """Whether ``folder`` is a batch dataset (its ``dataset.json`` records a root)."""
+    try:
+        meta = json.loads((folder / DATASET_META).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and "root" in meta
+
+
+def _in_dataset(f: Path, cache: dict[Path, bool]) -> bool:
+    """Whether a pattern's match lies inside a batch dataset (:func:`_is_dataset`)."""
+    for d in f.parents:
+        if d not in cache:
+            cache[d] = _is_dataset(d)
+        if cache[d]:
+            return True
+    return False
 
 
 class _NoInput(GaitAnglesError, FileNotFoundError):
