@@ -254,3 +254,47 @@ def test_the_output_folder_as_the_input_folder_says_so(tmp_path: Path) -> None:
     assert len(lines) == 1 and "is the output dataset folder" in lines[0]
     assert "write the dataset to another folder" in lines[0]
     assert sorted(x.name for x in src.iterdir()) == ["walk.c3d"]  # nothing created
+
+
+def test_file_names_that_are_not_utf8(tmp_path: Path) -> None:
+    """An archive unpacked from a Windows zip: Latin-1 bytes in file and folder names.
+    batch stopped with 'unexpected UnicodeEncodeError' (nothing written), cycles and
+    report too (the trial column, the page title)."""
+    import pandas as pd
+
+    from gaitangles.trial import display_text
+
+    src = tmp_path / "arch"
+    src.mkdir()
+    raw = os.fsencode(src)
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), raw + b"/caf\xe9 walk.c3d")
+    os.mkdir(raw + b"/s\xe9ance")
+    shutil.copy(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"), raw + b"/s\xe9ance/w.c3d")
+    with open(raw + b"/bad\xe9.c3d", "wb"):
+        pass
+    out = tmp_path / "ds"
+    p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress",
+             "--cycles", "--gait-params")
+    assert p.returncode == 1 and "unexpected" not in p.stderr, p.stderr
+    assert _rows(out / "frames") == {"caf\\xe9 walk.c3d": 293, "s\\xe9ance/w.c3d": 192}
+    assert set(_rows(out / "cycles")) == set(_rows(out / "gait_params")) == {
+        "caf\\xe9 walk.c3d", "s\\xe9ance/w.c3d"}
+    errors = pd.read_csv(out / "errors.csv")
+    assert errors["path"].tolist() == [f"{src}/bad\\xe9.c3d"]
+    assert errors["error_type"].tolist() == ["InvalidFileError"]
+    p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress",
+             "--cycles", "--gait-params")  # resumes: the names read back are the same
+    assert "0 trials written" in p.stderr and "2 already done" in p.stderr, p.stderr
+    walk = os.fsdecode(raw + b"/caf\xe9 walk.c3d")
+    csv = tmp_path / "cycles.csv"
+    p = _cli("cycles", walk, "-o", str(csv))
+    assert p.returncode == 0, p.stderr
+    assert set(pd.read_csv(csv)["trial"]) == {"caf\\xe9 walk.c3d"}
+    for suffix in (".html", ".pdf"):
+        report = tmp_path / f"report{suffix}"
+        p = _cli("report", walk, "-o", str(report))
+        assert p.returncode == 0, p.stderr
+        assert report.stat().st_size > 1000
+    assert "caf\\xe9 walk.c3d" in (tmp_path / "report.html").read_text(encoding="utf-8")
+    assert display_text("café") == "café"  # valid names are left alone
+    assert display_text(os.fsdecode(b"a\xe9\xff")) == "a\\xe9\\xff"

@@ -318,8 +318,11 @@ class _NoInput(GaitAnglesError, FileNotFoundError):
 
 
 def trial_name(path: Path, root: Path) -> str:
-    """The ``trial`` column: the path relative to the root, with ``/``."""
-    return path.relative_to(root).as_posix()
+    """The ``trial`` column: the path relative to the root, with ``/`` (bytes of a name
+    that are not UTF-8 as ``\\xNN``: :func:`gaitangles.trial.display_text`)."""
+    from .trial import display_text
+
+    return display_text(path.relative_to(root).as_posix())
 
 
 # --------------------------------------------------------------------------- tables
@@ -1459,8 +1462,10 @@ def _errors_text(failed: Iterable[TrialOutcome]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["path", "error_type", "message"])
-    for o in failed:
-        w.writerow([o.path, o.error_type, o.message])
+    from .trial import display_text
+
+    for o in failed:  # a path whose bytes are not UTF-8 cannot be written as they are
+        w.writerow([display_text(o.path), o.error_type, display_text(o.message)])
     return buf.getvalue()
 
 

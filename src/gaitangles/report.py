@@ -27,7 +27,7 @@ from .events import check_events, gait_events
 from .io import read_trial
 from .io.writers import atomic_path
 from .pipeline import Definition, compute_angles
-from .trial import Trial
+from .trial import Trial, display_text
 
 __all__ = ["REPORT_SUFFIXES", "TrialCycles", "kinematics_data", "write_report"]
 
@@ -361,7 +361,7 @@ def write_report(
     if normative is not None and not isinstance(normative, Mapping):
         from .scores import read_normative_meta
 
-        norm_name = Path(normative).name
+        norm_name = display_text(Path(normative).name)
         meta = read_normative_meta(normative)
         normative = read_normative(normative)
     elif normative is not None:

@@ -16,7 +16,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Event", "Trial"]
+__all__ = ["Event", "Trial", "display_text"]
+
+
+def display_text(text: str) -> str:
+    """``text`` as writable UTF-8: a file name whose bytes are not UTF-8 (an archive made
+    on Windows or an old Mac, a Latin-1 ``é``) is decoded by Python with lone surrogates,
+    which no UTF-8 file, Parquet string or font can hold; each such byte becomes ``\\xNN``
+    (``caf\\xe9 walk.c3d``), so that two names stay two names. Other text is unchanged."""
+    try:
+        text.encode("utf-8")
+        return text
+    except UnicodeEncodeError:
+        pass
+    try:
+        raw = text.encode("utf-8", "surrogateescape")
+    except UnicodeEncodeError:  # a surrogate no file system decoding makes
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
+    return raw.decode("utf-8", "backslashreplace")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,7 +195,7 @@ class Trial:
     @property
     def name(self) -> str:
         """The file name without its folder, or ``"<trial>"``."""
-        return self.source.name if self.source is not None else "<trial>"
+        return display_text(self.source.name) if self.source is not None else "<trial>"
 
     @property
     def frames(self) -> NDArray[np.int64]:
