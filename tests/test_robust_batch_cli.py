@@ -164,6 +164,27 @@ def test_a_part_without_rows_has_the_table_schema(tmp_path: Path) -> None:
     assert types["gaps"] == pa.bool_() and types["percent"] == pa.int64()
 
 
+def test_macos_metadata_files_are_left_out(tmp_path: Path) -> None:
+    """An archive copied from a Mac to a USB disk or a share: a '._NAME.c3d' AppleDouble
+    file beside every trial. Each failed as 'not a C3D file': errors.csv twice the
+    archive's length of noise, exit code 1."""
+    src = tmp_path / "arch"
+    src.mkdir()
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), src / "walk.c3d")
+    # the AppleDouble header: magic, version 2, filler 'Mac OS X', entries
+    (src / "._walk.c3d").write_bytes(b"\x00\x05\x16\x07\x00\x02\x00\x00Mac OS X        "
+                                     + bytes(4000))
+    (src / "._notes.c3d").write_bytes(b"not apple double")  # named so, but not one
+    out = tmp_path / "ds"
+    p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress")
+    assert p.returncode == 1
+    assert (f"1 macOS metadata file(s) left out (AppleDouble '._NAME' files that a copy "
+            f"from a Mac leaves beside each file; first: {src / '._walk.c3d'})") in p.stderr
+    rows = (out / "errors.csv").read_text().splitlines()
+    assert len(rows) == 2 and rows[1].startswith(f"{src / '._notes.c3d'},InvalidFileError")
+    assert _rows(out / "frames") == {"walk.c3d": 293}
+
+
 def test_a_symbolic_link_inside_a_folder_is_one_trial(tmp_path: Path) -> None:
     """A symbolic link to a trial inside the archive made the batch write the same
     recording twice under two names (given as two files, the link was already one)."""

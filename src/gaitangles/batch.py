@@ -54,7 +54,7 @@ from .errors import (
     BadPartWarning,
     DatasetBusyError,
     DatasetMismatchError,
-    DuplicateInputWarning,
+    InputListWarning,
     GaitAnglesError,
     GapWarning,
     KineticsWarning,
@@ -174,7 +174,8 @@ def collect_trials(
     inputs : sequence of path-like or str
         Files (any suffix: a wrong one is reported as that trial's failure), folders
         (their ``.c3d`` / ``.csv`` files, recursively, except those of a batch dataset
-        inside them: a folder whose ``dataset.json`` records a root) and patterns
+        inside them: a folder whose ``dataset.json`` records a root, and the macOS
+        AppleDouble ``._NAME`` files a copy from a Mac leaves, with a warning) and patterns
         (``data/**/*.c3d``).
     exclude : Path, optional
         A folder whose files are never taken (the output dataset).
@@ -184,7 +185,7 @@ def collect_trials(
     files : list of Path
         Absolute, sorted, without duplicates: a file reached through a symbolic link
         inside a folder as well as under its own name (or through another link) is taken
-        once, with a :class:`DuplicateInputWarning` (hard links: warned about, kept).
+        once, with a :class:`InputListWarning` (hard links: warned about, kept).
     root : Path
         The common folder of the inputs: folders count themselves, files and pattern
         matches their parent folder. Trial names are relative to it.
@@ -198,6 +199,7 @@ def collect_trials(
     roots: list[Path] = []
     ex = exclude.resolve() if exclude is not None else None
     in_dataset: dict[Path, bool] = {}
+    apple: list[Path] = []  # macOS metadata beside each file copied from a Mac
 
     def keep(p: Path) -> bool:
         return ex is None or not p.is_relative_to(ex)
@@ -218,7 +220,10 @@ def collect_trials(
                 if f.name == DATASET_META:
                     datasets.append(f.parent)
                 elif f.suffix.lower() in TRIAL_SUFFIXES and f.is_file() and keep(f):
-                    found.append(f)
+                    if f.name.startswith("._") and _apple_double(f):
+                        apple.append(f)
+                    else:
+                        found.append(f)
             # an earlier batch's dataset inside the folder: its errors.csv is no trial
             datasets = [d for d in datasets if _is_dataset(d)]
             files.update(f for f in found
@@ -250,15 +255,29 @@ def collect_trials(
             f"no .c3d, .csv or .trc trial found in {', '.join(os.fspath(i) for i in inputs)}; "
             "name trial files, folders holding them, or a pattern such as 'data/**/*.c3d'"
         )
+    if apple:
+        warnings.warn(InputListWarning(
+            f"{len(apple)} macOS metadata file(s) left out (AppleDouble '._NAME' files that "
+            f"a copy from a Mac leaves beside each file; first: {min(apple)}); they hold no "
+            "trial"), stacklevel=2)
     root = Path(os.path.commonpath([str(r) for r in roots]))
     return _once(sorted(files)), root
+
+
+def _apple_double(f: Path) -> bool:
+    """Whether ``f`` is a macOS AppleDouble file (magic 0x00051607): metadata, no trial."""
+    try:
+        with open(f, "rb") as fh:
+            return fh.read(4) == b"\x00\x05\x16\x07"
+    except OSError:
+        return False
 
 
 def _once(files: list[Path]) -> list[Path]:
     """``files`` (sorted) with each file reached through a symbolic link once.
 
     A symbolic link to a file that is also taken (under its own name, or through another
-    link) is left out, with a :class:`DuplicateInputWarning` naming both. Hard links
+    link) is left out, with a :class:`InputListWarning` naming both. Hard links
     (several names of one file, none of them a link to another) stay separate trials, as
     copies would: nothing tells which name is the file's, and archives of hard-linked
     copies are a deliberate way to test at scale; one warning counts them.
@@ -281,13 +300,13 @@ def _once(files: list[Path]) -> list[Path]:
         gone = [f for f in links if f not in kept]
         if gone:
             drop.update(gone)
-            warnings.warn(DuplicateInputWarning(
+            warnings.warn(InputListWarning(
                 f"{', '.join(map(str, gone))}: a symbolic link to {kept[0]}, which is also "
                 f"an input; computed once, as {kept[0]}"), stacklevel=3)
         if len(kept) > 1:
             hard.append(kept)
     if hard:
-        warnings.warn(DuplicateInputWarning(
+        warnings.warn(InputListWarning(
             f"{sum(len(k) - 1 for k in hard)} file(s) are hard links of other inputs (first: "
             f"{hard[0][1]} is {hard[0][0]}); each name is written as its own trial: leave "
             "the copies out of the inputs if they are not other trials"), stacklevel=3)

@@ -236,6 +236,6 @@ class BadPartWarning(GaitAnglesWarning):
     """A damaged or duplicate part of a batch dataset was set aside; its trials are redone."""
 
 
-class DuplicateInputWarning(GaitAnglesWarning):
-    """One file reached under two names (a symbolic or hard link in an archive) is taken
-    once; the message names both."""
+class InputListWarning(GaitAnglesWarning):
+    """A file found in an input folder was left out (a symbolic link to a file also
+    taken, macOS metadata) or is another name of one (a hard link); the message names it."""
