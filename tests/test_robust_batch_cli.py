@@ -319,3 +319,40 @@ def test_file_names_that_are_not_utf8(tmp_path: Path) -> None:
     assert "caf\\xe9 walk.c3d" in (tmp_path / "report.html").read_text(encoding="utf-8")
     assert display_text("café") == "café"  # valid names are left alone
     assert display_text(os.fsdecode(b"a\xe9\xff")) == "a\\xe9\\xff"
+
+
+def test_a_trial_whose_file_changed_is_computed_again(tmp_path: Path) -> None:
+    """A trial processed again in Nexus (or replaced) after the batch: the re-run skipped
+    it by name and the dataset kept the earlier file's angles, silently."""
+    import pandas as pd
+
+    src = tmp_path / "arch"
+    src.mkdir()
+    walk3 = data_file("BTKData/PiG/PiG_Motion3_FF.c3d")  # 293 frames
+    walk17 = data_file("biomechZoo/HC039A/Straight/HC039A17.c3d")  # 192 frames
+    shutil.copy(walk3, src / "a.c3d")
+    shutil.copy(walk17, src / "b.c3d")
+    out = tmp_path / "ds"
+    args = ("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress", "--cycles")
+    assert _cli(*args).returncode == 0
+    assert _rows(out / "frames") == {"a.c3d": 293, "b.c3d": 192}
+    p = _cli(*args)  # unchanged: everything skipped, nothing set aside
+    assert "0 trials written" in p.stderr and "2 already done" in p.stderr
+    assert not (out / "bad-parts").exists()
+    shutil.copy(walk3, src / "b.c3d")  # b.c3d is now another recording
+    p = _cli(*args)
+    assert p.returncode == 0, p.stderr
+    assert "the file of its trial b.c3d changed since it was written" in p.stderr
+    assert _rows(out / "frames") == {"a.c3d": 293, "b.c3d": 293}
+    # the oracle: a fresh dataset of the archive as it is now, value for value
+    fresh = tmp_path / "fresh"
+    assert _cli("batch", str(src), "-o", str(fresh), "--workers", "1", "--no-progress",
+                "--cycles").returncode == 0
+    for table in ("frames", "cycles"):
+        keys = ["trial", "frame"] if table == "frames" else ["trial", "side", "cycle",
+                                                              "percent"]
+        a = pd.read_parquet(out / table).sort_values(keys).reset_index(drop=True)
+        b = pd.read_parquet(fresh / table).sort_values(keys).reset_index(drop=True)
+        pd.testing.assert_frame_equal(a, b)
+    p = _cli(*args)  # and then it is done
+    assert "0 trials written" in p.stderr and "2 already done" in p.stderr

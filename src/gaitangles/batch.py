@@ -111,6 +111,9 @@ MAX_PIECES = 64
 DATASET_META = "dataset.json"
 #: Where damaged or duplicate parts are moved to (outside the tables' folders).
 BAD_PARTS = "bad-parts"
+#: The file in the dataset folder recording each written trial's file size and
+#: modification time, so that a re-run finds the trials whose file changed since.
+FILES_META = "files.json"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -1190,7 +1193,8 @@ def _part_trials(part: Path) -> tuple[list[str], dict[bytes, bytes]]:
 
 def done_trials(out_dir: Path, definition: str, cycles: bool,
                 gait_params: bool = False, kinetics: bool = False,
-                options: dict[str, Any] | None = None) -> set[str]:
+                options: dict[str, Any] | None = None,
+                stale: Iterable[str] = ()) -> set[str]:
     """Trials already in complete parts of ``out_dir/frames`` (read from the footers).
 
     Checks every part as it goes: a damaged one (not a complete Parquet file, no rows,
@@ -1202,7 +1206,9 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
     again.
 
     ``options``: :func:`trial_options` of this run; a part recording others (gap
-    filling, filter, body mass, session model) is a mismatch.
+    filling, filter, body mass, session model) is a mismatch. ``stale``: trials whose
+    file changed since they were written (:data:`FILES_META`); their parts are set aside
+    like damaged ones, and all their trials computed again.
 
     Raises
     ------
@@ -1212,6 +1218,7 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
         ``options``.
     """
     done: set[str] = set()
+    stale = set(stale)
     frames = out_dir / "frames"
     gp_dir = out_dir / "gait_params"
     gp_names = {p.name for p in gp_dir.glob("part-*.parquet")} if gp_dir.is_dir() else set()
@@ -1304,6 +1311,12 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
                 + f", and this run asks for {_options_words(options or {})}; resume with "
                 "the options of the first run, or use another output folder"
             )
+        changed = [t for t in trials if t in stale]
+        if changed:
+            bad(part, f"the file of its trial {changed[0]}"
+                      + (f" (and {len(changed) - 1} more)" if len(changed) > 1 else "")
+                      + " changed since it was written (size or modification time)")
+            continue
         if META_RANGE in meta:
             try:
                 r = json.loads(meta[META_RANGE])
@@ -1986,6 +1999,9 @@ def run_batch(
     outcomes: list[TrialOutcome] = []
     named: list[tuple[Path, str]] = []
     todo: list[tuple[Path, str]] = []
+    prints: dict[str, list[int]] = {}
+    now: dict[str, list[int] | None] = {}
+    done: set[str] | None = None  # set once the parts are checked
     bar = None
     finished = False
     try:
@@ -2006,10 +2022,13 @@ def run_batch(
                 f.stat().st_size > (piece_bytes or PIECE_MIN_BYTES) for f in files))
             executor = _Pool(min(n_workers, len(files)) if few else n_workers)
         _cleanup_partial(out)
+        named = [(f, trial_name(f, root)) for f in files]
+        prints = _read_prints(out)
+        now = {n: _fingerprint(f) for f, n in named}
+        stale = {n for n, fp in now.items() if n in prints and prints[n] != fp}
         done = done_trials(out, definition, cycles, gait_params, kinetics,
                            trial_options(fill_gaps, filter_spec, body_mass, kinetics,
-                                         session_of is not None))
-        named = [(f, trial_name(f, root)) for f in files]
+                                         session_of is not None), stale=stale)
         todo = [(f, n) for f, n in named if n not in done]
         if todo and new_root:
             _write_if_changed(out / DATASET_META,
@@ -2066,11 +2085,50 @@ def run_batch(
                     failed = sorted((o for o in outcomes if o.status != "ok"),
                                     key=lambda o: o.trial)
                     _write_errors(out, failed, quiet=not finished)
+                    if done is not None:
+                        _write_prints(out, prints, done, now, outcomes)
                     _cleanup_partial(out)
                 finally:
                     os.close(lock)
     return BatchResult(out_dir=out, root=root, outcomes=tuple(outcomes),
                        skipped=len(named) - len(todo))
+
+
+def _fingerprint(path: Path) -> list[int] | None:
+    """A trial file's size (bytes) and modification time (ns), or None (unreadable)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return [int(st.st_size), int(st.st_mtime_ns)]
+
+
+def _read_prints(out: Path) -> dict[str, list[int]]:
+    """The fingerprints :data:`FILES_META` records (none when absent or unreadable)."""
+    try:
+        data = json.loads((out / FILES_META).read_text(encoding="utf-8"))["trials"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return {str(k): v for k, v in data.items()} if isinstance(data, dict) else {}
+
+
+def _write_prints(out: Path, prints: dict[str, list[int]], done: set[str],
+                  now: dict[str, list[int] | None], outcomes: list[TrialOutcome]) -> None:
+    """Record the fingerprint of every trial in the dataset that has one: those of the
+    trials still done from before, and those written by this run (as listed). Not
+    written when nothing changes or cannot be written (then a changed file is not seen)."""
+    keep = {n: fp for n, fp in prints.items() if n in done}
+    for o in outcomes:
+        fp = now.get(o.trial)
+        if o.status == "ok" and fp is not None:
+            keep[o.trial] = fp
+    if not keep and not (out / FILES_META).exists():
+        return
+    try:
+        _write_if_changed(out / FILES_META, json.dumps(
+            {"trials": dict(sorted(keep.items()))}, separators=(",", ":")) + "\n")
+    except (OSError, GaitAnglesError):
+        pass
 
 
 def _join_pieces(results: list[Result]) -> Result:
