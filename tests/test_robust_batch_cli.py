@@ -356,3 +356,35 @@ def test_a_trial_whose_file_changed_is_computed_again(tmp_path: Path) -> None:
         pd.testing.assert_frame_equal(a, b)
     p = _cli(*args)  # and then it is done
     assert "0 trials written" in p.stderr and "2 already done" in p.stderr
+
+
+def test_an_interrupted_resume_keeps_the_earlier_failures_listed(tmp_path: Path) -> None:
+    """Ctrl-C / SIGTERM during a resume rewrote errors.csv with this run's failures only:
+    a file that failed before and was not retried yet vanished from the list, although
+    it is still not in the dataset."""
+    from gaitangles.batch import run_batch
+
+    src = tmp_path / "arch"
+    src.mkdir()
+    (src / "bad.c3d").write_bytes(b"")
+    shutil.copy(data_file("BTKData/PiG/PiG_Motion3_FF.c3d"), src / "a.c3d")
+    out = tmp_path / "ds"
+    assert len(run_batch([src], out, workers=1).failed) == 1
+    before = (out / "errors.csv").read_text()
+    assert f"{src / 'bad.c3d'},InvalidFileError" in before
+    shutil.copy(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"), src / "b.c3d")
+    shutil.copy(data_file("gaitalytics/test_small.c3d"), src / "c.c3d")
+
+    def stop(n: int) -> None:  # after the first chunk (the largest trial; bad.c3d is last)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_batch([src], out, workers=1, chunk_trials=1, progress=stop)
+    assert (out / "errors.csv").read_text() == before
+    # a complete run: the list is this run's failures, as before
+    result = run_batch([src], out, workers=1)
+    assert [o.trial for o in result.failed] == ["bad.c3d"] and result.skipped == 2
+    assert (out / "errors.csv").read_text() == before
+    (src / "bad.c3d").unlink()
+    run_batch([src], out, workers=1)
+    assert (out / "errors.csv").read_text() == "path,error_type,message\n"

@@ -2084,6 +2084,8 @@ def run_batch(
                 try:
                     failed = sorted((o for o in outcomes if o.status != "ok"),
                                     key=lambda o: o.trial)
+                    if not finished:  # the failures of before not retried yet stay listed
+                        failed = _with_earlier_errors(out, failed, outcomes)
                     _write_errors(out, failed, quiet=not finished)
                     if done is not None:
                         _write_prints(out, prints, done, now, outcomes)
@@ -2147,6 +2149,26 @@ def _join_pieces(results: list[Result]) -> Result:
         n_gap_frames=sum(o.n_gap_frames for o in outcomes),
         warnings=tuple(dict.fromkeys(w for o in outcomes for w in o.warnings)))
     return [joined], staged
+
+
+def _with_earlier_errors(out: Path, failed: list[TrialOutcome],
+                         outcomes: list[TrialOutcome]) -> list[TrialOutcome]:
+    """``failed`` and the rows of the existing errors.csv whose file this (interrupted)
+    run did not reach, so that an interruption does not drop a failure from the list:
+    such a file is still not in the dataset. Sorted by path."""
+    try:
+        rows = list(csv.reader(io.StringIO((out / "errors.csv").read_text(encoding="utf-8"))))
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return failed
+    if not rows or rows[0] != ["path", "error_type", "message"]:
+        return failed
+    reached = {o.path for o in outcomes} | {o.path for o in failed}
+    from .trial import display_text
+
+    reached |= {display_text(p) for p in reached}
+    earlier = [TrialOutcome("", r[0], "failed", error_type=r[1], message=r[2])
+               for r in rows[1:] if len(r) == 3 and r[0] not in reached]
+    return sorted([*failed, *earlier], key=lambda o: o.path)
 
 
 def _write_errors(out: Path, failed: list[TrialOutcome], quiet: bool = False) -> None:
