@@ -14,6 +14,8 @@ Layout of ``DATASET_DIR`` (see ``docs/performance.md`` for the figures)::
                                             pinned columns of ``gaitangles kinetics``
     DATASET_DIR/errors.csv                  path, error_type, message of each failure
     DATASET_DIR/dataset.json                the root the trial names are relative to
+    DATASET_DIR/files.json                  size and modification time of each trial file
+                                            written (a changed file is computed again)
     DATASET_DIR/bad-parts/                  damaged or duplicate parts found when resuming
 
 Trials are grouped into chunks (a few to a few hundred trials, by file size); each chunk
