@@ -388,3 +388,37 @@ def test_an_interrupted_resume_keeps_the_earlier_failures_listed(tmp_path: Path)
     (src / "bad.c3d").unlink()
     run_batch([src], out, workers=1)
     assert (out / "errors.csv").read_text() == "path,error_type,message\n"
+
+
+def test_events_listed_twice_are_used_once(tmp_path: Path) -> None:
+    """Every foot event listed twice (events detected twice, or merged from two
+    sources): every cycle was refused as 'spans more than one stride' and cycles,
+    report and gait-params failed; now each event is used once, with a warning."""
+    import dataclasses
+
+    from gaitangles.errors import CycleWarning
+    from gaitangles.events import trial_events
+    from gaitangles.io import read_trial
+
+    walk = data_file("biomechZoo/HC039A/Straight/HC039A17.c3d")
+    once = tmp_path / "events.csv"
+    assert _cli("events", str(walk), "-o", str(once)).returncode == 0
+    lines = once.read_text().splitlines()
+    twice = tmp_path / "twice.csv"
+    twice.write_text("\n".join([lines[0], *lines[1:], *lines[1:]]) + "\n")
+    for cmd, ext in (("cycles", ".csv"), ("gait-params", ".csv"), ("report", ".html")):
+        outs = []
+        for ev in (once, twice):
+            out = tmp_path / f"{cmd}-{ev.stem}{ext}"
+            p = _cli(cmd, str(walk), "--events", str(ev), "-o", str(out))
+            assert p.returncode == 0, p.stderr
+            outs.append(out)
+            assert ("foot event(s) listed twice" in p.stderr) == (ev is twice), p.stderr
+        assert f"{len(lines) - 1} foot event(s) listed twice" in p.stderr
+        if ext == ".csv":  # the same table, byte for byte
+            assert outs[0].read_bytes() == outs[1].read_bytes()
+    # the file's own events, stored twice
+    trial = read_trial(walk)
+    doubled = dataclasses.replace(trial, events=trial.events + trial.events)
+    with pytest.warns(CycleWarning, match="listed twice"):
+        assert trial_events(doubled) == trial_events(trial)

@@ -73,9 +73,43 @@ def _inside(trial: Trial, event: Event) -> bool:
 
 
 def foot_events(events: Iterable[Event]) -> tuple[Event, ...]:
-    """Only the left/right foot strikes and foot offs, sorted by time."""
+    """Only the left/right foot strikes and foot offs, sorted by time; an event listed
+    twice (the same side and label on the same capture frame: events detected twice, or
+    merged from two sources) is kept once."""
     out = [e for e in events if e.label in EVENT_LABELS and e.side is not None]
-    return tuple(sorted(out, key=lambda e: (e.time, e.context)))
+    out.sort(key=lambda e: (e.time, e.context))
+    seen: set[tuple[str | None, str, int]] = set()
+    once = []
+    for e in out:
+        key = (e.side, e.label, e.frame)
+        if key not in seen:
+            seen.add(key)
+            once.append(e)
+    return tuple(once)
+
+
+def _warn_repeated(events: Iterable[Event], kept: Sequence[Event], where: object) -> None:
+    """A warning when :func:`foot_events` kept fewer events than ``events`` holds."""
+    listed = sorted((e for e in events if e.label in EVENT_LABELS and e.side is not None),
+                    key=lambda e: (e.time, e.context))
+    if len(listed) == len(kept):
+        return
+    import warnings
+
+    from .errors import CycleWarning
+
+    seen: set[tuple[str | None, str, int]] = set()
+    first = listed[0]
+    for e in listed:
+        key = (e.side, e.label, e.frame)
+        if key in seen:
+            first = e
+            break
+        seen.add(key)
+    warnings.warn(CycleWarning(
+        f"{where}: {len(listed) - len(kept)} foot event(s) listed twice (the same side, "
+        f"event and frame; first: {first.context} {first.label} at frame {first.frame}); "
+        "each is used once"), stacklevel=3)
 
 
 def trial_events(trial: Trial, *, inside: bool = True) -> tuple[Event, ...]:
@@ -95,6 +129,7 @@ def trial_events(trial: Trial, *, inside: bool = True) -> tuple[Event, ...]:
         Sorted by time; ``General`` events and other labels are left out.
     """
     evs = foot_events(trial.events)
+    _warn_repeated(trial.events, evs, trial.source or trial.name)
     if inside:
         evs = tuple(e for e in evs if _inside(trial, e))
     return evs
@@ -219,6 +254,7 @@ def read_events_csv(
         events.append(Event(label=label, context=_SIDE_CONTEXT[side], time=time,
                             frame=frame))
     evs = foot_events(events)
+    _warn_repeated(events, evs, p)
     if trial is not None:
         evs = tuple(e for e in evs if _inside(trial, e))
     return evs
