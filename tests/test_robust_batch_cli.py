@@ -422,3 +422,41 @@ def test_events_listed_twice_are_used_once(tmp_path: Path) -> None:
     doubled = dataclasses.replace(trial, events=trial.events + trial.events)
     with pytest.warns(CycleWarning, match="listed twice"):
         assert trial_events(doubled) == trial_events(trial)
+
+
+def test_a_normative_file_saved_by_excel_or_binary(tmp_path: Path) -> None:
+    """report --normative of a CSV re-saved by Excel (Windows code page, or 'Unicode
+    text' UTF-16) or of a binary file named as one: 'unexpected UnicodeDecodeError'."""
+    import numpy as np
+
+    from gaitangles.errors import InvalidFileError
+    from gaitangles.plotting import read_normative
+
+    walk = data_file("BTKData/PiG/PiG_Motion3_FF.c3d")
+    summary = tmp_path / "norm.csv"
+    assert _cli("cycles", str(walk), "-o", str(tmp_path / "c.csv"), "--summary",
+                str(summary)).returncode == 0
+    lines = summary.read_text(encoding="utf-8").splitlines()
+    noted = [lines[0] + ",note", *(line + ",Hüfte °" for line in lines[1:])]
+    variants = {"cp1252.csv": "\r\n".join(noted).encode("cp1252"),
+                "utf16.csv": "\r\n".join(noted).encode("utf-16")}
+    ref = read_normative(summary)
+    for name, data in variants.items():
+        path = tmp_path / name
+        path.write_bytes(data)
+        got = read_normative(path)
+        assert got.keys() == ref.keys()
+        for k in ref:
+            np.testing.assert_array_equal(got[k][0], ref[k][0])
+            np.testing.assert_array_equal(got[k][1], ref[k][1])
+        p = _cli("report", str(walk), "-o", str(tmp_path / f"{name}.html"), "--normative",
+                 str(path))
+        assert p.returncode == 0, p.stderr
+    for bad in (walk, tmp_path / "nul.csv"):
+        if bad.name == "nul.csv":
+            bad.write_bytes(b"percent,HipFlexion_mean\x00\n1,2\n")
+        with pytest.raises(InvalidFileError):
+            read_normative(bad)
+        p = _cli("report", str(walk), "-o", str(tmp_path / "r.html"), "--normative", str(bad))
+        assert p.returncode == 1 and "unexpected" not in p.stderr, p.stderr
+        assert len(p.stderr.strip().splitlines()) == 1 and str(bad) in p.stderr

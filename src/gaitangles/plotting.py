@@ -10,6 +10,7 @@ pyplot state is used: the figure is a plain :class:`matplotlib.figure.Figure`.
 from __future__ import annotations
 
 import csv
+import io
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -139,8 +140,21 @@ def read_normative(path: str | os.PathLike[str]) -> dict[str, tuple[NDArray[np.f
         ``{angle: (mean, sd)}``, each shape (101,), interpolated to 0..100 %.
     """
     p = Path(path)
-    with open(p, newline="", encoding="utf-8-sig") as fh:
-        rows = list(csv.DictReader(fh))
+    raw = p.read_bytes()
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):  # Excel's "Unicode text"
+        text = raw.decode("utf-16")
+    else:
+        try:
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError:  # Excel's "CSV (Comma delimited)": the Windows code page
+            text = raw.decode("cp1252", errors="replace")
+    try:
+        rows = list(csv.DictReader(io.StringIO(text, newline="")))
+    except csv.Error as exc:  # NUL bytes: a binary file
+        raise InvalidFileError(
+            f"{p}: not a CSV text file ({exc}); give the normative CSV (percent, "
+            "<Angle>_mean, <Angle>_sd columns), e.g. a 'gaitangles cycles --summary' file"
+        ) from None
     if not rows or "percent" not in rows[0]:
         raise InvalidFileError(
             f"{p}: a normative CSV needs a 'percent' column and <Angle>_mean/<Angle>_sd "
@@ -156,7 +170,7 @@ def read_normative(path: str | os.PathLike[str]) -> dict[str, tuple[NDArray[np.f
 
     groups = [rows]
     if "side" in rows[0]:
-        groups = [[r for r in rows if r["side"].strip().upper() == s] for s in "LR"]
+        groups = [[r for r in rows if (r["side"] or "").strip().upper() == s] for s in "LR"]
         groups = [g for g in groups if g] or [rows]
     names = [k[: -len("_mean")] for k in rows[0] if k.endswith("_mean")
              and f"{k[: -len('_mean')]}_sd" in rows[0]]
