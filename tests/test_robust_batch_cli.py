@@ -460,3 +460,15 @@ def test_a_normative_file_saved_by_excel_or_binary(tmp_path: Path) -> None:
         p = _cli("report", str(walk), "-o", str(tmp_path / "r.html"), "--normative", str(bad))
         assert p.returncode == 1 and "unexpected" not in p.stderr, p.stderr
         assert len(p.stderr.strip().splitlines()) == 1 and str(bad) in p.stderr
+
+
+def test_summary_swallowing_the_input_says_so(tmp_path: Path) -> None:
+    """``cycles -o c.csv --summary walk.c3d``: --summary's optional FILE took the input,
+    and the message said 'no input file given' to someone who gave one."""
+    walk = data_file("BTKData/PiG/PiG_Motion3_FF.c3d")
+    p = _cli("cycles", "-o", str(tmp_path / "c.csv"), "--summary", str(walk))
+    assert p.returncode == 2
+    assert f"--summary took {walk} as its own output file" in p.stderr
+    assert "put the INPUT before --summary" in p.stderr and not list(tmp_path.iterdir())
+    p = _cli("cycles", str(walk), "-o", str(tmp_path / "c.csv"), "--summary")
+    assert p.returncode == 0 and (tmp_path / "c_summary.csv").is_file()

@@ -76,6 +76,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:  # t
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.input is None and not args.example and args.summary:
+        from ._shared import UsageError
+
+        # ``cycles -o c.csv --summary walk.c3d``: the optional FILE of --summary took it
+        raise UsageError(
+            f"gaitangles cycles: no input file given: --summary took {args.summary} as its "
+            "own output file; put the INPUT before --summary, or give --summary=FILE"
+        )
     path = resolve_input(args, "cycles")
     check_body_mass(args, "cycles")
     plates = plates_arg(args, "cycles")
