@@ -472,3 +472,26 @@ def test_summary_swallowing_the_input_says_so(tmp_path: Path) -> None:
     assert "put the INPUT before --summary" in p.stderr and not list(tmp_path.iterdir())
     p = _cli("cycles", str(walk), "-o", str(tmp_path / "c.csv"), "--summary")
     assert p.returncode == 0 and (tmp_path / "c_summary.csv").is_file()
+
+
+def test_trials_inside_the_output_folder_are_not_dropped_silently(tmp_path: Path) -> None:
+    """``batch data -o data/session2`` where data/session2 holds trials: they were left
+    out as the dataset's own files, silently (2 trials, 1 written, exit 0)."""
+    src = tmp_path / "data"
+    (src / "session2").mkdir(parents=True)
+    walk = data_file("BTKData/PiG/PiG_Motion3_FF.c3d")
+    shutil.copy(walk, src / "a.c3d")
+    shutil.copy(walk, src / "session2" / "b.c3d")
+    for inputs in ([str(src)], [str(src / "**" / "*.c3d")]):
+        p = _cli("batch", *inputs, "-o", str(src / "session2"), "--no-progress",
+                 "--workers", "1")
+        assert p.returncode == 1
+        assert (f"{src / 'session2' / 'b.c3d'}: a trial file inside the output folder"
+                in p.stderr), p.stderr
+        assert sorted(x.name for x in (src / "session2").iterdir()) == ["b.c3d"]
+    # a dataset's own files inside an input folder are still left out quietly
+    out = src / "ds"
+    assert _cli("batch", str(src), "-o", str(out), "--workers", "1",
+                "--no-progress").returncode == 0
+    p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress")
+    assert p.returncode == 0 and "2 already done" in p.stderr, p.stderr

@@ -224,8 +224,10 @@ def collect_trials(
             for f in base.rglob("*"):
                 if f.name == DATASET_META:
                     datasets.append(f.parent)
-                elif f.suffix.lower() in TRIAL_SUFFIXES and f.is_file() and keep(f):
-                    if f.name.startswith("._") and _apple_double(f):
+                elif f.suffix.lower() in TRIAL_SUFFIXES and f.is_file():
+                    if not keep(f):
+                        _refuse_trial_in_output(f, ex)
+                    elif f.name.startswith("._") and _apple_double(f):
                         apple.append(f)
                     else:
                         found.append(f)
@@ -239,7 +241,11 @@ def collect_trials(
             files.add(f)
         elif _is_pattern(text):
             matches = [Path(m).resolve() for m in glob.glob(text, recursive=True)]
-            matches = [m for m in matches if m.is_file() and keep(m)]
+            matches = [m for m in matches if m.is_file()]
+            for m in matches:
+                if not keep(m) and m.suffix.lower() in TRIAL_SUFFIXES:
+                    _refuse_trial_in_output(m, ex)
+            matches = [m for m in matches if keep(m)]
             outside = [m for m in matches if not _in_dataset(m, in_dataset)]
             if matches and not outside:
                 raise _NoInput(f"{text}: matches only files of batch datasets (folders "
@@ -267,6 +273,25 @@ def collect_trials(
             "trial"), stacklevel=2)
     root = Path(os.path.commonpath([str(r) for r in roots]))
     return _once(sorted(files)), root
+
+
+#: What a dataset folder holds (:mod:`gaitangles.batch`, :mod:`gaitangles.sessions`).
+_DATASET_PARTS = ("frames", "cycles", "gait_params", "trials", "kinetics", "sessions",
+                  BAD_PARTS)
+
+
+def _refuse_trial_in_output(f: Path, out: Path | None) -> None:
+    """A trial file of an input folder inside the output folder: it would be left out
+    as the dataset's own file, silently (``batch data -o data/session2``)."""
+    if out is None:
+        return
+    rel = f.relative_to(out).parts
+    if (len(rel) == 1 and rel[0] == "errors.csv") or (len(rel) > 1 and rel[0] in
+                                                      _DATASET_PARTS):
+        return
+    raise _NoInput(f"{f}: a trial file inside the output folder {out}, whose files are "
+                   "not read as trials (it would be left out of the dataset); write the "
+                   "dataset to a new folder")
 
 
 def _apple_double(f: Path) -> bool:
