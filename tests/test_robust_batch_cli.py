@@ -495,3 +495,27 @@ def test_trials_inside_the_output_folder_are_not_dropped_silently(tmp_path: Path
                 "--no-progress").returncode == 0
     p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress")
     assert p.returncode == 0 and "2 already done" in p.stderr, p.stderr
+
+
+def test_errors_csv_names_fixes_that_exist(tmp_path: Path) -> None:
+    """errors.csv told a batch user to pass --allow-truncated and --static STATIC.c3d,
+    options batch does not have."""
+    import pandas as pd
+
+    src = tmp_path / "arch"
+    src.mkdir()
+    walk = data_file("BTKData/PiG/PiG_Motion3_FF.c3d")
+    (src / "cut.c3d").write_bytes(walk.read_bytes()[:30000])
+    shutil.copy(data_file("BTKData/PiG/PiG_Calibration-FlatFoot-One.c3d"), src / "one.c3d")
+    raw = shared_file("c3d.org/sample03/gait-raw.c3d")  # physical markers only
+    shutil.copy(raw, src / "raw.c3d")
+    out = tmp_path / "ds"
+    p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress")
+    assert p.returncode == 1
+    errors = pd.read_csv(out / "errors.csv").set_index("path")["message"]
+    cut = errors[str(src / "cut.c3d")]
+    assert cut.endswith(f"gaitangles angles {src / 'cut.c3d'} --allow-truncated"), cut
+    assert "--static-glob PATTERN" in errors[str(src / "raw.c3d")]
+    assert "--static " not in " ".join(errors)
+    assert f"gaitangles angles {src / 'cut.c3d'} --allow-truncated)" in p.stderr  # first:
+    assert _cli("batch", "--allow-truncated").returncode == 2  # indeed not batch's

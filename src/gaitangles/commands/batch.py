@@ -170,12 +170,21 @@ def run(args: argparse.Namespace) -> int:
 _PLATES = re.compile(r"(?<![\w.\-'\"])plates='([^']*)'")
 
 
+_STATIC = re.compile(r"(?<![\w.\-'\"])static=STATIC\.c3d")
+_TRUNCATED = re.compile(r"(?<![\w.\-'\"])allow_truncated=True")
+
+
 def batch_words(text: str, path: object) -> str:
     """A library message in batch's words: :func:`flag_words`, and a plate assignment
     (``plates='1=L,2=R'``, a flag batch has not: one spec cannot fit an archive) named as
-    the single-file command that takes it, ``gaitangles kinetics PATH --plates 1=L,2=R``."""
-    return flag_words(_PLATES.sub(lambda m: f"gaitangles kinetics {path} --plates {m.group(1)}",
-                                  text))
+    the single-file command that takes it, ``gaitangles kinetics PATH --plates 1=L,2=R``;
+    likewise ``allow_truncated=True`` (``gaitangles angles PATH --allow-truncated``), and
+    ``static=STATIC.c3d`` as batch's own ``--static-glob`` (each folder's static)."""
+    text = _PLATES.sub(lambda m: f"gaitangles kinetics {path} --plates {m.group(1)}", text)
+    text = _TRUNCATED.sub(f"gaitangles angles {path} --allow-truncated", text)
+    text = _STATIC.sub("--static-glob PATTERN (each folder's static trial, e.g. "
+                       "'*Static*')", text)
+    return flag_words(text)
 
 
 def _errors_in_flag_words(path: Path) -> None:
