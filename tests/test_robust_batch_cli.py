@@ -293,6 +293,9 @@ def test_file_names_that_are_not_utf8(tmp_path: Path) -> None:
     shutil.copy(data_file("biomechZoo/HC039A/Straight/HC039A17.c3d"), raw + b"/s\xe9ance/w.c3d")
     with open(raw + b"/bad\xe9.c3d", "wb"):
         pass
+    # truncated: its message names the path twice, the second time in batch's words
+    with open(raw + b"/cut\xe9.c3d", "wb") as fh:
+        fh.write(data_file("BTKData/PiG/PiG_Motion3_FF.c3d").read_bytes()[:30000])
     out = tmp_path / "ds"
     p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress",
              "--cycles", "--gait-params")
@@ -301,8 +304,10 @@ def test_file_names_that_are_not_utf8(tmp_path: Path) -> None:
     assert set(_rows(out / "cycles")) == set(_rows(out / "gait_params")) == {
         "caf\\xe9 walk.c3d", "s\\xe9ance/w.c3d"}
     errors = pd.read_csv(out / "errors.csv")
-    assert errors["path"].tolist() == [f"{src}/bad\\xe9.c3d"]
-    assert errors["error_type"].tolist() == ["InvalidFileError"]
+    assert errors["path"].tolist() == [f"{src}/bad\\xe9.c3d", f"{src}/cut\\xe9.c3d"]
+    assert errors["error_type"].tolist() == ["InvalidFileError", "TruncatedFileError"]
+    assert errors["message"][1].endswith(
+        f"gaitangles angles {src}/cut\\xe9.c3d --allow-truncated")
     p = _cli("batch", str(src), "-o", str(out), "--workers", "1", "--no-progress",
              "--cycles", "--gait-params")  # resumes: the names read back are the same
     assert "0 trials written" in p.stderr and "2 already done" in p.stderr, p.stderr

@@ -181,8 +181,9 @@ def batch_words(text: str, path: object) -> str:
     likewise ``allow_truncated=True`` (``gaitangles angles PATH --allow-truncated``), and
     ``static=STATIC.c3d`` as batch's own ``--static-glob`` (each folder's static)."""
     text = _PLATES.sub(lambda m: f"gaitangles kinetics {path} --plates {m.group(1)}", text)
-    text = _TRUNCATED.sub(f"gaitangles angles {path} --allow-truncated", text)
-    text = _STATIC.sub("--static-glob PATTERN (each folder's static trial, e.g. "
+    # replacements through functions: a path may hold backslashes (not UTF-8: \xNN)
+    text = _TRUNCATED.sub(lambda m: f"gaitangles angles {path} --allow-truncated", text)
+    text = _STATIC.sub(lambda m: "--static-glob PATTERN (each folder's static trial, e.g. "
                        "'*Static*')", text)
     return flag_words(text)
 
