@@ -153,7 +153,7 @@ def read_normative(path: str | os.PathLike[str]) -> dict[str, tuple[NDArray[np.f
     except csv.Error as exc:  # NUL bytes: a binary file
         raise InvalidFileError(
             f"{p}: not a CSV text file ({exc}); give the normative CSV (percent, "
-            "<Angle>_mean, <Angle>_sd columns), e.g. a 'gaitangles cycles --summary' file"
+            "<Angle>_mean, <Angle>_sd columns); see docs/cycles.md"
         ) from None
     if not rows or "percent" not in rows[0]:
         raise InvalidFileError(
