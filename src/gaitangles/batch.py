@@ -14,6 +14,8 @@ Layout of ``DATASET_DIR`` (see ``docs/performance.md`` for the figures)::
                                             pinned columns of ``gaitangles kinetics``
     DATASET_DIR/errors.csv                  path, error_type, message of each failure
     DATASET_DIR/dataset.json                the root the trial names are relative to
+    DATASET_DIR/files.json                  size and modification time of each trial file
+                                            written (a changed file is computed again)
     DATASET_DIR/bad-parts/                  damaged or duplicate parts found when resuming
 
 Trials are grouped into chunks (a few to a few hundred trials, by file size); each chunk
@@ -56,6 +58,7 @@ from .errors import (
     DatasetMismatchError,
     GaitAnglesError,
     GapWarning,
+    InputListWarning,
     KineticsWarning,
     MissingDependencyError,
     OutputWriteError,
@@ -91,6 +94,10 @@ CHUNK_BYTES = 64 * 2**20
 TRIAL_COST_BYTES = 2**20
 #: Key of a part holding one frame range of a split trial: ``{"start", "stop", "frames"}``.
 META_RANGE = b"gaitangles.range"
+#: Key of a part recording the options that change its numbers beyond the definition
+#: (gap filling, filter, the kinetics' body mass, the sessions' model; JSON, absent when
+#: none was given), so that a resumed run with other options cannot mix two kinds of trial.
+META_OPTIONS = b"gaitangles.options"
 #: A trial larger than this (or than a chunk's share of the work) is split into frame
 #: ranges computed as separate tasks (when every output is a function of each frame
 #: alone); pieces are never smaller than PIECE_MIN_BYTES, nor more than MAX_PIECES.
@@ -106,6 +113,9 @@ MAX_PIECES = 64
 DATASET_META = "dataset.json"
 #: Where damaged or duplicate parts are moved to (outside the tables' folders).
 BAD_PARTS = "bad-parts"
+#: The file in the dataset folder recording each written trial's file size and
+#: modification time, so that a re-run finds the trials whose file changed since.
+FILES_META = "files.json"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,14 +178,19 @@ def collect_trials(
     ----------
     inputs : sequence of path-like or str
         Files (any suffix: a wrong one is reported as that trial's failure), folders
-        (their ``.c3d`` / ``.csv`` files, recursively) and patterns (``data/**/*.c3d``).
+        (their ``.c3d`` / ``.csv`` files, recursively, except those of a batch dataset
+        inside them: a folder whose ``dataset.json`` records a root, and the macOS
+        AppleDouble ``._NAME`` files a copy from a Mac leaves, with a warning) and patterns
+        (``data/**/*.c3d``).
     exclude : Path, optional
         A folder whose files are never taken (the output dataset).
 
     Returns
     -------
     files : list of Path
-        Absolute, sorted, without duplicates.
+        Absolute, sorted, without duplicates: a file reached through a symbolic link
+        inside a folder as well as under its own name (or through another link) is taken
+        once, with a :class:`InputListWarning` (hard links: warned about, kept).
     root : Path
         The common folder of the inputs: folders count themselves, files and pattern
         matches their parent folder. Trial names are relative to it.
@@ -188,6 +203,8 @@ def collect_trials(
     files: set[Path] = set()
     roots: list[Path] = []
     ex = exclude.resolve() if exclude is not None else None
+    in_dataset: dict[Path, bool] = {}
+    apple: list[Path] = []  # macOS metadata beside each file copied from a Mac
 
     def keep(p: Path) -> bool:
         return ex is None or not p.is_relative_to(ex)
@@ -197,17 +214,44 @@ def collect_trials(
         p = Path(text)
         if p.is_dir():
             base = p.resolve()
+            if ex is not None and base.is_relative_to(ex):
+                raise _NoInput(f"{text}: is the output dataset folder {exclude} or inside it, "
+                               "whose files are never read as trials; write the dataset to "
+                               "another folder (it may be inside this one)")
             roots.append(base)
+            found: list[Path] = []
+            datasets: list[Path] = []
             for f in base.rglob("*"):
-                if f.suffix.lower() in TRIAL_SUFFIXES and f.is_file() and keep(f):
-                    files.add(f)
+                if f.name == DATASET_META:
+                    datasets.append(f.parent)
+                elif f.suffix.lower() in TRIAL_SUFFIXES and f.is_file():
+                    if not keep(f):
+                        _refuse_trial_in_output(f, ex)
+                    elif f.name.startswith("._") and _apple_double(f):
+                        apple.append(f)
+                    else:
+                        found.append(f)
+            # an earlier batch's dataset inside the folder: its errors.csv is no trial
+            datasets = [d for d in datasets if _is_dataset(d)]
+            files.update(f for f in found
+                         if not any(f.is_relative_to(d) for d in datasets))
         elif p.is_file():
             f = p.resolve()
             roots.append(f.parent)
             files.add(f)
         elif _is_pattern(text):
             matches = [Path(m).resolve() for m in glob.glob(text, recursive=True)]
-            matches = [m for m in matches if m.is_file() and keep(m)]
+            matches = [m for m in matches if m.is_file()]
+            for m in matches:
+                if not keep(m) and m.suffix.lower() in TRIAL_SUFFIXES:
+                    _refuse_trial_in_output(m, ex)
+            matches = [m for m in matches if keep(m)]
+            outside = [m for m in matches if not _in_dataset(m, in_dataset)]
+            if matches and not outside:
+                raise _NoInput(f"{text}: matches only files of batch datasets (folders "
+                               f"holding {DATASET_META}, e.g. {matches[0].parent}), which "
+                               "are never read as trials; give a pattern matching trials")
+            matches = outside
             if not matches:
                 raise _NoInput(f"{text}: no file matches this pattern; check the quotes and "
                                "the folder")
@@ -222,8 +266,100 @@ def collect_trials(
             f"no .c3d, .csv or .trc trial found in {', '.join(os.fspath(i) for i in inputs)}; "
             "name trial files, folders holding them, or a pattern such as 'data/**/*.c3d'"
         )
+    if apple:
+        warnings.warn(InputListWarning(
+            f"{len(apple)} macOS metadata file(s) left out (AppleDouble '._NAME' files that "
+            f"a copy from a Mac leaves beside each file; first: {min(apple)}); they hold no "
+            "trial"), stacklevel=2)
     root = Path(os.path.commonpath([str(r) for r in roots]))
-    return sorted(files), root
+    return _once(sorted(files)), root
+
+
+#: What a dataset folder holds (:mod:`gaitangles.batch`, :mod:`gaitangles.sessions`).
+_DATASET_PARTS = ("frames", "cycles", "gait_params", "trials", "kinetics", "sessions",
+                  BAD_PARTS)
+
+
+def _refuse_trial_in_output(f: Path, out: Path | None) -> None:
+    """A trial file of an input folder inside the output folder: it would be left out
+    as the dataset's own file, silently (``batch data -o data/session2``)."""
+    if out is None:
+        return
+    rel = f.relative_to(out).parts
+    if (len(rel) == 1 and rel[0] == "errors.csv") or (len(rel) > 1 and rel[0] in
+                                                      _DATASET_PARTS):
+        return
+    raise _NoInput(f"{f}: a trial file inside the output folder {out}, whose files are "
+                   "not read as trials (it would be left out of the dataset); write the "
+                   "dataset to a new folder")
+
+
+def _apple_double(f: Path) -> bool:
+    """Whether ``f`` is a macOS AppleDouble file (magic 0x00051607): metadata, no trial."""
+    try:
+        with open(f, "rb") as fh:
+            return fh.read(4) == b"\x00\x05\x16\x07"
+    except OSError:
+        return False
+
+
+def _once(files: list[Path]) -> list[Path]:
+    """``files`` (sorted) with each file reached through a symbolic link once.
+
+    A symbolic link to a file that is also taken (under its own name, or through another
+    link) is left out, with a :class:`InputListWarning` naming both. Hard links
+    (several names of one file, none of them a link to another) stay separate trials, as
+    copies would: nothing tells which name is the file's, and archives of hard-linked
+    copies are a deliberate way to test at scale; one warning counts them.
+    """
+    seen: dict[tuple[int, int], list[Path]] = {}
+    for f in files:
+        try:
+            st = f.stat()
+        except OSError:  # gone or unreadable: that trial's failure, reported later
+            continue
+        seen.setdefault((st.st_dev, st.st_ino), []).append(f)
+    drop: set[Path] = set()
+    hard: list[list[Path]] = []
+    for names in seen.values():
+        if len(names) < 2:
+            continue
+        links = [f for f in names if f.is_symlink()]
+        plain = [f for f in names if not f.is_symlink()]
+        kept = plain or links[:1]
+        gone = [f for f in links if f not in kept]
+        if gone:
+            drop.update(gone)
+            warnings.warn(InputListWarning(
+                f"{', '.join(map(str, gone))}: a symbolic link to {kept[0]}, which is also "
+                f"an input; computed once, as {kept[0]}"), stacklevel=3)
+        if len(kept) > 1:
+            hard.append(kept)
+    if hard:
+        warnings.warn(InputListWarning(
+            f"{sum(len(k) - 1 for k in hard)} file(s) are hard links of other inputs (first: "
+            f"{hard[0][1]} is {hard[0][0]}); each name is written as its own trial: leave "
+            "the copies out of the inputs if they are not other trials"), stacklevel=3)
+    return [f for f in files if f not in drop]
+
+
+def _is_dataset(folder: Path) -> bool:
+    """Whether ``folder`` is a batch dataset (its ``dataset.json`` records a root)."""
+    try:
+        meta = json.loads((folder / DATASET_META).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and "root" in meta
+
+
+def _in_dataset(f: Path, cache: dict[Path, bool]) -> bool:
+    """Whether a pattern's match lies inside a batch dataset (:func:`_is_dataset`)."""
+    for d in f.parents:
+        if d not in cache:
+            cache[d] = _is_dataset(d)
+        if cache[d]:
+            return True
+    return False
 
 
 class _NoInput(GaitAnglesError, FileNotFoundError):
@@ -231,8 +367,11 @@ class _NoInput(GaitAnglesError, FileNotFoundError):
 
 
 def trial_name(path: Path, root: Path) -> str:
-    """The ``trial`` column: the path relative to the root, with ``/``."""
-    return path.relative_to(root).as_posix()
+    """The ``trial`` column: the path relative to the root, with ``/`` (bytes of a name
+    that are not UTF-8 as ``\\xNN``: :func:`gaitangles.trial.display_text`)."""
+    from .trial import display_text
+
+    return display_text(path.relative_to(root).as_posix())
 
 
 # --------------------------------------------------------------------------- tables
@@ -409,6 +548,14 @@ def _arrow_column(data: NDArray[Any]) -> Any:
                                  null_count=nulls)
 
 
+#: The type of a column of a part whose chunk gave no row (e.g. no trial of it had
+#: kinetics), so that every part of a table has one schema; other columns are float64.
+_EMPTY_TYPES: dict[str, Any] = {
+    "frame": np.int64, "cycle": np.int64, "percent": np.int64, "start_frame": np.int64,
+    "end_frame": np.int64, "gaps": np.bool_, "side": object, "parameter": object,
+    "unit": object}
+
+
 def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
               trials: list[str], cycles: bool, gait_params: bool = False,
               extra_meta: dict[bytes, bytes] | None = None) -> Any:
@@ -422,7 +569,8 @@ def _to_arrow(tables: list[dict[str, Any]], columns: list[str], definition: str,
     arrays["trial"] = pa.DictionaryArray.from_arrays(index, names).cast(pa.string())
     for col in columns[1:]:
         parts = [np.asarray(t[col]) for t in tables]
-        data = parts[0] if len(parts) == 1 else np.concatenate(parts) if parts else np.zeros(0)
+        data = (parts[0] if len(parts) == 1 else np.concatenate(parts) if parts
+                else np.zeros(0, dtype=_EMPTY_TYPES.get(col, np.float64)))
         arrays[col] = _arrow_column(data)
     meta = {META_TRIALS: json.dumps(trials).encode(), META_DEFINITION: definition.encode(),
             META_CYCLES: b"1" if cycles else b"0", META_ROWS: str(sum(lengths)).encode(),
@@ -698,14 +846,17 @@ def _compute_chunk(
                 if span is not None:  # the times of these frames in the whole trial
                     frames["time"] = np.round(
                         np.arange(span[0], span[1], dtype=np.float64) / trial.rate, 9)
+                params = None
                 if gait_params:
                     from .gait_params import trial_parameters_table
 
-                    param_tables.append({**trial_parameters_table(trial, name), "trial": name})
+                    params = {**trial_parameters_table(trial, name), "trial": name}
                 kin = _kinetics_table(trial, name, masses.get(name)) if kinetics else None
             except Exception as exc:
                 outcomes[name] = _failed(name, path, exc)
                 continue
+        if params is not None:  # only a trial that succeeded: a failed one is redone
+            param_tables.append(params)
         if span is None or span[1] == span[2]:  # a split trial's row: its last piece
             row = _trial_row(name, trial, definition,
                              session_of.get(path) if session_of else None)
@@ -735,6 +886,9 @@ def _compute_chunk(
     staged: list[tuple[str, str]] = []
     ranged = {META_RANGE: json.dumps(dict(zip(("start", "stop", "frames"), span,
                                               strict=True))).encode()} if span else {}
+    options = trial_options(fill_gaps, filter_spec, body_mass, kinetics, session_of is not None)
+    if options:  # what changes the numbers, so that a resume cannot mix them
+        ranged[META_OPTIONS] = json.dumps(options).encode()
     if done:
         key = hashlib.sha1("\n".join(done + ([f"@{span[0]}:{span[1]}"] if span else []))
                            .encode()).hexdigest()[:16]
@@ -1065,7 +1219,9 @@ def _part_trials(part: Path) -> tuple[list[str], dict[bytes, bytes]]:
 
 
 def done_trials(out_dir: Path, definition: str, cycles: bool,
-                gait_params: bool = False, kinetics: bool = False) -> set[str]:
+                gait_params: bool = False, kinetics: bool = False,
+                options: dict[str, Any] | None = None,
+                stale: Iterable[str] = ()) -> set[str]:
     """Trials already in complete parts of ``out_dir/frames`` (read from the footers).
 
     Checks every part as it goes: a damaged one (not a complete Parquet file, no rows,
@@ -1076,13 +1232,20 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
     between the two renames) is removed: its trials are not done and will be written
     again.
 
+    ``options``: :func:`trial_options` of this run; a part recording others (gap
+    filling, filter, body mass, session model) is a mismatch. ``stale``: trials whose
+    file changed since they were written (:data:`FILES_META`); their parts are set aside
+    like damaged ones, and all their trials computed again.
+
     Raises
     ------
     DatasetMismatchError
-        A part was made with another definition, or without cycles (gait parameters,
-        kinetics) when they are asked.
+        A part was made with another definition, without cycles (gait parameters,
+        kinetics) when they are asked or with them when they are not, or with other
+        ``options``.
     """
     done: set[str] = set()
+    stale = set(stale)
     frames = out_dir / "frames"
     gp_dir = out_dir / "gait_params"
     gp_names = {p.name for p in gp_dir.glob("part-*.parquet")} if gp_dir.is_dir() else set()
@@ -1157,6 +1320,30 @@ def done_trials(out_dir: Path, definition: str, cycles: bool,
                 f"{out_dir}: holds trials processed without kinetics (kinetics=True); use "
                 "another output folder for a dataset with kinetics"
             )
+        # the other way round too: new trials would be left out of kinetics/
+        if not kinetics and part.name in kin_names:
+            raise DatasetMismatchError(
+                f"{out_dir}: holds trials processed with kinetics=True; resume with "
+                "kinetics=True, or use another output folder"
+            )
+        try:
+            made_options = json.loads(meta.get(META_OPTIONS, b"{}"))
+        except ValueError:
+            made_options = None
+        if made_options != (options or {}):
+            raise DatasetMismatchError(
+                f"{out_dir}: holds trials computed with "
+                + ("options that cannot be read" if made_options is None
+                   else _options_words(made_options))
+                + f", and this run asks for {_options_words(options or {})}; resume with "
+                "the options of the first run, or use another output folder"
+            )
+        changed = [t for t in trials if t in stale]
+        if changed:
+            bad(part, f"the file of its trial {changed[0]}"
+                      + (f" (and {len(changed) - 1} more)" if len(changed) > 1 else "")
+                      + " changed since it was written (size or modification time)")
+            continue
         if META_RANGE in meta:
             try:
                 r = json.loads(meta[META_RANGE])
@@ -1242,6 +1429,30 @@ def _can_split(definition: str, engine: str, **options: Any) -> bool:
     return definition == "seed" and engine == "fast" and not any(options.values())
 
 
+def trial_options(fill_gaps: int | None = None, filter_spec: str | None = None,
+                  body_mass: float | None = None, kinetics: bool = False,
+                  session: bool = False) -> dict[str, Any]:
+    """The options a part records (:data:`META_OPTIONS`): those given, of the ones that
+    change the numbers written (``body_mass`` only with ``kinetics``)."""
+    options: dict[str, Any] = {}
+    if fill_gaps is not None:
+        options["fill_gaps"] = int(fill_gaps)
+    if filter_spec is not None:
+        options["filter_spec"] = str(filter_spec)
+    if kinetics and body_mass is not None:
+        options["body_mass"] = float(body_mass)
+    if session:
+        options["model"] = "plugingait"
+    return options
+
+
+def _options_words(options: dict[str, Any]) -> str:
+    if not options:
+        return "no gap filling, filter, body mass or session model"
+    return " ".join(f"{k}={v!r}" if isinstance(v, str) else f"{k}={v:g}"
+                    if isinstance(v, float) else f"{k}={v}" for k, v in options.items())
+
+
 def plan_chunks(
     files: Sequence[tuple[Path, str]], n_workers: int, max_trials: int = CHUNK_TRIALS,
     split: bool = False, piece_bytes: int | None = None,
@@ -1310,8 +1521,10 @@ def _errors_text(failed: Iterable[TrialOutcome]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["path", "error_type", "message"])
-    for o in failed:
-        w.writerow([o.path, o.error_type, o.message])
+    from .trial import display_text
+
+    for o in failed:  # a path whose bytes are not UTF-8 cannot be written as they are
+        w.writerow([display_text(o.path), o.error_type, display_text(o.message)])
     return buf.getvalue()
 
 
@@ -1813,6 +2026,9 @@ def run_batch(
     outcomes: list[TrialOutcome] = []
     named: list[tuple[Path, str]] = []
     todo: list[tuple[Path, str]] = []
+    prints: dict[str, list[int]] = {}
+    now: dict[str, list[int] | None] = {}
+    done: set[str] | None = None  # set once the parts are checked
     bar = None
     finished = False
     try:
@@ -1833,8 +2049,13 @@ def run_batch(
                 f.stat().st_size > (piece_bytes or PIECE_MIN_BYTES) for f in files))
             executor = _Pool(min(n_workers, len(files)) if few else n_workers)
         _cleanup_partial(out)
-        done = done_trials(out, definition, cycles, gait_params, kinetics)
         named = [(f, trial_name(f, root)) for f in files]
+        prints = _read_prints(out)
+        now = {n: _fingerprint(f) for f, n in named}
+        stale = {n for n, fp in now.items() if n in prints and prints[n] != fp}
+        done = done_trials(out, definition, cycles, gait_params, kinetics,
+                           trial_options(fill_gaps, filter_spec, body_mass, kinetics,
+                                         session_of is not None), stale=stale)
         todo = [(f, n) for f, n in named if n not in done]
         if todo and new_root:
             _write_if_changed(out / DATASET_META,
@@ -1890,12 +2111,53 @@ def run_batch(
                 try:
                     failed = sorted((o for o in outcomes if o.status != "ok"),
                                     key=lambda o: o.trial)
+                    if not finished:  # the failures of before not retried yet stay listed
+                        failed = _with_earlier_errors(out, failed, outcomes)
                     _write_errors(out, failed, quiet=not finished)
+                    if done is not None:
+                        _write_prints(out, prints, done, now, outcomes)
                     _cleanup_partial(out)
                 finally:
                     os.close(lock)
     return BatchResult(out_dir=out, root=root, outcomes=tuple(outcomes),
                        skipped=len(named) - len(todo))
+
+
+def _fingerprint(path: Path) -> list[int] | None:
+    """A trial file's size (bytes) and modification time (ns), or None (unreadable)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return [int(st.st_size), int(st.st_mtime_ns)]
+
+
+def _read_prints(out: Path) -> dict[str, list[int]]:
+    """The fingerprints :data:`FILES_META` records (none when absent or unreadable)."""
+    try:
+        data = json.loads((out / FILES_META).read_text(encoding="utf-8"))["trials"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return {str(k): v for k, v in data.items()} if isinstance(data, dict) else {}
+
+
+def _write_prints(out: Path, prints: dict[str, list[int]], done: set[str],
+                  now: dict[str, list[int] | None], outcomes: list[TrialOutcome]) -> None:
+    """Record the fingerprint of every trial in the dataset that has one: those of the
+    trials still done from before, and those written by this run (as listed). Not
+    written when nothing changes or cannot be written (then a changed file is not seen)."""
+    keep = {n: fp for n, fp in prints.items() if n in done}
+    for o in outcomes:
+        fp = now.get(o.trial)
+        if o.status == "ok" and fp is not None:
+            keep[o.trial] = fp
+    if not keep and not (out / FILES_META).exists():
+        return
+    try:
+        _write_if_changed(out / FILES_META, json.dumps(
+            {"trials": dict(sorted(keep.items()))}, separators=(",", ":")) + "\n")
+    except (OSError, GaitAnglesError):
+        pass
 
 
 def _join_pieces(results: list[Result]) -> Result:
@@ -1914,6 +2176,26 @@ def _join_pieces(results: list[Result]) -> Result:
         n_gap_frames=sum(o.n_gap_frames for o in outcomes),
         warnings=tuple(dict.fromkeys(w for o in outcomes for w in o.warnings)))
     return [joined], staged
+
+
+def _with_earlier_errors(out: Path, failed: list[TrialOutcome],
+                         outcomes: list[TrialOutcome]) -> list[TrialOutcome]:
+    """``failed`` and the rows of the existing errors.csv whose file this (interrupted)
+    run did not reach, so that an interruption does not drop a failure from the list:
+    such a file is still not in the dataset. Sorted by path."""
+    try:
+        rows = list(csv.reader(io.StringIO((out / "errors.csv").read_text(encoding="utf-8"))))
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return failed
+    if not rows or rows[0] != ["path", "error_type", "message"]:
+        return failed
+    reached = {o.path for o in outcomes} | {o.path for o in failed}
+    from .trial import display_text
+
+    reached |= {display_text(p) for p in reached}
+    earlier = [TrialOutcome("", r[0], "failed", error_type=r[1], message=r[2])
+               for r in rows[1:] if len(r) == 3 and r[0] not in reached]
+    return sorted([*failed, *earlier], key=lambda o: o.path)
 
 
 def _write_errors(out: Path, failed: list[TrialOutcome], quiet: bool = False) -> None:

@@ -234,3 +234,8 @@ class KineticsWarning(GaitAnglesWarning):
 
 class BadPartWarning(GaitAnglesWarning):
     """A damaged or duplicate part of a batch dataset was set aside; its trials are redone."""
+
+
+class InputListWarning(GaitAnglesWarning):
+    """A file found in an input folder was left out (a symbolic link to a file also
+    taken, macOS metadata) or is another name of one (a hard link); the message names it."""

@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"gaitangles: warning: {twisted} trial(s) have a tibial torsion above 1 deg: "
               f"with --definition seed their {TORSION_NOTE}; --definition nexus gives the "
               "knee rotation Nexus writes", file=sys.stderr)
-    failed = result.failed
+    failed = sorted(result.failed, key=lambda o: o.trial)  # errors.csv's order: the same first
     gappy = sum(1 for o in result.outcomes if o.n_gap_frames)
     print(
         f"gaitangles batch: {result.n_done} trials written ({result.n_frames} frames), "
@@ -170,12 +170,22 @@ def run(args: argparse.Namespace) -> int:
 _PLATES = re.compile(r"(?<![\w.\-'\"])plates='([^']*)'")
 
 
+_STATIC = re.compile(r"(?<![\w.\-'\"])static=STATIC\.c3d")
+_TRUNCATED = re.compile(r"(?<![\w.\-'\"])allow_truncated=True")
+
+
 def batch_words(text: str, path: object) -> str:
     """A library message in batch's words: :func:`flag_words`, and a plate assignment
     (``plates='1=L,2=R'``, a flag batch has not: one spec cannot fit an archive) named as
-    the single-file command that takes it, ``gaitangles kinetics PATH --plates 1=L,2=R``."""
-    return flag_words(_PLATES.sub(lambda m: f"gaitangles kinetics {path} --plates {m.group(1)}",
-                                  text))
+    the single-file command that takes it, ``gaitangles kinetics PATH --plates 1=L,2=R``;
+    likewise ``allow_truncated=True`` (``gaitangles angles PATH --allow-truncated``), and
+    ``static=STATIC.c3d`` as batch's own ``--static-glob`` (each folder's static)."""
+    text = _PLATES.sub(lambda m: f"gaitangles kinetics {path} --plates {m.group(1)}", text)
+    # replacements through functions: a path may hold backslashes (not UTF-8: \xNN)
+    text = _TRUNCATED.sub(lambda m: f"gaitangles angles {path} --allow-truncated", text)
+    text = _STATIC.sub(lambda m: "--static-glob PATTERN (each folder's static trial, e.g. "
+                       "'*Static*')", text)
+    return flag_words(text)
 
 
 def _errors_in_flag_words(path: Path) -> None:
