@@ -42,6 +42,7 @@ import statistics
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -308,6 +309,9 @@ def plan_bound(folder: Path, workers: int, piece_bytes: int | None) -> str:
 
 
 def main() -> None:
+    # the archives are hard links of one set of files on purpose (copies that cost no
+    # disk): batch's warning that they are is expected here
+    warnings.filterwarnings("ignore", message=r".*hard links of other inputs")
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--copies", type=int, default=5, help="copies of ../shared/data (0: none)")
     ap.add_argument("--mixed", action="store_true", help="also the mixed archive")

@@ -224,6 +224,9 @@ def profile_typical(mod: str = "gaitangles") -> None:
 
 
 def main() -> None:
+    # the archives are hard links of one set of files on purpose (copies that cost no
+    # disk): batch's warning that they are is expected here
+    warnings.filterwarnings("ignore", message=r".*hard links of other inputs")
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--copies", type=int, default=5)
     ap.add_argument("--repeat", type=int, default=5)
