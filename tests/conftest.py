@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -48,6 +50,18 @@ def shared_file(relative: str) -> Path:
     if not p.exists():
         pytest.skip(f"{relative} not available: ../shared/data is absent on this machine")
     return p
+
+
+def rewrite_c3d(tmp: Path, name: str, edit: Callable[[Any], None],
+                relative: str = "gaitalytics/test_small.c3d") -> Path:
+    """A copy of a real C3D of ../shared/data (default the shipped trial's original)
+    changed by ``edit(c)`` on its ezc3d object and written to ``tmp / name``."""
+    ezc3d = pytest.importorskip("ezc3d")
+    c = ezc3d.c3d(str(shared_file(relative)))
+    edit(c)
+    out = tmp / name
+    c.write(str(out))
+    return out
 
 
 def data_file(relative: str) -> Path:

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import glob
 import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA, shared_file
+from conftest import SHARED_DATA, rewrite_c3d, shared_file
 
 import gaitangles as ga
 from gaitangles.errors import InvalidFileError, KineticsWarning, PlateSpecError
@@ -39,13 +41,8 @@ def original() -> dict[str, np.ndarray]:
     return _kinetics(shared_file(SMALL))
 
 
-def _rewrite(tmp: Path, name: str, edit) -> Path:  # type: ignore[no-untyped-def]
-    ezc3d = pytest.importorskip("ezc3d")
-    c = ezc3d.c3d(str(shared_file(SMALL)))
-    edit(c)
-    out = tmp / name
-    c.write(str(out))
-    return out
+def _rewrite(tmp: Path, name: str, edit: Callable[[Any], None]) -> Path:
+    return rewrite_c3d(tmp, name, edit, SMALL)
 
 
 def _moment_channels(c) -> list[int]:  # type: ignore[no-untyped-def]

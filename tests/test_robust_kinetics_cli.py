@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import shared_file
+from conftest import rewrite_c3d, shared_file
 
 import gaitangles as ga
 from gaitangles.errors import KineticsWarning
@@ -31,12 +31,7 @@ SMALL = "gaitalytics/test_small.c3d"
 
 
 def _rewrite(tmp: Path, name: str, edit: Callable[[Any], None]) -> Path:
-    ezc3d = pytest.importorskip("ezc3d")
-    c = ezc3d.c3d(str(shared_file(SMALL)))
-    edit(c)
-    out = tmp / name
-    c.write(str(out))
-    return out
+    return rewrite_c3d(tmp, name, edit, SMALL)
 
 
 def _cli(*args: object) -> subprocess.CompletedProcess[str]:

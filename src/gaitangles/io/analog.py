@@ -201,19 +201,10 @@ def force_plates_from_parameters(
     used = int(_first(fp.get("USED"), 0.0))
     if used <= 0:
         return ()
-    types = np.asarray(fp.get("TYPE", []), dtype=float).ravel().astype(int)
-    corners = np.asarray(fp.get("CORNERS", []), dtype=float)
-    origin = np.asarray(fp.get("ORIGIN", []), dtype=float)
-    channel = np.asarray(fp.get("CHANNEL", []), dtype=float)
+    types, corners, origin, channel = _plate_arrays(fp)
     cal = np.asarray(fp.get("CAL_MATRIX", []), dtype=float)
     zero_v = np.asarray(fp.get("ZERO", [0, 0]), dtype=float).ravel().astype(int)
     zero = (int(zero_v[0]), int(zero_v[1])) if zero_v.size >= 2 else (0, 0)
-    if corners.ndim == 2:
-        corners = corners[:, :, None]
-    if origin.ndim == 1:
-        origin = origin[:, None]
-    if channel.ndim == 1:
-        channel = channel[:, None]
     units = params.get("POINT", {}).get("UNITS")
     unit = (str(np.ravel(units)[0]) if units is not None and np.size(units) else "mm")
     to_mm = float(UNIT_TO_MM.get(unit.strip().lower() or "mm", 1.0))
@@ -281,14 +272,11 @@ def _plate_problem(j: int, types: NDArray[np.int64], corners: NDArray[np.float64
     return None
 
 
-def unread_plates(params: Mapping[str, Mapping[str, Any]]) -> tuple[tuple[int, str], ...]:
-    """The plates FORCE_PLATFORM:USED declares that :func:`force_plates_from_parameters`
-    cannot read: ``(number, why)`` each (a TYPE other than 1-4, arrays too short, an
-    ORIGIN missing, corners that span no plate)."""
-    fp = params.get("FORCE_PLATFORM", {})
-    used = int(_first(fp.get("USED"), 0.0))
-    if used <= 0:
-        return ()
+def _plate_arrays(fp: Mapping[str, Any]) -> tuple[NDArray[np.int64], NDArray[np.float64],
+                                                   NDArray[np.float64], NDArray[np.float64]]:
+    """FORCE_PLATFORM's TYPE (n,), CORNERS (3, 4, n), ORIGIN (3, n) and CHANNEL (k, n),
+    with the plate axis added back where a file of one plate stores the arrays without
+    it."""
     types = np.asarray(fp.get("TYPE", []), dtype=float).ravel().astype(int)
     corners = np.asarray(fp.get("CORNERS", []), dtype=float)
     origin = np.asarray(fp.get("ORIGIN", []), dtype=float)
@@ -299,6 +287,18 @@ def unread_plates(params: Mapping[str, Mapping[str, Any]]) -> tuple[tuple[int, s
         origin = origin[:, None]
     if channel.ndim == 1:
         channel = channel[:, None]
+    return types, corners, origin, channel
+
+
+def unread_plates(params: Mapping[str, Mapping[str, Any]]) -> tuple[tuple[int, str], ...]:
+    """The plates FORCE_PLATFORM:USED declares that :func:`force_plates_from_parameters`
+    cannot read: ``(number, why)`` each (a TYPE other than 1-4, arrays too short, an
+    ORIGIN missing, corners that span no plate)."""
+    fp = params.get("FORCE_PLATFORM", {})
+    used = int(_first(fp.get("USED"), 0.0))
+    if used <= 0:
+        return ()
+    types, corners, origin, channel = _plate_arrays(fp)
     out = []
     for j in range(used):
         why = _plate_problem(j, types, corners, origin, channel)
