@@ -32,6 +32,7 @@ reproduce Nexus (docs/kinetics.md):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Generator, Mapping, Sequence
 
@@ -422,6 +423,12 @@ class _Lowest:
         if self.best is None or out <= self.best[1]:
             self.best = (logp, out, coef)
 
+    def value(self, logp: float, evaluate: Callable[[float], tuple[float, Array]]) -> float:
+        """GCV at ``logp``: the one seen, else ``evaluate(logp)`` (GCV, coefficients)."""
+        if logp not in self.seen:
+            self.add(logp, *evaluate(logp))
+        return self.seen[logp]
+
     def coefficients(self, y: Array, logp: float) -> Array:
         """The spline's coefficients at the chosen ``logp``: those of its evaluation
         when it was the lowest seen, else a fresh solve at that ``p``."""
@@ -463,14 +470,13 @@ def _gcv_search(y: Array) -> tuple[float, Array]:
     y = np.asarray(y, dtype=np.float64)
     evaluate, _ = _gcv_evaluator(y)
     memo = _Lowest()
-
-    def gcv(logp: float) -> float:
-        if logp not in memo.seen:
-            memo.add(logp, *evaluate(logp))
-        return memo.seen[logp]
-
-    best = gcvspl_search(gcv, len(y), refine=GCV_REFINE)
+    best = gcvspl_search(lambda logp: memo.value(logp, evaluate), len(y), refine=GCV_REFINE)
     return best, memo.coefficients(y, best)
+
+
+def _first_of(evaluate: Callable[[float, Sequence[int]], list[tuple[float, Array]]],
+              logp: float, which: Sequence[int]) -> tuple[float, Array]:
+    return evaluate(logp, which)[0]
 
 
 def _gcv_searches(ys: Sequence[Array]) -> list[tuple[float, Array]]:
@@ -516,14 +522,9 @@ def _gcv_searches(ys: Sequence[Array]) -> list[tuple[float, Array]]:
     for j, y in enumerate(ys):
         done, r1, r2 = ends[j]
         if done is None:
-            memo = memos[j]
-
-            def gcv(logp: float, j: int = j, memo: _Lowest = memo) -> float:
-                if logp not in memo.seen:
-                    memo.add(logp, *evaluate(logp, [j])[0])
-                return memo.seen[logp]
-
-            done = _gcvspl_refine(gcv, r1, r2, GCV_REFINE)
+            alone = functools.partial(_first_of, evaluate, which=[j])
+            done = _gcvspl_refine(functools.partial(memos[j].value, evaluate=alone),
+                                  r1, r2, GCV_REFINE)
         found.append((done, memos[j].coefficients(y, done)))
     return found
 
