@@ -640,6 +640,11 @@ def prepare(
             f"{'a Trial' if isinstance(static, Trial) else repr(static)}); it picks the "
             "subject of a static C3D whose labels carry several")
     values, subject_file = _split_subject(subject, subject_file)  # a typo fails early
+    # a static given as its own calibration gets a static's outputs (its anatomical foot)
+    own = static is trial or (not isinstance(static, Trial) and _same_file(static, trial.source))
+    from .plugin_gait.model import upper_case_markers
+
+    trial = upper_case_markers(trial)  # 'lasi' read as LASI, with a warning
     given = [name for name, v in (("static", static), ("vsk", vsk), ("mp", mp),
                                   ("subject_file", subject_file), ("subject", values))
              if v is not None and not (isinstance(v, Mapping) and not v)]
@@ -666,11 +671,10 @@ def prepare(
     refuse_duplicate_labels(trial, PHYSICAL_MARKERS)
     static_trial = _read(static, subject_prefix) if static is not None else None
     if static_trial is not None:
+        static_trial = upper_case_markers(static_trial)
         refuse_duplicate_labels(static_trial, PHYSICAL_MARKERS)
     out, sources = resolve_model_subject(subject=values, subject_file=subject_file, vsk=vsk,
                                          mp=mp, static=static_trial, dynamic=trial)
-    # a static given as its own calibration gets a static's outputs (its anatomical foot)
-    own = static is trial or (not isinstance(static, Trial) and _same_file(static, trial.source))
     return Prepared(apply_model(trial, out, static=own), True, out, sources, static_trial)
 
 

@@ -234,16 +234,38 @@ def read_vsk(path: str | os.PathLike[str]) -> dict[str, float]:
         name, value = el.get("NAME"), el.get("VALUE")
         if not name or value is None:
             continue
+        if not value.strip():
+            continue  # VALUE="": unset, as without a VALUE
+        key = canonical_name(name)
         try:
-            out[canonical_name(name)] = float(value)
+            v = float(value)
         except ValueError:
-            continue
+            if key not in KNOWN_PARAMETERS:
+                continue  # a text value of a parameter the model does not use
+            raise InvalidFileError(
+                f"{p}: parameter {name} has VALUE={value!r}, not a number"
+                f"{_comma_hint(value)}; correct it in the VSK (or remove its VALUE to leave "
+                "it unset)"
+            ) from None
+        if key in out and out[key] != v and key in KNOWN_PARAMETERS:
+            raise InvalidFileError(
+                f"{p}: parameter {name} is given twice, as {out[key]:g} and {v:g}; keep "
+                "one of them in the VSK"
+            )
+        out[key] = v
     if not out:
         raise InvalidFileError(f"{p}: no subject parameters (<StaticParameter NAME VALUE>)")
     return out
 
 
-_MP_LINE = re.compile(r"^\s*\$?([A-Za-z][\w ]*?)\s*=\s*([-+0-9.eE]+)")
+_MP_LINE = re.compile(r"^\s*\$?([A-Za-z][\w ]*?)\s*=\s*([-+0-9.eE]\S*)")
+
+
+def _comma_hint(value: str) -> str:
+    """The fix for a decimal comma (``1040,5``), else nothing."""
+    if re.fullmatch(r"\s*[-+]?[0-9]*,[0-9]+\s*", value):
+        return f" (a decimal comma? write {value.strip().replace(',', '.')})"
+    return ""
 
 
 def read_mp(path: str | os.PathLike[str]) -> dict[str, float]:
@@ -254,19 +276,35 @@ def read_mp(path: str | os.PathLike[str]) -> dict[str, float]:
     """
     p = Path(path)
     try:
-        text = p.read_text(errors="replace")
+        # utf-8-sig: a BOM (Notepad's "UTF-8") must not hide the first parameter
+        text = p.read_text(encoding="utf-8-sig", errors="replace")
     except OSError as exc:
         raise InvalidFileError(f"{p}: cannot read the MP file: {exc}") from None
     out: dict[str, float] = {}
-    for line in text.splitlines():
+    seen: dict[str, tuple[int, float]] = {}
+    for lineno, line in enumerate(text.splitlines(), 1):
         m = _MP_LINE.match(line)
         if not m:
             continue
         name = canonical_name(m.group(1))
+        raw = m.group(2)
         try:
-            v = float(m.group(2))
+            v = float(raw)
         except ValueError:
-            continue
+            if name not in KNOWN_PARAMETERS:
+                continue
+            # before: the number was cut at the first other character ("1040,5" read as
+            # 1040, "92cm" as 92), a wrong value used without a word
+            raise InvalidFileError(
+                f"{p}: line {lineno}: ${m.group(1)} = {raw!r} is not a number"
+                f"{_comma_hint(raw)}; correct the value in the MP file"
+            ) from None
+        if name in seen and seen[name][1] != v and name in KNOWN_PARAMETERS:
+            raise InvalidFileError(
+                f"{p}: ${m.group(1)} is given twice, {seen[name][1]:g} on line {seen[name][0]} "
+                f"and {v:g} on line {lineno}; keep one of them in the MP file"
+            )
+        seen[name] = (lineno, v)
         out[name] = math.radians(v) if name in ANGLE_PARAMETERS else v
     if not out:
         raise InvalidFileError(f"{p}: no '$Name = value' lines: not an MP file")

@@ -33,7 +33,9 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_suffix(args.output, (".json",))
     check_files(args, [("-o", args.output)])
-    static = read_trial(args.input)
+    from ..plugin_gait.model import upper_case_markers
+
+    static = upper_case_markers(read_trial(args.input))  # 'lasi' read as LASI, warned
     from ..subject import MODEL_PARAMETERS
 
     values = {k: v for k, v in model_subject(args, static=static).items()

@@ -83,6 +83,46 @@ PHYSICAL_MARKERS: tuple[str, ...] = (
 Array = NDArray[np.float64]
 
 
+def upper_case_markers(trial: Trial) -> Trial:
+    """``trial`` with physical marker labels stored in another case (``lasi``, ``Lasi``)
+    renamed to the model's (``LASI``), with a warning naming them.
+
+    Labels are case-sensitive, and before this a trial labelled in lower case (older
+    Vicon Workstation and hand-edited files) was refused as holding "only virtual
+    markers". A label is renamed only when the model's spelling is absent and exactly one
+    label of the trial matches it; nothing else changes (the samples are the same arrays).
+
+    Parameters
+    ----------
+    trial : Trial
+
+    Returns
+    -------
+    Trial
+        ``trial`` itself when nothing is renamed.
+    """
+    from ..errors import GaitAnglesWarning
+
+    m = trial.markers
+    by_upper: dict[str, list[str]] = {}
+    for k in m:
+        by_upper.setdefault(k.upper(), []).append(k)
+    kad = tuple(s + k for s in "LR" for k in ("KAX", "KD1", "KD2", "MED"))
+    rename = {labs[0]: name for name in PHYSICAL_MARKERS + kad
+              if name not in m and len(labs := by_upper.get(name, [])) == 1}
+    if not rename:
+        return trial
+    warnings.warn(
+        GaitAnglesWarning(
+            f"{trial.source or trial.name}: marker labels in another case read as the "
+            f"model's: {', '.join(f'{a} as {b}' for a, b in rename.items())}; rename them "
+            "in Nexus to silence this"
+        ),
+        stacklevel=2,
+    )
+    return trial.with_changes(markers={rename.get(k, k): v for k, v in m.items()})
+
+
 def _warn_degenerate(what: str, bad: NDArray[np.bool_], n: int) -> None:
     if bad.any():
         warnings.warn(

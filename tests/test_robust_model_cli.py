@@ -1,0 +1,177 @@
+"""The Plug-in Gait model path from physical markers (``calibrate``, ``angles --model
+plugingait --static/--vsk/--mp/--subject-file``) and the event inputs, on real files
+damaged the ways labs' files are: each case an input that gave a silently wrong value, a
+misleading message or a traceback before.
+
+Every damaged input is built in ``tmp_path`` from a real file of ../shared/data (a VSK, an
+MP file, a C3D re-written by ezc3d with one thing changed); the oracle is the result of the
+undamaged file, where the damage should not matter.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from conftest import shared_file
+
+from gaitangles.errors import InvalidFileError
+from gaitangles.subject import read_mp, read_vsk
+
+pytestmark = pytest.mark.reference
+
+MP = "c3d.org/sample09/42798.mp"
+VSK = "pyCGM/Test_Files/Test.vsk"
+STATIC = "BTKData/PiG/PiG_Calibration3_FF.c3d"
+MOTION = "BTKData/PiG/PiG_Motion3_FF.c3d"
+FOOT_FLAT = ("--subject", "LFootFlat=1", "--subject", "RFootFlat=1")
+
+
+def _cli(*args: object) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "gaitangles", *map(str, args)],
+                          capture_output=True, text=True, timeout=600)
+
+
+def _rewrite(src: str, out: Path, edit: Callable[[Any], None]) -> Path:
+    ezc3d = pytest.importorskip("ezc3d")
+    c = ezc3d.c3d(str(shared_file(src)))
+    edit(c)
+    c.write(str(out))
+    return out
+
+
+def _relabel(change: Callable[[str], str]) -> Callable[[Any], None]:
+    def edit(c: Any) -> None:
+        labels = c["parameters"]["POINT"]["LABELS"]["value"]
+        c["parameters"]["POINT"]["LABELS"]["value"] = [change(lab) for lab in labels]
+    return edit
+
+
+# ------------------------------------------------------------------------- MP files
+def test_mp_decimal_comma_is_refused_not_cut(tmp_path: Path) -> None:
+    # before: '$LLegLength = 1040,5' was read as 1040 without a word
+    text = shared_file(MP).read_text()
+    assert "$LLegLength = 1040 " in text
+    bad = tmp_path / "comma.mp"
+    bad.write_text(text.replace("$LLegLength = 1040 ", "$LLegLength = 1040,5 "))
+    with pytest.raises(InvalidFileError, match=r"comma\.mp: line 3: \$LLegLength = '1040,5'"
+                       r" is not a number \(a decimal comma\? write 1040\.5\)"):
+        read_mp(bad)
+    r = _cli("angles", shared_file("c3d.org/sample09/PlugInC3D.c3d"), "--model", "plugingait",
+             "--mp", bad, "-o", tmp_path / "a.csv")
+    assert r.returncode == 1, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("gaitangles: error: ") and "comma.mp" in last and "1040.5" in last
+    assert "Traceback" not in r.stderr and not (tmp_path / "a.csv").exists()
+
+
+def test_mp_with_a_bom_keeps_its_first_parameter(tmp_path: Path) -> None:
+    # before: the BOM hid the first line's parameter (here LLegLength): it came from
+    # another source or was missing
+    lines = [ln for ln in shared_file(MP).read_text().splitlines()
+             if not ln.startswith(("$Bodymass", "$Height"))]
+    assert lines[0].startswith("$LLegLength")
+    bom = tmp_path / "bom.mp"
+    bom.write_bytes(b"\xef\xbb\xbf" + ("\r\n".join(lines) + "\r\n").encode())
+    plain = read_mp(shared_file(MP))
+    got = read_mp(bom)
+    assert got["LLegLength"] == 1040.0
+    assert got == {k: v for k, v in plain.items() if k not in ("Bodymass", "Height")}
+
+
+def test_mp_duplicate_key_with_two_values_is_refused(tmp_path: Path) -> None:
+    # before: the later line won silently
+    dup = tmp_path / "dup.mp"
+    dup.write_text(shared_file(MP).read_text() + "$LLegLength = 900\n")
+    with pytest.raises(InvalidFileError, match=r"dup\.mp: \$LLegLength is given twice, 1040 "
+                       r"on line 3 and 900 on line 22"):
+        read_mp(dup)
+    same = tmp_path / "same.mp"  # the same value twice is harmless
+    same.write_text(shared_file(MP).read_text() + "$LLegLength = 1040\n")
+    assert read_mp(same) == read_mp(shared_file(MP))
+
+
+def test_mp_angles_still_converted_to_radians() -> None:
+    got = read_mp(shared_file(MP))
+    assert got["LTibialTorsion"] == pytest.approx(math.radians(-19), abs=1e-15)
+    assert got["RLegLength"] == 1040.0
+
+
+# ------------------------------------------------------------------------- VSK files
+def test_vsk_decimal_comma_is_refused_not_skipped(tmp_path: Path) -> None:
+    # before: VALUE="877,5" was skipped and the static's PROCESSING 877 used silently
+    text = shared_file(VSK).read_text()
+    assert 'NAME="LeftLegLength" VALUE="877"' in text
+    bad = tmp_path / "comma.vsk"
+    bad.write_text(text.replace('NAME="LeftLegLength" VALUE="877"',
+                                'NAME="LeftLegLength" VALUE="877,5"'))
+    with pytest.raises(InvalidFileError, match=r"comma\.vsk: parameter LeftLegLength has "
+                       r"VALUE='877,5', not a number \(a decimal comma\? write 877\.5\)"):
+        read_vsk(bad)
+
+
+def test_vsk_with_bom_and_crlf_reads_as_the_original(tmp_path: Path) -> None:
+    raw = shared_file(VSK).read_bytes()
+    v = tmp_path / "bomcrlf.vsk"
+    v.write_bytes(b"\xef\xbb\xbf" + raw.replace(b"\r\n", b"\n").replace(b"\n", b"\r\n"))
+    assert read_vsk(v) == read_vsk(shared_file(VSK))
+
+
+def test_vsk_twice_the_same_parameter_with_two_values_is_refused(tmp_path: Path) -> None:
+    text = shared_file(VSK).read_text()
+    extra = '<StaticParameter NAME="LeftLegLength" VALUE="900"/>\n\t</Parameters>'
+    dup = tmp_path / "dup.vsk"
+    dup.write_text(text.replace("</Parameters>", extra, 1))
+    with pytest.raises(InvalidFileError, match=r"dup\.vsk: parameter LeftLegLength is given "
+                       r"twice, as 877 and 900"):
+        read_vsk(dup)
+
+
+# ------------------------------------------------------------------------- marker labels
+def test_lower_case_labels_give_the_same_angles_with_a_warning(tmp_path: Path) -> None:
+    # before: 'the trial holds only virtual markers (none of the model's physical markers
+    # LASI, RASI...)' for a dynamic labelled lasi, rasi...; and calibrate: 'marker LASI is
+    # missing'
+    lower = _relabel(str.lower)
+    static = _rewrite(STATIC, tmp_path / "static.c3d", lambda c: None)
+    motion = _rewrite(MOTION, tmp_path / "motion.c3d", lambda c: None)
+    lstatic = _rewrite(STATIC, tmp_path / "lstatic.c3d", lower)
+    lmotion = _rewrite(MOTION, tmp_path / "lmotion.c3d", lower)
+    base = _cli("angles", motion, "--model", "plugingait", "--static", static, *FOOT_FLAT,
+                "-o", tmp_path / "base.csv")
+    assert base.returncode == 0, base.stderr
+    r = _cli("angles", lmotion, "--model", "plugingait", "--static", lstatic, *FOOT_FLAT,
+             "-o", tmp_path / "lower.csv")
+    assert r.returncode == 0, r.stderr
+    assert "lmotion.c3d: marker labels in another case read as the model's: lasi as LASI" \
+        in r.stderr
+    assert "lstatic.c3d: marker labels in another case" in r.stderr
+    assert (tmp_path / "lower.csv").read_bytes() == (tmp_path / "base.csv").read_bytes()
+    c0 = _cli("calibrate", static, "-o", tmp_path / "s.json", *FOOT_FLAT)
+    c1 = _cli("calibrate", lstatic, "-o", tmp_path / "l.json", *FOOT_FLAT)
+    assert c0.returncode == 0 and c1.returncode == 0, c1.stderr
+    p0 = json.loads((tmp_path / "s.json").read_text())["parameters"]
+    p1 = json.loads((tmp_path / "l.json").read_text())["parameters"]
+    assert p0 == p1 and np.isfinite(p1["LStaticPlantFlex"])
+
+
+def test_prefix_and_trailing_spaces_do_not_change_the_angles(tmp_path: Path) -> None:
+    # already correct: a static with 'Subj:' labels against a dynamic without, and labels
+    # padded with spaces, give the undamaged run's angles bit for bit
+    static = _rewrite(STATIC, tmp_path / "static.c3d", lambda c: None)
+    motion = _rewrite(MOTION, tmp_path / "motion.c3d", lambda c: None)
+    pstatic = _rewrite(STATIC, tmp_path / "pstatic.c3d", _relabel(lambda s: "Subj:" + s))
+    tmotion = _rewrite(MOTION, tmp_path / "tmotion.c3d", _relabel(lambda s: s + "  "))
+    base = _cli("angles", motion, "--model", "plugingait", "--static", static, *FOOT_FLAT,
+                "-o", tmp_path / "base.csv")
+    r = _cli("angles", tmotion, "--model", "plugingait", "--static", pstatic, *FOOT_FLAT,
+             "-o", tmp_path / "x.csv")
+    assert base.returncode == 0 and r.returncode == 0, r.stderr
+    assert (tmp_path / "x.csv").read_bytes() == (tmp_path / "base.csv").read_bytes()
