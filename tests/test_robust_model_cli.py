@@ -175,3 +175,85 @@ def test_prefix_and_trailing_spaces_do_not_change_the_angles(tmp_path: Path) -> 
              "-o", tmp_path / "x.csv")
     assert base.returncode == 0 and r.returncode == 0, r.stderr
     assert (tmp_path / "x.csv").read_bytes() == (tmp_path / "base.csv").read_bytes()
+
+
+# ------------------------------------------------------------------------- events
+def _contexts(change: Callable[[str], str]) -> Callable[[Any], None]:
+    def edit(c: Any) -> None:
+        ev = c["parameters"]["EVENT"]["CONTEXTS"]
+        ev["value"] = [change(x) for x in ev["value"]]
+    return edit
+
+
+def test_general_context_foot_events_are_named_not_dropped_silently(tmp_path: Path) -> None:
+    # before: 'events' printed the header only, exit 0, no word on stderr
+    gen = _rewrite(MOTION, tmp_path / "general.c3d", _contexts(lambda x: "General"))
+    r = _cli("events", gen)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "side,event,frame,time"
+    assert ("general.c3d: 12 Foot Off/Foot Strike event(s) with context 'General' name no "
+            "foot and are left out; set their context to Left or Right") in r.stderr
+    assert "pass --detect" in r.stderr
+
+
+def test_lower_case_contexts_give_the_stored_events(tmp_path: Path) -> None:
+    # already correct: 'left'/'right' read as Left/Right
+    same = _rewrite(MOTION, tmp_path / "same.c3d", lambda c: None)
+    low = _rewrite(MOTION, tmp_path / "low.c3d", _contexts(str.lower))
+    a, b = _cli("events", same), _cli("events", low)
+    assert a.returncode == b.returncode == 0
+    assert a.stdout == b.stdout and len(a.stdout.splitlines()) == 13
+    assert "warning" not in b.stderr
+
+
+def test_no_event_group_says_so_and_names_detect(tmp_path: Path) -> None:
+    def drop(c: Any) -> None:
+        del c["parameters"]["EVENT"]
+    noev = _rewrite(MOTION, tmp_path / "noev.c3d", drop)
+    r = _cli("events", noev)
+    assert r.returncode == 0
+    assert r.stdout.strip() == "side,event,frame,time"
+    assert "noev.c3d: no events stored; pass --detect to find them from the markers" \
+        in r.stderr
+    d = _cli("events", noev, "--detect")  # the markers are all there
+    assert d.returncode == 0 and len(d.stdout.splitlines()) > 4, d.stderr
+
+
+def _rotate(rot: np.ndarray) -> Callable[[Any], None]:
+    def edit(c: Any) -> None:
+        p = c["data"]["points"]
+        p[:3] = np.einsum("ij,jkl->ikl", rot, p[:3])
+    return edit
+
+
+def _treadmill(c: Any) -> None:
+    labels = c["parameters"]["POINT"]["LABELS"]["value"]
+    p = c["data"]["points"]
+    pelvis = (p[:3, labels.index("LASI")] + p[:3, labels.index("RASI")]) / 2
+    drift = pelvis[:2] - pelvis[:2, :1]
+    p[:2] -= drift[:, None, :]
+
+
+@pytest.mark.parametrize("name,edit", [
+    ("negx", _rotate(np.diag([-1.0, -1.0, 1.0]))),
+    ("alongy", _rotate(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))),
+    ("treadmill", _treadmill),
+])
+def test_detect_does_not_depend_on_direction_or_progression(
+    tmp_path: Path, name: str, edit: Callable[[Any], None]
+) -> None:
+    # already correct: walking in -X, along Y, or on the spot (the pelvis held still)
+    # gives the events of the original walk
+    same = _rewrite(MOTION, tmp_path / "same.c3d", lambda c: None)
+    moved = _rewrite(MOTION, tmp_path / f"{name}.c3d", edit)
+    a, b = _cli("events", same, "--detect"), _cli("events", moved, "--detect")
+    assert a.returncode == b.returncode == 0, b.stderr
+    assert len(a.stdout.splitlines()) == 12
+    assert b.stdout == a.stdout
+
+
+def test_detect_on_a_static_warns_and_lists_nothing() -> None:
+    r = _cli("events", shared_file(STATIC), "--detect")
+    assert r.returncode == 0
+    assert r.stdout.strip() == "side,event,frame,time"
+    assert "no gait events detected: the subject does not walk" in r.stderr

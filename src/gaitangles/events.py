@@ -112,6 +112,24 @@ def _warn_repeated(events: Iterable[Event], kept: Sequence[Event], where: object
         "each is used once"), stacklevel=3)
 
 
+def _warn_sideless(events: Iterable[Event], where: object) -> None:
+    """A warning for foot strikes / foot offs whose context names no side (``General``):
+    they are left out, and before this nothing said so (``events`` printed a header only)."""
+    lost = [e for e in events if e.label in EVENT_LABELS and e.side is None]
+    if not lost:
+        return
+    import warnings
+
+    from .errors import CycleWarning
+
+    contexts = sorted({e.context for e in lost})
+    warnings.warn(CycleWarning(
+        f"{where}: {len(lost)} {'/'.join(sorted({e.label for e in lost}))} event(s) with "
+        f"context {', '.join(repr(c) for c in contexts)} name no foot and are left out; "
+        "set their context to Left or Right in Nexus, or detect the events from the "
+        "markers (events --detect)"), stacklevel=3)
+
+
 def trial_events(trial: Trial, *, inside: bool = True) -> tuple[Event, ...]:
     """Foot strikes and foot offs stored in the trial.
 
@@ -130,6 +148,7 @@ def trial_events(trial: Trial, *, inside: bool = True) -> tuple[Event, ...]:
     """
     evs = foot_events(trial.events)
     _warn_repeated(trial.events, evs, trial.source or trial.name)
+    _warn_sideless(trial.events, trial.source or trial.name)
     if inside:
         evs = tuple(e for e in evs if _inside(trial, e))
     return evs

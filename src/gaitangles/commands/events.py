@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..events import detect_events, events_table, trial_events
+from ..events import detect_events, events_table, foot_events, trial_events
 from ..io import read_trial
 from ..io.writers import write_table
 from ._shared import add_input, check_files, check_output_suffix, resolve_input, subject_kwargs
@@ -40,5 +40,18 @@ def run(args: argparse.Namespace) -> int:
         events = detect_events(trial)
     else:
         events = trial_events(trial, inside=not args.all_events)
+        if not events:
+            import warnings
+
+            from ..errors import CycleWarning
+
+            outside = 0 if args.all_events else len(foot_events(trial.events))
+            what = (f"no foot strike or foot off within the exported frames ({outside} "
+                    "outside them: --all lists them)" if outside else
+                    "no foot strike or foot off of the left or right foot stored"
+                    if trial.events else "no events stored")
+            warnings.warn(CycleWarning(
+                f"{path}: {what}; pass --detect to find them from the markers"),
+                stacklevel=2)
     write_table(events_table(events), args.output)
     return 0
