@@ -134,6 +134,75 @@ def test_vsk_twice_the_same_parameter_with_two_values_is_refused(tmp_path: Path)
         read_vsk(dup)
 
 
+# ------------------------------------------------------------------------- subject files
+def _calibrated(tmp_path: Path) -> dict[str, Any]:
+    r = _cli("calibrate", shared_file(STATIC), "-o", tmp_path / "subject.json", *FOOT_FLAT)
+    assert r.returncode == 0, r.stderr
+    doc: dict[str, Any] = json.loads((tmp_path / "subject.json").read_text())
+    assert doc["parameters"]["LKneeWidth"] == 102.0
+    return doc
+
+
+def test_subject_file_with_a_misspelt_name_is_refused(tmp_path: Path) -> None:
+    # before: 'LKneeWidht' was ignored and LKneeWidth taken from the trial's PROCESSING
+    doc = _calibrated(tmp_path)
+    doc["parameters"]["LKneeWidht"] = doc["parameters"].pop("LKneeWidth") + 8
+    bad = tmp_path / "typo.json"
+    bad.write_text(json.dumps(doc))
+    r = _cli("angles", shared_file(MOTION), "--model", "plugingait", "--subject-file", bad,
+             *FOOT_FLAT, "-o", tmp_path / "a.csv")
+    assert r.returncode == 1
+    assert r.stderr.strip().splitlines()[-1] == (
+        f"gaitangles: error: {bad}: 'LKneeWidht' is not a Plug-in Gait subject parameter; "
+        "did you mean 'LKneeWidth'? Correct the name (an unknown name is not used)")
+    assert not (tmp_path / "a.csv").exists()
+
+
+def test_subject_file_unknown_names_far_from_any_parameter_are_ignored(tmp_path: Path) -> None:
+    # already correct: extra notes ('FooBar') do not change the angles
+    doc = _calibrated(tmp_path)
+    base = _cli("angles", shared_file(MOTION), "--model", "plugingait", "--subject-file",
+                tmp_path / "subject.json", *FOOT_FLAT, "-o", tmp_path / "base.csv")
+    doc["parameters"]["FooBar"] = 3
+    (tmp_path / "extra.json").write_text(json.dumps(doc))
+    r = _cli("angles", shared_file(MOTION), "--model", "plugingait", "--subject-file",
+             tmp_path / "extra.json", *FOOT_FLAT, "-o", tmp_path / "x.csv")
+    assert base.returncode == r.returncode == 0, r.stderr
+    assert (tmp_path / "x.csv").read_bytes() == (tmp_path / "base.csv").read_bytes()
+
+
+def test_subject_file_two_spellings_with_two_values_are_refused(tmp_path: Path) -> None:
+    # before: {"LKneeWidth": 102, "LeftKneeWidth": 110} used 110 without a word
+    conf = tmp_path / "conf.json"
+    conf.write_text(json.dumps({"LKneeWidth": 102, "LeftKneeWidth": 110}))
+    from gaitangles.subject import read_subject_file
+
+    with pytest.raises(InvalidFileError, match=r"conf\.json: LKneeWidth is given twice, "
+                       r"'LKneeWidth': 102 and 'LeftKneeWidth': 110; keep one of them"):
+        read_subject_file(conf)
+    (tmp_path / "ok.json").write_text(json.dumps({"LKneeWidth": 102, "LeftKneeWidth": 102}))
+    assert read_subject_file(tmp_path / "ok.json") == {"LKneeWidth": 102.0}
+
+
+@pytest.mark.parametrize("value,needle", [
+    (-102, "LKneeWidth = -102 (from "),
+    (0.102, "it looks like m: 0.102 m is 102 mm"),
+    ("102,0", "'LKneeWidth' is \"102,0\", not a number"),
+])
+def test_subject_file_bad_values_are_one_line(tmp_path: Path, value: object, needle: str
+                                              ) -> None:
+    # already correct: negative, metres, a decimal comma
+    doc = _calibrated(tmp_path)
+    doc["parameters"]["LKneeWidth"] = value
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    r = _cli("angles", shared_file(MOTION), "--model", "plugingait", "--subject-file",
+             tmp_path / "bad.json", *FOOT_FLAT, "-o", tmp_path / "a.csv")
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("gaitangles: error: ") and needle in last, last
+    assert "bad.json" in last
+
+
 # ------------------------------------------------------------------------- marker labels
 def test_lower_case_labels_give_the_same_angles_with_a_warning(tmp_path: Path) -> None:
     # before: 'the trial holds only virtual markers (none of the model's physical markers

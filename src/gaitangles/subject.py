@@ -327,6 +327,7 @@ def read_subject_file(path: str | os.PathLike[str]) -> dict[str, float]:
     if nested:
         data = data["parameters"]
     out: dict[str, float] = {}
+    names: dict[str, str] = {}
     for k, v in data.items():
         if not nested and str(k).strip().lower() in _SUBJECT_FILE_NOTES:
             continue  # "units", "source": notes beside the values of a flat file
@@ -344,8 +345,33 @@ def read_subject_file(path: str | os.PathLike[str]) -> dict[str, float]:
             ) from None
         if not math.isfinite(value):
             raise InvalidFileError(f"{p}: {k!r} is {v!r}; give a finite number")
-        out[canonical_name(str(k))] = value
+        key = canonical_name(str(k))
+        if key not in KNOWN_PARAMETERS:
+            _check_typo(p, str(k), key)
+        if key in out and out[key] != value:
+            # before: "LKneeWidth": 102 and "LeftKneeWidth": 110, the later won silently
+            raise InvalidFileError(
+                f"{p}: {key} is given twice, {names[key]!r}: {out[key]:g} and {k!r}: "
+                f"{value:g}; keep one of them"
+            )
+        out[key] = value
+        names[key] = str(k)
     return out
+
+
+def _check_typo(p: Path, name: str, key: str) -> None:
+    """Refuse a subject file's name that is a misspelt parameter (``LKneeWidht``): before,
+    it was ignored and the real parameter taken from another source without a word."""
+    import difflib
+
+    known = sorted(KNOWN_PARAMETERS | {_vsk_name(k) for k in KNOWN_PARAMETERS})
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.85) or \
+        difflib.get_close_matches(name, known, n=1, cutoff=0.85)
+    if close:
+        raise InvalidFileError(
+            f"{p}: {name!r} is not a Plug-in Gait subject parameter; did you mean "
+            f"'{close[0]}'? Correct the name (an unknown name is not used)"
+        )
 
 
 #: Keys of a flat subject file that are notes, not values.
