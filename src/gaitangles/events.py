@@ -127,7 +127,7 @@ def _warn_sideless(events: Iterable[Event], where: object) -> None:
         f"{where}: {len(lost)} {'/'.join(sorted({e.label for e in lost}))} event(s) with "
         f"context {', '.join(repr(c) for c in contexts)} name no foot and are left out; "
         "set their context to Left or Right in Nexus, or detect the events from the "
-        "markers (events --detect)"), stacklevel=3)
+        "markers instead"), stacklevel=3)
 
 
 def trial_events(trial: Trial, *, inside: bool = True) -> tuple[Event, ...]:
