@@ -246,6 +246,59 @@ def test_prefix_and_trailing_spaces_do_not_change_the_angles(tmp_path: Path) -> 
     assert (tmp_path / "x.csv").read_bytes() == (tmp_path / "base.csv").read_bytes()
 
 
+# ------------------------------------------------------------------------- statics
+def _blank(*names: str) -> Callable[[Any], None]:
+    def edit(c: Any) -> None:
+        labels = c["parameters"]["POINT"]["LABELS"]["value"]
+        for n in names:
+            c["data"]["points"][:3, labels.index(n), :] = np.nan
+    return edit
+
+
+@pytest.mark.parametrize("blank,needle", [
+    (("LKAX", "LKD1", "LKD2"), "LKAX, LKD1, LKD2 hold no sample in any frame; the L knee "
+     "alignment device calibration (thigh and shank rotation) needs LASI, RASI, LTHI, LKAX, "
+     "LKD1, LKD2, LANK, LTIB: calibrate on a static where they are seen"),
+    (("RKD1",), "RKD1 holds no sample in any frame; the R knee alignment device"),
+])
+def test_kad_static_with_a_kad_marker_never_seen_names_it(
+    tmp_path: Path, blank: tuple[str, ...], needle: str
+) -> None:
+    # before: 'no frame has the markers needed for the L thigh rotation', naming none
+    static = _rewrite("openma-data/plugingait/PiGKad_Calibration.c3d", tmp_path / "kad.c3d",
+                      _blank(*blank))
+    r = _cli("calibrate", static)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"gaitangles: error: {static.name}: {needle}"), last
+
+
+def test_kad_static_intact_calibrates() -> None:
+    # already correct, the undamaged oracle of the case above
+    r = _cli("calibrate", shared_file("openma-data/plugingait/PiGKad_Calibration.c3d"))
+    assert r.returncode == 0, r.stderr
+    p = json.loads(r.stdout)["parameters"]
+    assert abs(p["LThighRotation"]) > 0 and np.isfinite(p["RShankRotation"])
+
+
+def test_static_with_an_asis_never_seen_names_it(tmp_path: Path) -> None:
+    # before: numpy's 'Mean of empty slice' warning, then an error about the L leg only
+    static = _rewrite(STATIC, tmp_path / "noasi.c3d", _blank("LASI"))
+    r = _cli("calibrate", static)
+    assert r.returncode == 1
+    assert "Mean of empty slice" not in r.stderr
+    assert r.stderr.strip().splitlines()[-1] == (
+        "gaitangles: error: noasi.c3d: marker 'LASI' is labelled but holds no sample in any "
+        "frame; the static calibration needs it for the inter-ASIS distance and the pelvis")
+
+
+def test_static_that_is_a_walk_is_warned_about(tmp_path: Path) -> None:
+    # already correct
+    r = _cli("calibrate", shared_file(MOTION), *FOOT_FLAT)
+    assert r.returncode == 0
+    assert "the static trial moves" in r.stderr and "is it a walking trial?" in r.stderr
+
+
 # ------------------------------------------------------------------------- events
 def _contexts(change: Callable[[str], str]) -> Callable[[Any], None]:
     def edit(c: Any) -> None:

@@ -117,6 +117,18 @@ def _kad(
                                     if f"{s}KNE" not in m}}, base)
     md = subj["MarkerDiameter"]
     for side in sides:
+        # before: 'no frame has the markers needed for the L thigh rotation', naming none
+        needs = ("LASI", "RASI", *(f"{side}{k}" for k in ("THI", "KAX", "KD1", "KD2", "ANK",
+                                                           "TIB", "MED") if f"{side}{k}" in m))
+        empty = [k for k in needs
+                 if k in m and not np.isfinite(np.asarray(m[k])).all(axis=1).any()]
+        if empty:
+            raise MissingMarkerError(
+                f"{static.name}: {', '.join(empty)} hold{'s' if len(empty) == 1 else ''} no "
+                f"sample in any frame; the {side} knee alignment device calibration (thigh "
+                f"and shank rotation) needs {', '.join(needs)}: calibrate on a static where "
+                "they are seen"
+            )
         sign = 1.0 if side == "L" else -1.0
         hjc = f[f"{side}HJC"]
         kax = np.asarray(m[f"{side}KAX"], dtype=np.float64)
@@ -259,10 +271,13 @@ def calibrate(static: Trial, subject: Mapping[str, float]) -> dict[str, float]:
     m = dict(static.markers)
     out = {k: float(v) for k, v in subject.items()}
     for k in ("LASI", "RASI"):
-        if k not in m:
+        # a label without a sample in any frame is missing too (before: numpy's "Mean of
+        # empty slice" and an error about the L leg only)
+        if k not in m or not np.isfinite(np.asarray(m[k])).all(axis=1).any():
             raise MissingMarkerError(
-                f"{static.name}: marker '{k}' is missing; the static calibration needs it "
-                "for the inter-ASIS distance and the pelvis"
+                f"{static.name}: marker '{k}' is "
+                f"{'missing' if k not in m else 'labelled but holds no sample in any frame'}; "
+                "the static calibration needs it for the inter-ASIS distance and the pelvis"
             )
     if not out.get("InterAsisDistance", 0.0) > 0.0:
         lasi, rasi = np.asarray(m["LASI"]), np.asarray(m["RASI"])
