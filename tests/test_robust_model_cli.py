@@ -379,3 +379,35 @@ def test_detect_on_a_static_warns_and_lists_nothing() -> None:
     assert r.returncode == 0
     assert r.stdout.strip() == "side,event,frame,time"
     assert "no gait events detected: the subject does not walk" in r.stderr
+
+
+def test_subject_file_with_a_bom_is_read(tmp_path: Path) -> None:
+    # before: 'Unexpected UTF-8 BOM', exit 1 (Notepad's "UTF-8" writes one)
+    from gaitangles.subject import read_subject_file
+
+    f = tmp_path / "bom.json"
+    f.write_bytes(b"\xef\xbb\xbf" + json.dumps({"LeftLegLength": 920}).encode())
+    assert read_subject_file(f) == {"LLegLength": 920.0}
+
+
+@pytest.mark.parametrize("src,needle", [
+    (VSK, "it is XML: give a VSK with --vsk VSK"),
+    (MP, "it holds '$Name = value' lines: give an MP file with --mp MP"),
+])
+def test_vsk_or_mp_given_as_subject_file_names_the_right_option(
+    tmp_path: Path, src: str, needle: str
+) -> None:
+    r = _cli("angles", shared_file(MOTION), "--model", "plugingait", "--subject-file",
+             shared_file(src), "-o", tmp_path / "a.csv")
+    assert r.returncode == 1
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"gaitangles: error: {shared_file(src)}: not a readable subject "
+                           "JSON file") and last.endswith(needle), last
+
+
+def test_subject_option_decimal_comma_names_the_fix() -> None:
+    r = _cli("angles", shared_file(MOTION), "--model", "plugingait", "--subject",
+             "LeftLegLength=920,5")
+    assert r.returncode == 2
+    assert r.stderr.strip().endswith("the value '920,5' is not a number (a decimal comma? "
+                                     "write 920.5)")

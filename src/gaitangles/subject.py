@@ -194,6 +194,7 @@ def parse_assignments(items: Iterable[str]) -> dict[str, float]:
         except ValueError:
             raise SubjectUsageError(
                 f"subject value {item!r}: the value {value!r} is not a number"
+                f"{_comma_hint(value)}"
             ) from None
         key = canonical_name(name)
         if key not in KNOWN_PARAMETERS:
@@ -317,10 +318,13 @@ def read_subject_file(path: str | os.PathLike[str]) -> dict[str, float]:
     Either a flat object of numbers or ``{"parameters": {...}}``; angles in radians.
     """
     p = Path(path)
+    text = ""
     try:
-        data = json.loads(p.read_text())
+        text = p.read_text(encoding="utf-8-sig")
+        data = json.loads(text)
     except (OSError, ValueError) as exc:
-        raise InvalidFileError(f"{p}: not a readable subject JSON file: {exc}") from None
+        kind = _other_kind(text) if isinstance(exc, ValueError) else ""
+        raise InvalidFileError(f"{p}: not a readable subject JSON file: {exc}{kind}") from None
     if not isinstance(data, dict):
         raise InvalidFileError(f"{p}: expected a JSON object of parameter: number")
     nested = isinstance(data.get("parameters"), dict)
@@ -357,6 +361,16 @@ def read_subject_file(path: str | os.PathLike[str]) -> dict[str, float]:
         out[key] = value
         names[key] = str(k)
     return out
+
+
+def _other_kind(text: str) -> str:
+    """The fix when a subject file is a VSK or an MP file given in the wrong place."""
+    head = text.lstrip()[:200]
+    if head.startswith("<"):
+        return "; it is XML: give a VSK with vsk=VSK"
+    if head.startswith("$"):
+        return "; it holds '$Name = value' lines: give an MP file with mp=MP"
+    return ""
 
 
 def _check_typo(p: Path, name: str, key: str) -> None:
