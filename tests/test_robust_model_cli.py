@@ -411,3 +411,22 @@ def test_subject_option_decimal_comma_names_the_fix() -> None:
     assert r.returncode == 2
     assert r.stderr.strip().endswith("the value '920,5' is not a number (a decimal comma? "
                                      "write 920.5)")
+
+
+def test_vsk_cut_and_in_metres_are_one_line(tmp_path: Path) -> None:
+    # already correct
+    text = shared_file(VSK).read_text()
+    cut = tmp_path / "cut.vsk"
+    cut.write_text(text[:3000])
+    metres = tmp_path / "m.vsk"
+    metres.write_text(text.replace('NAME="LeftLegLength" VALUE="877"',
+                                   'NAME="LeftLegLength" VALUE="0.877"'))
+    static = shared_file("pyCGM/Test_Files/Static_trial.c3d")
+    motion = shared_file("pyCGM/Test_Files/Movement_trial.c3d")
+    for vsk, needle in ((cut, "cut.vsk: not a readable VSK (XML) file"),
+                        (metres, "it looks like m: 0.877 m is 877 mm")):
+        r = _cli("angles", motion, "--model", "plugingait", "--static", static, "--vsk", vsk,
+                 "-o", tmp_path / "a.csv")
+        assert r.returncode == 1 and "Traceback" not in r.stderr
+        assert needle in r.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "a.csv").exists()
