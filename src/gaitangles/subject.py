@@ -194,6 +194,7 @@ def parse_assignments(items: Iterable[str]) -> dict[str, float]:
         except ValueError:
             raise SubjectUsageError(
                 f"subject value {item!r}: the value {value!r} is not a number"
+                f"{_comma_hint(value)}"
             ) from None
         key = canonical_name(name)
         if key not in KNOWN_PARAMETERS:
@@ -234,16 +235,38 @@ def read_vsk(path: str | os.PathLike[str]) -> dict[str, float]:
         name, value = el.get("NAME"), el.get("VALUE")
         if not name or value is None:
             continue
+        if not value.strip():
+            continue  # VALUE="": unset, as without a VALUE
+        key = canonical_name(name)
         try:
-            out[canonical_name(name)] = float(value)
+            v = float(value)
         except ValueError:
-            continue
+            if key not in KNOWN_PARAMETERS:
+                continue  # a text value of a parameter the model does not use
+            raise InvalidFileError(
+                f"{p}: parameter {name} has VALUE={value!r}, not a number"
+                f"{_comma_hint(value)}; correct it in the VSK (or remove its VALUE to leave "
+                "it unset)"
+            ) from None
+        if key in out and out[key] != v and key in KNOWN_PARAMETERS:
+            raise InvalidFileError(
+                f"{p}: parameter {name} is given twice, as {out[key]:g} and {v:g}; keep "
+                "one of them in the VSK"
+            )
+        out[key] = v
     if not out:
         raise InvalidFileError(f"{p}: no subject parameters (<StaticParameter NAME VALUE>)")
     return out
 
 
-_MP_LINE = re.compile(r"^\s*\$?([A-Za-z][\w ]*?)\s*=\s*([-+0-9.eE]+)")
+_MP_LINE = re.compile(r"^\s*\$?([A-Za-z][\w ]*?)\s*=\s*([-+0-9.eE]\S*)")
+
+
+def _comma_hint(value: str) -> str:
+    """The fix for a decimal comma (``1040,5``), else nothing."""
+    if re.fullmatch(r"\s*[-+]?[0-9]*,[0-9]+\s*", value):
+        return f" (a decimal comma? write {value.strip().replace(',', '.')})"
+    return ""
 
 
 def read_mp(path: str | os.PathLike[str]) -> dict[str, float]:
@@ -254,19 +277,35 @@ def read_mp(path: str | os.PathLike[str]) -> dict[str, float]:
     """
     p = Path(path)
     try:
-        text = p.read_text(errors="replace")
+        # utf-8-sig: a BOM (Notepad's "UTF-8") must not hide the first parameter
+        text = p.read_text(encoding="utf-8-sig", errors="replace")
     except OSError as exc:
         raise InvalidFileError(f"{p}: cannot read the MP file: {exc}") from None
     out: dict[str, float] = {}
-    for line in text.splitlines():
+    seen: dict[str, tuple[int, float]] = {}
+    for lineno, line in enumerate(text.splitlines(), 1):
         m = _MP_LINE.match(line)
         if not m:
             continue
         name = canonical_name(m.group(1))
+        raw = m.group(2)
         try:
-            v = float(m.group(2))
+            v = float(raw)
         except ValueError:
-            continue
+            if name not in KNOWN_PARAMETERS:
+                continue
+            # before: the number was cut at the first other character ("1040,5" read as
+            # 1040, "92cm" as 92), a wrong value used without a word
+            raise InvalidFileError(
+                f"{p}: line {lineno}: ${m.group(1)} = {raw!r} is not a number"
+                f"{_comma_hint(raw)}; correct the value in the MP file"
+            ) from None
+        if name in seen and seen[name][1] != v and name in KNOWN_PARAMETERS:
+            raise InvalidFileError(
+                f"{p}: ${m.group(1)} is given twice, {seen[name][1]:g} on line {seen[name][0]} "
+                f"and {v:g} on line {lineno}; keep one of them in the MP file"
+            )
+        seen[name] = (lineno, v)
         out[name] = math.radians(v) if name in ANGLE_PARAMETERS else v
     if not out:
         raise InvalidFileError(f"{p}: no '$Name = value' lines: not an MP file")
@@ -279,16 +318,20 @@ def read_subject_file(path: str | os.PathLike[str]) -> dict[str, float]:
     Either a flat object of numbers or ``{"parameters": {...}}``; angles in radians.
     """
     p = Path(path)
+    text = ""
     try:
-        data = json.loads(p.read_text())
+        text = p.read_text(encoding="utf-8-sig")
+        data = json.loads(text)
     except (OSError, ValueError) as exc:
-        raise InvalidFileError(f"{p}: not a readable subject JSON file: {exc}") from None
+        kind = _other_kind(text) if isinstance(exc, ValueError) else ""
+        raise InvalidFileError(f"{p}: not a readable subject JSON file: {exc}{kind}") from None
     if not isinstance(data, dict):
         raise InvalidFileError(f"{p}: expected a JSON object of parameter: number")
     nested = isinstance(data.get("parameters"), dict)
     if nested:
         data = data["parameters"]
     out: dict[str, float] = {}
+    names: dict[str, str] = {}
     for k, v in data.items():
         if not nested and str(k).strip().lower() in _SUBJECT_FILE_NOTES:
             continue  # "units", "source": notes beside the values of a flat file
@@ -306,8 +349,43 @@ def read_subject_file(path: str | os.PathLike[str]) -> dict[str, float]:
             ) from None
         if not math.isfinite(value):
             raise InvalidFileError(f"{p}: {k!r} is {v!r}; give a finite number")
-        out[canonical_name(str(k))] = value
+        key = canonical_name(str(k))
+        if key not in KNOWN_PARAMETERS:
+            _check_typo(p, str(k), key)
+        if key in out and out[key] != value:
+            # before: "LKneeWidth": 102 and "LeftKneeWidth": 110, the later won silently
+            raise InvalidFileError(
+                f"{p}: {key} is given twice, {names[key]!r}: {out[key]:g} and {k!r}: "
+                f"{value:g}; keep one of them"
+            )
+        out[key] = value
+        names[key] = str(k)
     return out
+
+
+def _other_kind(text: str) -> str:
+    """The fix when a subject file is a VSK or an MP file given in the wrong place."""
+    head = text.lstrip()[:200]
+    if head.startswith("<"):
+        return "; it is XML: give a VSK with vsk=VSK"
+    if head.startswith("$"):
+        return "; it holds '$Name = value' lines: give an MP file with mp=MP"
+    return ""
+
+
+def _check_typo(p: Path, name: str, key: str) -> None:
+    """Refuse a subject file's name that is a misspelt parameter (``LKneeWidht``): before,
+    it was ignored and the real parameter taken from another source without a word."""
+    import difflib
+
+    known = sorted(KNOWN_PARAMETERS | {_vsk_name(k) for k in KNOWN_PARAMETERS})
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.85) or \
+        difflib.get_close_matches(name, known, n=1, cutoff=0.85)
+    if close:
+        raise InvalidFileError(
+            f"{p}: {name!r} is not a Plug-in Gait subject parameter; did you mean "
+            f"'{close[0]}'? Correct the name (an unknown name is not used)"
+        )
 
 
 #: Keys of a flat subject file that are notes, not values.
