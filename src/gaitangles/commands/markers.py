@@ -93,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
     trial = read_trial(args.input)
     if not any_physical_marker(trial):
         raise virtual_only_error(trial)
-    trial = preprocess(trial, args)[1]
+    raw = trial
+    filled, trial = preprocess(trial, args)
     static = read_trial(args.static) if args.static is not None else None
     subject = model_subject(args, dynamic=trial, static=static)
     vm = virtual_markers(trial.markers, subject)
@@ -101,8 +102,16 @@ def run(args: argparse.Namespace) -> int:
     if suffix == ".c3d" and args.input.suffix.lower() == ".c3d" and not args.only_virtual:
         from ..io.c3d_write import write_c3d_with_markers
 
+        # the markers the fill / filter changed go into the copy too: the computed
+        # markers come from them (before, the copy kept the raw gaps and noise)
+        changed = {k: v for k, v in trial.markers.items()
+                   if k in raw.markers and k not in vm
+                   and not np.array_equal(v, raw.markers[k], equal_nan=True)}
+        computed = {k: ~np.all(np.isfinite(raw.markers[k]), axis=1)
+                    & np.all(np.isfinite(filled.markers[k]), axis=1) for k in changed}
         write_c3d_with_markers(args.input, args.output, vm, prefix=args.prefix,
-                               overwrite=args.overwrite_outputs)
+                               overwrite=args.overwrite_outputs, replace=changed,
+                               computed=computed)
     elif suffix == ".c3d":
         write_markers_c3d(trial, markers, args.output)
     elif suffix == ".trc":

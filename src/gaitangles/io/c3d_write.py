@@ -243,6 +243,8 @@ def write_c3d_with_markers(
     prefix: str = "",
     overwrite: bool = False,
     description: str = "gaitangles virtual marker",
+    replace: Mapping[str, NDArray[np.float64]] | None = None,
+    computed: Mapping[str, NDArray[np.bool_]] | None = None,
 ) -> list[str]:
     """Write a copy of ``source`` with ``markers`` added as POINT markers.
 
@@ -258,6 +260,12 @@ def write_c3d_with_markers(
     prefix, overwrite, description
         As for :func:`write_c3d_with_outputs`: a marker of the same label already in the
         file is refused unless ``overwrite`` (then its samples are replaced).
+    replace : mapping of str to ndarray, shape (n_frames, 3), mm, optional
+        New samples of points already in the file (the markers a gap fill or a filter
+        changed), written as :func:`write_c3d_with_points` writes them, so that the copy
+        holds the markers the added ones were computed from.
+    computed : mapping of str to ndarray of bool, shape (n_frames,), optional
+        With ``replace``: the samples that were filled rather than measured (residual 0).
 
     Returns
     -------
@@ -265,7 +273,8 @@ def write_c3d_with_markers(
         The labels written, as stored (subject prefix included).
     """
     return _write_back(source, target, markers, prefix=prefix, overwrite=overwrite,
-                       description=description, angles=False)
+                       description=description, angles=False, replace=replace,
+                       computed=computed)
 
 
 def write_c3d_with_outputs(
@@ -323,12 +332,21 @@ def _write_back(
     overwrite: bool,
     description: str,
     angles: bool,
+    replace: Mapping[str, NDArray[np.float64]] | None = None,
+    computed: Mapping[str, NDArray[np.bool_]] | None = None,
 ) -> list[str]:
-    """The copy of ``source`` with ``outputs`` as points (angles or markers), written."""
+    """The copy of ``source`` with ``outputs`` as points (angles or markers), written.
+
+    ``replace`` (mm): new samples of points already in the file, written first.
+    """
     source, target = Path(source), Path(target)
     _check_request(source, target, prefix)
     layout = check_c3d_layout(source)
     raw = source.read_bytes()
+    if replace:
+        point0 = parameter_lookup(list(layout.records)).get("POINT")
+        to_mm = _units_to_mm(point0) if point0 is not None else 1.0
+        raw = _replace_samples(raw, layout, replace, computed, to_mm, source, target)[0]
     n_frames = _output_frames(outputs, layout, len(raw), source, target)
     records = list(layout.records)
     point, gid, label_chain, existing = _point_labels(records, layout, source)
@@ -609,7 +627,26 @@ def write_c3d_with_points(
     if target.exists() and target.resolve() == source.resolve():
         raise OutputExistsError(f"{target}: is the input file; write the copy to another name")
     layout = check_c3d_layout(source)
-    raw = source.read_bytes()
+    out, replaced = _replace_samples(source.read_bytes(), layout, points, computed,
+                                     units_to_mm, source, target)
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(out)
+    return replaced
+
+
+def _replace_samples(
+    raw: bytes,
+    layout: C3DLayout,
+    points: Mapping[str, NDArray[np.float64]],
+    computed: Mapping[str, NDArray[np.bool_]] | None,
+    units_to_mm: float,
+    source: Path,
+    target: Path,
+) -> tuple[bytes, list[str]]:
+    """``raw`` with the X, Y, Z words of ``points`` replaced (see write_c3d_with_points).
+
+    Returns the whole file's bytes and the labels replaced, as stored.
+    """
     word = 4 if layout.scale < 0 else 2
     point_bytes = 4 * word
     data_off = (layout.data_start_block - 1) * 512
@@ -659,6 +696,4 @@ def write_c3d_with_points(
         frames[:, cols] = new
     out = bytearray(raw)
     out[data_off : data_off + n_frames * layout.frame_bytes] = frames.tobytes()
-    with atomic_path(target) as tmp:
-        tmp.write_bytes(bytes(out))
-    return [stored[index[k]] for k in names]
+    return bytes(out), [stored[index[k]] for k in names]

@@ -1,0 +1,115 @@
+"""Robustness of the commands that write files others open (markers, fill).
+
+Each input is built in ``tmp_path`` from a real Nexus file of ../shared/data; the outputs
+are read back with ezc3d and with gaitangles and compared with the input.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+from conftest import shared_file
+
+import gaitangles as ga
+from gaitangles.io.c3d import check_c3d_layout
+
+SMALL = "gaitalytics/test_small.c3d"  # Nexus 2.10, float storage, 42 analog channels
+
+
+def _cli(*args: object) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "gaitangles", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def _with_gap(src: Path, dst: Path, label: str, frames: range) -> Path:
+    """Copy a float C3D with ``label`` invalid (residual -1, X=Y=Z=0) over ``frames``.
+
+    ``frames`` are 0-based indices into the data section; every other byte is kept.
+    """
+    import ezc3d
+
+    lay = check_c3d_layout(src)
+    assert lay.scale < 0, "a float-storage C3D is needed"
+    c = ezc3d.c3d(str(src))
+    labels = [s.strip().split(":")[-1] for s in c["parameters"]["POINT"]["LABELS"]["value"]]
+    k = labels.index(label)
+    data = bytearray(src.read_bytes())
+    start = (lay.data_start_block - 1) * 512
+    for f in frames:
+        o = start + f * lay.frame_bytes + k * 16
+        data[o : o + 16] = np.array([0, 0, 0, -1], "<f4").tobytes()
+    dst.write_bytes(bytes(data))
+    return dst
+
+
+def _read(path: Path) -> ga.Trial:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return ga.read_trial(path)
+
+
+def test_markers_c3d_copy_holds_the_filled_markers_it_computed_from(tmp_path: Path) -> None:
+    """`markers --fill-gaps -o OUT.c3d` writes the filled markers into the copy.
+
+    Before: the copy kept the input's gap in LKNE (10 frames missing) while the .csv of
+    the same run and the computed knee centre had values there, computed from samples
+    that were not in the file.
+    """
+    import ezc3d
+
+    src = _with_gap(shared_file(SMALL), tmp_path / "gap.c3d", "LKNE", range(100, 110))
+    r = _cli("markers", src, "-o", tmp_path / "v.c3d", "--fill-gaps", 20, "--prefix", "ga")
+    assert r.returncode == 0, r.stderr
+    r = _cli("markers", src, "-o", tmp_path / "v.csv", "--fill-gaps", 20)
+    assert r.returncode == 0, r.stderr
+    r = _cli("fill", src, "-o", tmp_path / "f.c3d", "--max-gap", 20)
+    assert r.returncode == 0, r.stderr
+    raw, copy = _read(src), _read(tmp_path / "v.c3d")
+    table, filled = _read(tmp_path / "v.csv"), _read(tmp_path / "f.c3d")
+    assert np.isnan(raw.markers["LKNE"][100:110]).all()
+    # the copy's LKNE is the fill's, bit for bit (same encoder, same storage)
+    np.testing.assert_array_equal(copy.markers["LKNE"], filled.markers["LKNE"])
+    assert np.isfinite(copy.markers["LKNE"]).all()
+    # and the CSV's (float64 to 9 digits) within 1 float32 ulp of the copy's storage
+    np.testing.assert_allclose(copy.markers["LKNE"], table.markers["LKNE"], rtol=1.2e-7)
+    # every other marker of the input is unchanged
+    for k, v in raw.markers.items():
+        if k != "LKNE":
+            np.testing.assert_array_equal(copy.markers[k], v, err_msg=k)
+    a, b = ezc3d.c3d(str(src)), ezc3d.c3d(str(tmp_path / "v.c3d"))
+    np.testing.assert_array_equal(a["data"]["analogs"], b["data"]["analogs"])
+    labels = [s.split(":")[-1] for s in a["parameters"]["POINT"]["LABELS"]["value"]]
+    k = labels.index("LKNE")
+    res_a = a["data"]["meta_points"]["residuals"][0, k]
+    res_b = b["data"]["meta_points"]["residuals"][0, k]
+    assert (res_b[100:110] == 0).all()  # filled: residual 0, as Nexus marks a fill
+    keep = np.r_[0:100, 110:res_a.size]
+    np.testing.assert_array_equal(res_b[keep], res_a[keep])  # measured: as stored
+
+
+def test_markers_c3d_copy_without_fill_keeps_the_gap(tmp_path: Path) -> None:
+    """Without --fill-gaps / --filter the copy's markers are the input's, gaps included."""
+    src = _with_gap(shared_file(SMALL), tmp_path / "gap.c3d", "LKNE", range(100, 110))
+    r = _cli("markers", src, "-o", tmp_path / "v.c3d", "--prefix", "ga")
+    assert r.returncode == 0, r.stderr
+    raw, copy = _read(src), _read(tmp_path / "v.c3d")
+    for k, v in raw.markers.items():
+        np.testing.assert_array_equal(copy.markers[k], v, err_msg=k)
+
+
+def test_markers_c3d_copy_holds_the_filtered_markers(tmp_path: Path) -> None:
+    """`markers --filter -o OUT.c3d`: the copy holds the filtered markers, as the .csv."""
+    src = shared_file(SMALL)
+    out_c3d, out_csv = tmp_path / "v.c3d", tmp_path / "v.csv"
+    r = _cli("markers", src, "-o", out_c3d, "--filter", "butterworth:6", "--prefix", "ga")
+    assert r.returncode == 0, r.stderr
+    r = _cli("markers", src, "-o", out_csv, "--filter", "butterworth:6")
+    assert r.returncode == 0, r.stderr
+    raw, copy, table = _read(src), _read(out_c3d), _read(out_csv)
+    assert not np.allclose(copy.markers["LASI"], raw.markers["LASI"], equal_nan=True)
+    # float32 storage against the CSV's 9 significant digits: within 1 float32 ulp
+    np.testing.assert_allclose(copy.markers["LASI"], table.markers["LASI"], rtol=1.2e-7)
