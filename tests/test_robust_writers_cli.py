@@ -113,3 +113,27 @@ def test_markers_c3d_copy_holds_the_filtered_markers(tmp_path: Path) -> None:
     assert not np.allclose(copy.markers["LASI"], raw.markers["LASI"], equal_nan=True)
     # float32 storage against the CSV's 9 significant digits: within 1 float32 ulp
     np.testing.assert_allclose(copy.markers["LASI"], table.markers["LASI"], rtol=1.2e-7)
+
+
+def test_markers_c3d_copy_of_an_integer_dec_file_holds_the_filled_markers(
+    tmp_path: Path,
+) -> None:
+    """Same on c3d.org's gait-raw.c3d (integer storage, DEC processor, 1 fillable gap)."""
+    src = shared_file("c3d.org/sample03/gait-raw.c3d")
+    subject = ["--subject", "LeftLegLength=800", "--subject", "RightLegLength=800",
+               "--subject", "LeftKneeWidth=100", "--subject", "RightKneeWidth=100",
+               "--subject", "LeftAnkleWidth=70", "--subject", "RightAnkleWidth=70",
+               "--subject", "InterAsisDistance=250", "--subject", "MarkerDiameter=14"]
+    r = _cli("markers", src, "-o", tmp_path / "v.c3d", "--fill-gaps", 60, "--prefix", "ga",
+             *subject)
+    assert r.returncode == 0, r.stderr
+    r = _cli("fill", src, "-o", tmp_path / "f.c3d", "--max-gap", 60)
+    assert r.returncode == 0, r.stderr
+    raw, copy, filled = _read(src), _read(tmp_path / "v.c3d"), _read(tmp_path / "f.c3d")
+    changed = [k for k in raw.markers
+               if not np.array_equal(filled.markers[k], raw.markers[k], equal_nan=True)]
+    assert changed == ["LTOE"]
+    assert np.isnan(copy.markers["LTOE"]).sum() < np.isnan(raw.markers["LTOE"]).sum()
+    for k, v in raw.markers.items():
+        expected = filled.markers[k] if k in changed else v
+        np.testing.assert_array_equal(copy.markers[k], expected, err_msg=k)
