@@ -137,3 +137,18 @@ def test_markers_c3d_copy_of_an_integer_dec_file_holds_the_filled_markers(
     for k, v in raw.markers.items():
         expected = filled.markers[k] if k in changed else v
         np.testing.assert_array_equal(copy.markers[k], expected, err_msg=k)
+
+
+def test_fill_names_a_marker_missing_in_every_frame(tmp_path: Path) -> None:
+    """A marker with no sample at all is no gap, but the report says it stays missing.
+
+    Before: "0 of 0 gaps filled" and nothing else; the copy is still the input's bytes.
+    """
+    src = _with_gap(shared_file(SMALL), tmp_path / "absent.c3d", "LTOE", range(337))
+    out = tmp_path / "f.c3d"
+    r = _cli("fill", src, "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert f"{src}: not filled LTOE: no sample in any frame" in r.stderr
+    assert out.read_bytes() == src.read_bytes()
+    r = _cli("fill", shared_file(SMALL), "-o", tmp_path / "g.c3d")
+    assert r.returncode == 0 and "no sample in any frame" not in r.stderr

@@ -161,6 +161,23 @@ def report_fill(trial: Trial, report: Sequence[FillRecord], args: argparse.Names
         write_table(report_table(report), report_path)
 
 
+def _report_absent(trial: Trial, name: object) -> None:
+    """Name the markers to fill that have no sample in any frame (nothing to fill from).
+
+    They are no gap (the fill leaves them as they are); without this line the summary
+    said "0 of 0 gaps filled" of a trial whose LTOE was missing throughout.
+    """
+    import numpy as np
+
+    from ..preprocess.fill import physical_labels
+
+    absent = [k for k in physical_labels(trial.markers)
+              if not np.isfinite(np.asarray(trial.markers[k])).all(axis=1).any()]
+    if absent:
+        print(f"gaitangles: fill: {name}: not filled {', '.join(absent)}: no sample in any "
+              "frame (nothing to fill from)", file=sys.stderr)
+
+
 def preprocess(
     trial: Trial,
     args: argparse.Namespace,
@@ -201,6 +218,7 @@ def preprocess(
         name = trial.source or trial.name
         for rec in report:
             print(f"gaitangles: fill: {name}: {flag_words(rec.line())}", file=sys.stderr)
+        _report_absent(trial, name)
         if warn_bones:
             from ..analysis import warn_unfilled_bones
             from ._model import needs_model
